@@ -1,0 +1,70 @@
+"""ROS parameters declared from a core config dataclass, and read back into one.
+
+The dataclass is the single definition: each field becomes a parameter of the same name with
+its help string as the description; nested dataclasses become dotted names (``lidar.beams``).
+Tuples/lists of numbers become arrays; ``None`` defaults are declared as empty strings.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from typing import Any, TypeVar
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+
+from seeknet_core.config import from_dict
+
+T = TypeVar("T")
+
+
+def _flatten(cls: type, instance: Any, prefix: str = "") -> list[tuple[str, Any, str]]:
+    rows = []
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        value = getattr(instance, f.name)
+        hint = hints[f.name]
+        if dataclasses.is_dataclass(hint):
+            rows += _flatten(hint, value, prefix + f.name + ".")
+            continue
+        if isinstance(value, tuple):
+            value = list(value)
+        if value is None:
+            value = ""
+        elif hasattr(value, "__fspath__"):
+            value = str(value)
+        rows.append((prefix + f.name, value, str(f.metadata.get("help", ""))))
+    return rows
+
+
+def declare_config(node: Node, cls: type[T], defaults: T | None = None) -> None:
+    """Declare one ROS parameter per (nested) field of ``cls``, with its help as description."""
+    defaults = defaults if defaults is not None else cls()
+    for name, value, help_text in _flatten(cls, defaults):
+        node.declare_parameter(name, value, ParameterDescriptor(description=help_text))
+
+
+def read_config(node: Node, cls: type[T]) -> T:
+    """Read the declared parameters back into a validated ``cls`` (raises ConfigError)."""
+    defaults = cls()
+    data: dict[str, Any] = {}
+    for name, default, _ in _flatten(cls, defaults):
+        value = node.get_parameter(name).value
+        if value == "" and default == "":
+            value = None if _default_is_none(cls, name) else ""
+        if isinstance(value, (list, tuple)) or type(value).__name__ == "array":
+            value = list(value)
+        cursor = data
+        *parents, leaf = name.split(".")
+        for parent in parents:
+            cursor = cursor.setdefault(parent, {})
+        cursor[leaf] = value
+    return from_dict(cls, data)
+
+
+def _default_is_none(cls: type, dotted: str) -> bool:
+    instance: Any = cls()
+    for part in dotted.split("."):
+        instance = getattr(instance, part)
+    return instance is None
