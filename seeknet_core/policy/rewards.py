@@ -1,0 +1,94 @@
+"""Reward terms of the embodied-recognition policy, each a pure function.
+
+Paper, "Embodied Recognition", equations (overall reward, r_c, r_w, r_e) and their constants:
+``r_arrival = 15, w_g = 2.5, r_collision = -15, w_w = -0.1, r_p = 2.5, r_n = -0.5``; the goal
+term (arrival / progress) is CrowdMove's (Fan et al. 2018), which the paper builds on. The total
+per step is ``r = r_g + r_c + r_w + r_h``. All functions accept scalars or numpy arrays (one
+value per robot) and broadcast.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from seeknet_core.config import ConfigError, help_field
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Reward constants (defaults: the paper's values)."""
+
+    r_arrival: float = help_field(15.0, "reward on reaching the goal (paper)")
+    w_g: float = help_field(2.5, "reward per metre of progress toward the goal (paper)")
+    arrival_radius: float = help_field(
+        0.5, "distance to the goal that counts as arrival, metres (CrowdMove uses 0.5 m)"
+    )
+    r_collision: float = help_field(-15.0, "reward on a collision (paper)")
+    w_w: float = help_field(-0.1, "weight of |w| when |w| exceeds w_threshold (paper)")
+    w_threshold: float = help_field(0.7, "angular speed above which turning is penalised, rad/s")
+    r_p: float = help_field(2.5, "reward when the pursued person's confidence rose (paper)")
+    r_n: float = help_field(-0.5, "reward when it did not rise, while pursuing (paper)")
+
+    def __post_init__(self) -> None:
+        if self.arrival_radius <= 0.0:
+            raise ConfigError(f"arrival_radius: must be > 0 metres, got {self.arrival_radius}")
+        if self.w_threshold < 0.0:
+            raise ConfigError(f"w_threshold: must be >= 0 rad/s, got {self.w_threshold}")
+
+
+def goal_reward(previous_distance, distance, config: RewardConfig):
+    """CrowdMove goal term: ``r_arrival`` within ``arrival_radius``, else ``w_g * progress``.
+
+    Args:
+        previous_distance: distance to the goal before the step, metres.
+        distance: distance to the goal after the step, metres.
+    """
+    previous_distance = np.asarray(previous_distance, dtype=np.float64)
+    distance = np.asarray(distance, dtype=np.float64)
+    progress = previous_distance - distance
+    return np.where(distance < config.arrival_radius, config.r_arrival, config.w_g * progress)
+
+
+def collision_reward(collided, config: RewardConfig):
+    """``r_c``: ``r_collision`` if the robot collided during the step, else 0."""
+    return np.where(np.asarray(collided, dtype=bool), config.r_collision, 0.0)
+
+
+def rotation_reward(w, config: RewardConfig):
+    """``r_w``: ``w_w * |w|`` when ``|w| > w_threshold`` (rad/s), else 0."""
+    speed = np.abs(np.asarray(w, dtype=np.float64))
+    return np.where(speed > config.w_threshold, config.w_w * speed, 0.0)
+
+
+def recognition_reward(previous_confidence, confidence, pursuing, config: RewardConfig):
+    """``r_h``: ``r_p`` if the pursued person's confidence rose, else ``r_n``; 0 if not pursuing.
+
+    Args:
+        previous_confidence: detection confidence of the targeted person at t-1, [0, 1].
+        confidence: its confidence at t (same person), [0, 1].
+        pursuing: whether the robot had a target at t-1 and still has the same one at t.
+    """
+    rose = np.asarray(confidence, dtype=np.float64) > np.asarray(previous_confidence, np.float64)
+    term = np.where(rose, config.r_p, config.r_n)
+    return np.where(np.asarray(pursuing, dtype=bool), term, 0.0)
+
+
+def total_reward(
+    previous_distance,
+    distance,
+    collided,
+    w,
+    previous_confidence,
+    confidence,
+    pursuing,
+    config: RewardConfig,
+):
+    """``r = r_g + r_c + r_w + r_h`` (one value per robot)."""
+    return (
+        goal_reward(previous_distance, distance, config)
+        + collision_reward(collided, config)
+        + rotation_reward(w, config)
+        + recognition_reward(previous_confidence, confidence, pursuing, config)
+    )

@@ -1,0 +1,78 @@
+"""The policy node's safety layer: stale inputs, obstacle ahead, NaN, clamping."""
+
+import math
+
+import numpy as np
+import pytest
+
+from seeknet_core.policy.safety import SafetyConfig, obstacle_ahead, safe_command, stale_inputs
+
+CONFIG = SafetyConfig(safety_radius=0.4, sector_half_width=0.3)
+ANGLE_MIN, INCREMENT = -math.pi / 2, math.pi / 180  # 181 beams over the front half
+FRESH = {"scan": 0.05, "odom": 0.1, "tracks": 0.2}
+
+
+def scan_with(range_ahead: float, beams: int = 181) -> np.ndarray:
+    ranges = np.full(beams, 5.0)
+    ranges[85:96] = range_ahead  # about +-5 degrees around the heading
+    return ranges
+
+
+def command(v, w, ages=FRESH, ranges=None):
+    ranges = scan_with(5.0) if ranges is None else ranges
+    return safe_command(v, w, ages, ranges, ANGLE_MIN, INCREMENT, CONFIG)
+
+
+def test_free_way_passes_the_command_through():
+    verdict = command(0.5, 0.2)
+    assert (verdict.v, verdict.w, verdict.reason) == (0.5, 0.2, "ok")
+
+
+def test_stale_input_gives_zero():
+    verdict = command(0.5, 0.2, ages={**FRESH, "odom": 0.51})
+    assert (verdict.v, verdict.w) == (0.0, 0.0)
+    assert verdict.reason == "stale:odom"
+    assert stale_inputs({"scan": math.inf, "odom": 0.1}, 0.5) == ["scan"]
+
+
+def test_missing_scan_gives_zero():
+    verdict = safe_command(0.5, 0.0, FRESH, None, ANGLE_MIN, INCREMENT, CONFIG)
+    assert (verdict.v, verdict.w, verdict.reason) == (0.0, 0.0, "stale:scan")
+
+
+def test_obstacle_ahead_stops_translation_but_not_turning_away():
+    verdict = command(0.5, 0.3, ranges=scan_with(0.3))
+    assert (verdict.v, verdict.w, verdict.reason) == (0.0, 0.3, "obstacle")
+    # The same return does not block a robot that is only turning.
+    assert command(0.0, 0.3, ranges=scan_with(0.3)).reason == "ok"
+
+
+def test_obstacle_beside_the_corridor_does_not_stop():
+    ranges = np.full(181, 5.0)
+    ranges[0] = 0.35  # straight to the right, outside the 0.3 m half width corridor ahead
+    ranges[30] = 0.36  # 60 degrees right: 0.18 m ahead, 0.31 m to the side
+    assert not obstacle_ahead(ranges, ANGLE_MIN, INCREMENT, 0.5, CONFIG)
+    assert command(0.5, 0.0, ranges=ranges).reason == "ok"
+
+
+def test_no_echo_is_free_space():
+    assert command(0.5, 0.0, ranges=scan_with(math.inf)).reason == "ok"
+
+
+@pytest.mark.parametrize(("v", "w"), [(math.nan, 0.0), (0.5, math.inf)])
+def test_non_finite_command_gives_zero_and_error(v, w):
+    verdict = command(v, w)
+    assert (verdict.v, verdict.w) == (0.0, 0.0)
+    assert verdict.is_error
+
+
+def test_nan_in_scan_gives_zero_and_error():
+    verdict = command(0.5, 0.0, ranges=scan_with(math.nan))
+    assert (verdict.v, verdict.w) == (0.0, 0.0)
+    assert verdict.is_error
+
+
+def test_clamped_to_limits():
+    verdict = command(3.0, -2.0)
+    assert (verdict.v, verdict.w, verdict.reason) == (1.0, -1.0, "clamped")
+    assert command(-0.5, 0.0).v == 0.0
