@@ -8,7 +8,9 @@ screened for all (multi-robot screening, :mod:`seeknet_core.screening.multi_robo
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -223,6 +225,26 @@ def person_views(
         distance=np.asarray(gt_people["distance"], float),
         facing=facing_angle(person_xy, headings, camera_xy),
     )
+
+
+def frame_views(config: ScreeningConfig, frame: Any, people: Sequence[Any]) -> PersonViews:
+    """:func:`person_views` of a simulator camera frame.
+
+    Args:
+        config: the ensemble.
+        frame: a ``sim_bridge.camera.CameraFrame`` (``people`` rows in world order, masks,
+            ``pose`` x, y, ... of the camera in the map).
+        people: the world's ``Person`` records, in the same order as ``frame.people``.
+    """
+    headings = np.array([p.heading for p in people], float)
+    return person_views(config, frame.people, frame.visible_masks, headings, frame.pose[:2])
+
+
+def marker_truth(people: Sequence[Any]) -> np.ndarray:
+    """(N, M) bool hidden markers of ``Person`` records, columns in ``MARKERS`` order."""
+    return np.array(
+        [[bool(getattr(p.markers, m)) for m in MARKERS] for p in people], bool
+    ).reshape(len(people), len(MARKERS))
 
 
 def ensemble_quality(config: ScreeningConfig, views: PersonViews) -> np.ndarray:
