@@ -1,0 +1,793 @@
+"""Multi-person tracking on amodal boxes, through occlusion, with stable identities.
+
+``Tracker`` follows ByteTrack's two-stage association (Zhang et al., ECCV 2022): confident
+detections are matched first to confirmed and lost tracks, then the weak (often occluded)
+detections to the confirmed tracks still unmatched, then the rest of the confident ones to new
+(tentative) tracks. Each stage solves a gated Hungarian problem (scipy) over a cost that fuses
+box motion (IoU or the paper's ``d_change``), visible-mask overlap and a colour-histogram
+appearance cue; the appearance cue also lets a track that was lost behind an obstacle for up to
+``max_lost_time`` seconds take back its detection when the person reappears farther away than
+box overlap would allow. A constant-velocity Kalman filter (``kalman.py``) predicts each box,
+after an optional ego-motion correction from odometry (see ``ego_motion_transform``).
+
+``SortTracker`` is the plain IoU-only SORT baseline (Bewley et al., ICIP 2016) for comparison.
+
+Both return ``TrackerOutput``: a ``TRACK_DTYPE`` table of the live tracks and, given a label
+image, the visible pixels re-labelled with track ids.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Literal, NamedTuple
+
+import cv2
+import numpy as np
+
+from seeknet_core.config import help_field
+from seeknet_core.errors import UserError
+from seeknet_core.records import (
+    DETECTION_DTYPE,
+    TRACK_CONFIRMED,
+    TRACK_DTYPE,
+    TRACK_LOST,
+    TRACK_TENTATIVE,
+)
+from seeknet_core.tracking.association import (
+    INFEASIBLE,
+    MaskCrop,
+    assign,
+    bhattacharyya_matrix,
+    d_change_matrix,
+    hue_saturation_histograms,
+    iou_matrix,
+    mask_crops_from_labels,
+    mask_crops_from_stack,
+    shifted_mask_iou,
+)
+from seeknet_core.tracking.kalman import ConstantVelocityKalman, cxcywh_to_xyxy, xyxy_to_cxcywh
+
+# A track that is no longer kept (never published; records.py has only the live states).
+TRACK_REMOVED = 3
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Settings of the occlusion-aware ByteTrack-style tracker."""
+
+    motion_cost: Literal["iou", "d_change"] = help_field(
+        "iou", "box distance for association: 1 - IoU, or the paper's relative change d_change"
+    )
+    iou_gate: float = help_field(0.2, "smallest box IoU for a match (motion_cost: iou)")
+    d_change_gate: float = help_field(
+        6.0, "largest d_change for a match, square-root pixels (motion_cost: d_change)"
+    )
+    high_score: float = help_field(
+        0.5, "detections at or above this confidence are matched first (ByteTrack: 0.5)"
+    )
+    low_score: float = help_field(
+        0.1, "detections below this confidence are ignored (ByteTrack: 0.1)"
+    )
+    new_track_score: float = help_field(
+        0.6, "an unmatched detection starts a track at or above this confidence (ByteTrack: 0.6)"
+    )
+    low_iou_gate: float = help_field(
+        0.5, "smallest box IoU to match a low-confidence detection (ByteTrack: 0.5)"
+    )
+    min_hits: int = help_field(3, "consecutive matched frames before a track is confirmed")
+    max_lost_time: float = help_field(
+        4.0, "seconds a confirmed track is kept unseen (hidden) before it is removed"
+    )
+    frame_period: float = help_field(
+        0.1, "seconds between frames, to turn times into frames (simulator dt: 0.1 s)"
+    )
+    motion_weight: float = help_field(1.0, "weight of the box cost in the fused cost")
+    mask_weight: float = help_field(1.0, "weight of the mask-overlap cost (0 disables it)")
+    appearance_weight: float = help_field(1.0, "weight of the appearance cost (0 disables it)")
+    mask_source: Literal["visible", "amodal"] = help_field(
+        "visible", "masks compared frame to frame: visible (label image) or amodal (mask stack)"
+    )
+    mask_max_age: int = help_field(
+        2, "frames a track's last mask stays usable for the mask-overlap cost"
+    )
+    appearance_bins: tuple[int, int] = help_field(
+        (16, 8), "hue and saturation bins of the colour histogram"
+    )
+    appearance_momentum: float = help_field(
+        0.9, "weight of the old appearance when a confident detection updates it"
+    )
+    appearance_min_pixels: int = help_field(
+        40, "fewest visible pixels for a detection's histogram to count"
+    )
+    appearance_veto: float = help_field(
+        0.6, "a pair whose Bhattacharyya distance exceeds this never matches"
+    )
+    reid_appearance_gate: float = help_field(
+        0.35, "a lost track may take a detection outside the box gate below this distance"
+    )
+    reid_distance_gate: float = help_field(
+        2.5, "and only within this centre distance, in predicted box heights"
+    )
+    pursuit_lambda: float = help_field(
+        0.6, "the paper's lambda: people below this confidence are worth pursuing"
+    )
+    pursuit_memory: float = help_field(
+        2.0, "seconds over which the pursuit score of an unseen person decays by 1/e"
+    )
+    confidence_history: int = help_field(
+        10, "frames of detection confidence kept per track (mean used for pursuit)"
+    )
+    ego_motion: bool = help_field(True, "correct predictions for the robot's own motion (odom)")
+    focal_px: float = help_field(
+        228.5, "camera focal length, pixels (simulator: 320 px wide, 70 deg field of view)"
+    )
+    principal_x: float | None = help_field(None, "principal point x, pixels; None = image centre")
+    principal_y: float | None = help_field(None, "principal point y, pixels; None = image centre")
+    image_width: int = help_field(320, "image width, pixels, when no image comes with a frame")
+    image_height: int = help_field(240, "image height, pixels, when no image comes with a frame")
+    person_height: float = help_field(
+        1.72, "assumed person height, metres, to estimate depth from box height"
+    )
+    std_weight_position: float = help_field(
+        1.0 / 20.0, "Kalman position noise per frame, fraction of box size (DeepSORT: 1/20)"
+    )
+    std_weight_velocity: float = help_field(
+        1.0 / 160.0, "Kalman velocity noise per frame, fraction of box size (DeepSORT: 1/160)"
+    )
+
+    def __post_init__(self) -> None:
+        for name in ("iou_gate", "low_iou_gate", "appearance_veto", "reid_appearance_gate"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
+        if not 0.0 <= self.low_score <= self.high_score <= 1.0:
+            raise ValueError("need 0 <= low_score <= high_score <= 1")
+        if not 0.0 <= self.appearance_momentum < 1.0:
+            raise ValueError("appearance_momentum must be in [0, 1)")
+        if self.min_hits < 1 or self.confidence_history < 1 or self.mask_max_age < 0:
+            raise ValueError("min_hits and confidence_history must be >= 1, mask_max_age >= 0")
+        if self.frame_period <= 0.0 or self.max_lost_time < 0.0 or self.pursuit_memory <= 0.0:
+            raise ValueError("frame_period and pursuit_memory must be > 0, max_lost_time >= 0")
+        if min(self.motion_weight, self.mask_weight, self.appearance_weight) < 0.0:
+            raise ValueError("cue weights must be >= 0")
+        if self.motion_weight <= 0.0:
+            raise ValueError("motion_weight must be > 0")
+        if min(self.appearance_bins) < 1 or self.focal_px <= 0.0 or self.person_height <= 0.0:
+            raise ValueError("appearance_bins, focal_px and person_height must be positive")
+        if not 0.0 < self.pursuit_lambda <= 1.0:
+            raise ValueError("pursuit_lambda must be in (0, 1]")
+
+    @property
+    def max_lost_frames(self) -> int:
+        """``max_lost_time`` in frames."""
+        return round(self.max_lost_time / self.frame_period)
+
+
+@dataclass(frozen=True)
+class SortConfig:
+    """Settings of the IoU-only SORT baseline (defaults of Bewley et al.'s reference code)."""
+
+    iou_threshold: float = help_field(0.3, "smallest box IoU for a match")
+    min_hits: int = help_field(3, "matched frames before a track is reported")
+    max_age: int = help_field(1, "frames a track is kept without a match")
+    min_score: float = help_field(0.5, "detections below this confidence are ignored")
+    std_weight_position: float = help_field(1.0 / 20.0, "Kalman position noise, fraction of size")
+    std_weight_velocity: float = help_field(1.0 / 160.0, "Kalman velocity noise, fraction of size")
+
+
+class TrackerOutput(NamedTuple):
+    """What one update returns.
+
+    Attributes:
+        tracks: ``TRACK_DTYPE`` rows of every live track (tentative, confirmed, lost).
+        labels: ``(H, W)`` uint16, the track id on each visible pixel of a detection matched
+            this frame, 0 elsewhere; ``None`` when no label image came in.
+    """
+
+    tracks: np.ndarray
+    labels: np.ndarray | None
+
+
+@dataclass
+class _Track:
+    track_id: int
+    mean: np.ndarray  # (8,) Kalman state
+    cov: np.ndarray  # (8, 8)
+    scores: deque
+    state: int = TRACK_TENTATIVE
+    hits: int = 1
+    age: int = 1
+    frames_since_seen: int = 0
+    score: float = 0.0
+    visible_fraction: float = 0.0
+    detection_index: int = -1
+    appearance: np.ndarray | None = None
+    mask: MaskCrop | None = None
+    mask_centre: tuple[float, float] = (0.0, 0.0)
+    tracked_last_frame: bool = True
+
+
+def _track_boxes(tracks: list) -> np.ndarray:
+    """``(T, 4)`` boxes ``(x_min, y_min, x_max, y_max)`` of tracks' Kalman means."""
+    if not tracks:
+        return np.zeros((0, 4))
+    return cxcywh_to_xyxy(np.stack([t.mean[:4] for t in tracks]))
+
+
+def _check_detections(detections: np.ndarray) -> np.ndarray:
+    if not isinstance(detections, np.ndarray) or detections.dtype != DETECTION_DTYPE:
+        raise UserError("detections must be a numpy array of seeknet_core.records.DETECTION_DTYPE")
+    boxes = np.stack([detections[k] for k in ("x_min", "y_min", "x_max", "y_max")], axis=1)
+    if len(detections) and not np.all(np.isfinite(boxes)):
+        raise UserError("detections contain a non-finite box coordinate")
+    return boxes.astype(np.float64).reshape(-1, 4)
+
+
+def ego_motion_transform(
+    boxes_cxcywh: np.ndarray,
+    delta: tuple[float, float, float],
+    focal_px: float,
+    principal: tuple[float, float],
+    person_height: float,
+) -> np.ndarray:
+    """Move boxes seen from the previous camera pose into the current one (static people).
+
+    Model: a pinhole camera on the robot's rotation axis, looking along the robot's heading.
+    Each person's depth is estimated from the box height, ``Z = f * person_height / h``, and
+    their lateral offset from the box centre, ``X = (cx - px) * Z / f``. The robot moved by
+    ``delta = (forward, left, yaw)`` in its previous frame (metres, metres, radians); the point
+    is rotated and translated into the new frame and projected again; width, height and the
+    vertical offset scale with the depth ratio. A pure rotation ``dyaw`` shifts ``cx`` by about
+    ``f * dyaw`` pixels near the image centre (turning left moves the image right).
+
+    Args:
+        boxes_cxcywh: ``(N, 4)`` boxes ``(cx, cy, w, h)``, pixels.
+        delta: ``(forward, left, yaw)`` motion of the robot since the previous frame.
+        focal_px: focal length, pixels.
+        principal: ``(px, py)`` principal point, pixels.
+        person_height: metres.
+
+    Returns:
+        ``(N, 4)`` corrected boxes.
+    """
+    forward, left, dyaw = delta
+    boxes = np.asarray(boxes_cxcywh, dtype=np.float64).reshape(-1, 4)
+    px, py = principal
+    depth = np.clip(focal_px * person_height / np.maximum(boxes[:, 3], 1.0), 0.3, 100.0)
+    lateral_left = -(boxes[:, 0] - px) * depth / focal_px
+    rel_f, rel_l = depth - forward, lateral_left - left
+    c, s = math.cos(dyaw), math.sin(dyaw)
+    new_f = np.maximum(c * rel_f + s * rel_l, 0.3)
+    new_l = -s * rel_f + c * rel_l
+    scale = depth / new_f
+    out = boxes.copy()
+    out[:, 0] = px - focal_px * new_l / new_f
+    out[:, 1] = py + (boxes[:, 1] - py) * scale
+    out[:, 2:] = boxes[:, 2:] * scale[:, None]
+    return out
+
+
+def odometry_delta(
+    previous: tuple[float, float, float], current: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """Robot motion ``(forward, left, yaw)`` from odometry pose ``previous`` to ``current``.
+
+    Poses are ``(x, y, yaw)`` in the odometry frame (metres, radians, REP-103); the result is
+    expressed in the previous robot frame, the yaw change wrapped to ``(-pi, pi]``.
+    """
+    dx, dy = current[0] - previous[0], current[1] - previous[1]
+    c, s = math.cos(previous[2]), math.sin(previous[2])
+    dyaw = math.remainder(current[2] - previous[2], 2.0 * math.pi)
+    return c * dx + s * dy, -s * dx + c * dy, dyaw
+
+
+class Tracker:
+    """Occlusion-aware multi-person tracker (ByteTrack-style association with fused cues).
+
+    Args:
+        config: the settings; ``TrackerConfig()`` by default.
+    """
+
+    def __init__(self, config: TrackerConfig | None = None) -> None:
+        self.config = config or TrackerConfig()
+        self._kalman = ConstantVelocityKalman(
+            self.config.std_weight_position, self.config.std_weight_velocity
+        )
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every track; ids start again at 1."""
+        self._tracks: list[_Track] = []
+        self._next_id = 1
+        self._previous_odometry: tuple[float, float, float] | None = None
+        self.frame_count = 0
+
+    def confidence_history(self, track_id: int) -> np.ndarray:
+        """Detection confidences of a live track, oldest first, at most ``confidence_history``.
+
+        Raises:
+            KeyError: if no live track has that id.
+        """
+        for track in self._tracks:
+            if track.track_id == track_id:
+                return np.asarray(track.scores, dtype=np.float32)
+        raise KeyError(track_id)
+
+    def update(
+        self,
+        detections: np.ndarray,
+        labels: np.ndarray | None = None,
+        amodal_masks: np.ndarray | None = None,
+        image: np.ndarray | None = None,
+        odometry: tuple[float, float, float] | None = None,
+    ) -> TrackerOutput:
+        """Advance one frame.
+
+        Args:
+            detections: ``(D,)`` ``DETECTION_DTYPE`` rows (amodal boxes in pixels, confidence,
+                visible fraction, index = label value - 1 = slot in the mask stack).
+            labels: ``(H, W)`` uint16 visible instance labels, detection index + 1, 0 = none.
+                Needed for the visible-mask and appearance cues and for the output labels.
+            amodal_masks: ``(N, H, W)`` bool amodal masks indexed by detection ``index``;
+                used when ``mask_source`` is ``"amodal"``.
+            image: ``(H, W, 3)`` uint8 RGB frame, for the appearance cue.
+            odometry: robot pose ``(x, y, yaw)`` in the odometry frame, metres and radians,
+                for ego-motion correction.
+
+        Returns:
+            The live tracks and the track label image.
+
+        Raises:
+            UserError: when an input has the wrong type or shape.
+        """
+        config = self.config
+        boxes = _check_detections(detections)
+        scores = detections["score"].astype(np.float64)
+        indices = detections["index"].astype(np.int64)
+        shape = self._check_images(labels, amodal_masks, image, indices)
+        self.frame_count += 1
+
+        self._predict(odometry, shape)
+
+        crops_mask: list[MaskCrop | None] = [None] * len(detections)
+        if config.mask_source == "amodal" and amodal_masks is not None:
+            crops_mask = mask_crops_from_stack(amodal_masks[indices], boxes)
+        elif config.mask_source == "visible" and labels is not None:
+            crops_mask = mask_crops_from_labels(labels, boxes, indices + 1)
+        histograms = np.zeros((len(detections), math.prod(config.appearance_bins)))
+        valid_hist = np.zeros(len(detections), dtype=bool)
+        if image is not None and labels is not None and config.appearance_weight > 0.0:
+            visible = (
+                crops_mask
+                if config.mask_source == "visible"
+                else mask_crops_from_labels(labels, boxes, indices + 1)
+            )
+            visible = [
+                c if c is not None and c.area >= config.appearance_min_pixels else None
+                for c in visible
+            ]
+            hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
+            histograms, valid_hist = hue_saturation_histograms(
+                hsv, visible, config.appearance_bins
+            )
+
+        high = np.flatnonzero(scores >= config.high_score)
+        low = np.flatnonzero((scores >= config.low_score) & (scores < config.high_score))
+        pool = [t for t in self._tracks if t.state != TRACK_TENTATIVE]
+        tentative = [t for t in self._tracks if t.state == TRACK_TENTATIVE]
+
+        # Stage 1: confident detections to confirmed and lost tracks, all cues.
+        cost = self._fused_cost(pool, high, boxes, crops_mask, histograms, valid_hist, True)
+        matches, left_tracks, left_high = assign(cost)
+        matched = [(pool[a], high[b]) for a, b in matches]
+
+        # Stage 2: weak detections to confirmed tracks seen in the previous frame, box IoU only.
+        remaining = [pool[a] for a in left_tracks if pool[a].tracked_last_frame]
+        if remaining and len(low):
+            iou = iou_matrix(_track_boxes(remaining), boxes[low])
+            cost = np.where(iou >= config.low_iou_gate, 1.0 - iou, INFEASIBLE)
+            matches, _, _ = assign(cost)
+            matched += [(remaining[a], low[b]) for a, b in matches]
+
+        # Stage 3: the rest of the confident detections to tentative tracks.
+        high_rest = high[left_high]
+        cost = self._fused_cost(
+            tentative, high_rest, boxes, crops_mask, histograms, valid_hist, False
+        )
+        matches, _, new_rows = assign(cost)
+        matched += [(tentative[a], high_rest[b]) for a, b in matches]
+
+        self._correct(matched, boxes, detections, crops_mask, histograms, valid_hist)
+        matched_ids = {id(t) for t, _ in matched}
+        for track in self._tracks:
+            if id(track) not in matched_ids:
+                self._miss(track)
+        for row in high_rest[new_rows]:
+            if scores[row] >= config.new_track_score:
+                self._start(row, boxes, detections, crops_mask, histograms, valid_hist)
+        self._tracks = [t for t in self._tracks if t.state != TRACK_REMOVED]
+        return TrackerOutput(self._table(), self._relabel(labels, indices))
+
+    # -- steps ------------------------------------------------------------------------------
+
+    def _check_images(
+        self,
+        labels: np.ndarray | None,
+        amodal_masks: np.ndarray | None,
+        image: np.ndarray | None,
+        indices: np.ndarray,
+    ) -> tuple[int, int]:
+        shape = (self.config.image_height, self.config.image_width)
+        if labels is not None:
+            if labels.ndim != 2 or labels.dtype != np.uint16:
+                raise UserError(f"labels must be (H, W) uint16, got {labels.shape} {labels.dtype}")
+            shape = labels.shape
+        if image is not None:
+            if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+                raise UserError(f"image must be (H, W, 3) uint8, got {image.shape} {image.dtype}")
+            if labels is not None and image.shape[:2] != shape:
+                raise UserError(f"image is {image.shape[:2]} but labels are {shape}")
+            shape = image.shape[:2]
+        if amodal_masks is not None:
+            if amodal_masks.ndim != 3 or amodal_masks.dtype != np.bool_:
+                raise UserError(f"amodal_masks must be (N, H, W) bool, got {amodal_masks.shape}")
+            if labels is not None and amodal_masks.shape[1:] != shape:
+                raise UserError(f"amodal masks are {amodal_masks.shape[1:]} but labels {shape}")
+            if len(indices) and indices.max() >= len(amodal_masks):
+                raise UserError(
+                    f"a detection index {indices.max()} has no slot in {len(amodal_masks)} masks"
+                )
+        return int(shape[0]), int(shape[1])
+
+    def _predict(
+        self, odometry: tuple[float, float, float] | None, shape: tuple[int, int]
+    ) -> None:
+        config = self.config
+        if not self._tracks:
+            self._previous_odometry = odometry
+            return
+        mean = np.stack([t.mean for t in self._tracks])
+        cov = np.stack([t.cov for t in self._tracks])
+        if config.ego_motion and odometry is not None and self._previous_odometry is not None:
+            delta = odometry_delta(self._previous_odometry, odometry)
+            principal = (
+                config.principal_x if config.principal_x is not None else 0.5 * shape[1],
+                config.principal_y if config.principal_y is not None else 0.5 * shape[0],
+            )
+            moved = ego_motion_transform(
+                mean[:, :4], delta, config.focal_px, principal, config.person_height
+            )
+            scale = moved[:, 3] / np.maximum(mean[:, 3], 1.0)
+            mean[:, :4] = moved
+            mean[:, 4:] *= scale[:, None]
+        self._previous_odometry = odometry
+        lost = np.array([t.state == TRACK_LOST for t in self._tracks])
+        mean[lost, 6:] = 0.0  # an unseen box keeps its size (ByteTrack zeroes its h rate too)
+        mean, cov = self._kalman.predict(mean, cov)
+        for track, m, c in zip(self._tracks, mean, cov, strict=True):
+            track.mean, track.cov = m, c
+            track.age += 1
+
+    def _fused_cost(
+        self,
+        tracks: list[_Track],
+        rows: np.ndarray,
+        boxes: np.ndarray,
+        crops: list[MaskCrop | None],
+        histograms: np.ndarray,
+        valid_hist: np.ndarray,
+        allow_reid: bool,
+    ) -> np.ndarray:
+        """``(T, len(rows))`` fused costs in [0, 1], ``INFEASIBLE`` outside the gates."""
+        config = self.config
+        if not tracks or not len(rows):
+            return np.zeros((len(tracks), len(rows)))
+        predicted = _track_boxes(tracks)
+        det_boxes = boxes[rows]
+        if config.motion_cost == "iou":
+            iou = iou_matrix(predicted, det_boxes)
+            motion = 1.0 - iou
+            motion_ok = iou >= config.iou_gate
+        else:
+            distance = d_change_matrix(predicted, det_boxes)
+            motion = np.minimum(distance / config.d_change_gate, 1.0)
+            motion_ok = distance <= config.d_change_gate
+        total = config.motion_weight * motion
+        weights = np.full(motion.shape, config.motion_weight)
+
+        track_hist_valid = np.array([t.appearance is not None for t in tracks])
+        appearance_ok = np.ones(motion.shape, dtype=bool)
+        reid_ok = np.zeros(motion.shape, dtype=bool)
+        if config.appearance_weight > 0.0 and track_hist_valid.any() and valid_hist[rows].any():
+            blank = np.zeros(histograms.shape[1])
+            track_hist = np.stack(
+                [t.appearance if t.appearance is not None else blank for t in tracks]
+            )
+            distance = bhattacharyya_matrix(track_hist, histograms[rows])
+            both = track_hist_valid[:, None] & valid_hist[rows][None, :]
+            total += np.where(both, config.appearance_weight * distance, 0.0)
+            weights += np.where(both, config.appearance_weight, 0.0)
+            appearance_ok = ~both | (distance <= config.appearance_veto)
+            if allow_reid:
+                lost = np.array([t.frames_since_seen > 0 for t in tracks])
+                centre_gap = np.hypot(
+                    0.5 * (predicted[:, None, 0] + predicted[:, None, 2])
+                    - 0.5 * (det_boxes[None, :, 0] + det_boxes[None, :, 2]),
+                    0.5 * (predicted[:, None, 1] + predicted[:, None, 3])
+                    - 0.5 * (det_boxes[None, :, 1] + det_boxes[None, :, 3]),
+                )
+                heights = np.maximum(predicted[:, 3] - predicted[:, 1], 1.0)[:, None]
+                reid_ok = (
+                    lost[:, None]
+                    & both
+                    & (distance <= config.reid_appearance_gate)
+                    & (centre_gap <= config.reid_distance_gate * heights)
+                )
+        feasible = (motion_ok | reid_ok) & appearance_ok
+
+        if config.mask_weight > 0.0:
+            for a, track in enumerate(tracks):
+                if track.mask is None or track.frames_since_seen > config.mask_max_age:
+                    continue
+                shift = (
+                    round(track.mean[0] - track.mask_centre[0]),
+                    round(track.mean[1] - track.mask_centre[1]),
+                )
+                for b in np.flatnonzero(feasible[a]):
+                    crop = crops[rows[b]]
+                    if crop is None:
+                        continue
+                    overlap = shifted_mask_iou(track.mask, shift, crop)
+                    total[a, b] += config.mask_weight * (1.0 - overlap)
+                    weights[a, b] += config.mask_weight
+        return np.where(feasible, total / weights, INFEASIBLE)
+
+    def _correct(
+        self,
+        matched: list[tuple[_Track, int]],
+        boxes: np.ndarray,
+        detections: np.ndarray,
+        crops: list[MaskCrop | None],
+        histograms: np.ndarray,
+        valid_hist: np.ndarray,
+    ) -> None:
+        if not matched:
+            return
+        config = self.config
+        tracks = [t for t, _ in matched]
+        rows = np.array([r for _, r in matched])
+        mean, cov = self._kalman.update(
+            np.stack([t.mean for t in tracks]),
+            np.stack([t.cov for t in tracks]),
+            xyxy_to_cxcywh(boxes[rows]),
+        )
+        for track, row, m, c in zip(tracks, rows, mean, cov, strict=True):
+            track.mean, track.cov = m, c
+            track.hits += 1
+            track.frames_since_seen = 0
+            track.tracked_last_frame = True
+            track.score = float(detections["score"][row])
+            track.scores.append(track.score)
+            track.visible_fraction = float(detections["visible_fraction"][row])
+            track.detection_index = int(row)
+            if track.state == TRACK_LOST or (
+                track.state == TRACK_TENTATIVE and track.hits >= config.min_hits
+            ):
+                track.state = TRACK_CONFIRMED
+            if crops[row] is not None:
+                track.mask = crops[row]
+                track.mask_centre = (float(m[0]), float(m[1]))
+            if valid_hist[row] and track.score >= config.high_score:
+                if track.appearance is None:
+                    track.appearance = histograms[row].copy()
+                else:
+                    track.appearance = (
+                        config.appearance_momentum * track.appearance
+                        + (1.0 - config.appearance_momentum) * histograms[row]
+                    )
+
+    def _miss(self, track: _Track) -> None:
+        track.frames_since_seen += 1
+        track.tracked_last_frame = False
+        track.detection_index = -1
+        if track.state == TRACK_TENTATIVE:
+            track.state = TRACK_REMOVED
+        elif track.frames_since_seen > self.config.max_lost_frames:
+            track.state = TRACK_REMOVED
+        else:
+            track.state = TRACK_LOST
+
+    def _start(
+        self,
+        row: int,
+        boxes: np.ndarray,
+        detections: np.ndarray,
+        crops: list[MaskCrop | None],
+        histograms: np.ndarray,
+        valid_hist: np.ndarray,
+    ) -> None:
+        mean, cov = self._kalman.initiate(xyxy_to_cxcywh(boxes[row]))
+        score = float(detections["score"][row])
+        track = _Track(
+            track_id=self._next_id,
+            mean=mean[0],
+            cov=cov[0],
+            scores=deque([score], maxlen=self.config.confidence_history),
+            state=TRACK_CONFIRMED if self.config.min_hits <= 1 else TRACK_TENTATIVE,
+            score=score,
+            visible_fraction=float(detections["visible_fraction"][row]),
+            detection_index=int(row),
+            appearance=histograms[row].copy() if valid_hist[row] else None,
+            mask=crops[row],
+            mask_centre=(float(mean[0, 0]), float(mean[0, 1])),
+        )
+        self._next_id += 1
+        self._tracks.append(track)
+
+    def _pursuit(self, track: _Track) -> float:
+        """High for a confirmed person whose recent confidence is below lambda, seen lately."""
+        if track.state == TRACK_TENTATIVE:
+            return 0.0
+        config = self.config
+        confidence = sum(track.scores) / len(track.scores)
+        deficit = min(max((config.pursuit_lambda - confidence) / config.pursuit_lambda, 0.0), 1.0)
+        recency = math.exp(-track.frames_since_seen * config.frame_period / config.pursuit_memory)
+        return deficit * recency
+
+    def _table(self) -> np.ndarray:
+        table = np.zeros(len(self._tracks), dtype=TRACK_DTYPE)
+        if not self._tracks:
+            return table
+        boxes = _track_boxes(self._tracks)
+        table["track_id"] = [t.track_id for t in self._tracks]
+        for k, name in enumerate(("x_min", "y_min", "x_max", "y_max")):
+            table[name] = boxes[:, k]
+        table["score"] = [t.score for t in self._tracks]
+        table["visible_fraction"] = [t.visible_fraction for t in self._tracks]
+        table["pursuit"] = [self._pursuit(t) for t in self._tracks]
+        table["state"] = [t.state for t in self._tracks]
+        table["age"] = [t.age for t in self._tracks]
+        table["frames_since_seen"] = [t.frames_since_seen for t in self._tracks]
+        table["detection_index"] = [t.detection_index for t in self._tracks]
+        return table
+
+    def _relabel(self, labels: np.ndarray | None, indices: np.ndarray) -> np.ndarray | None:
+        if labels is None:
+            return None
+        return relabel(labels, indices, self._tracks)
+
+
+def relabel(labels: np.ndarray, indices: np.ndarray, tracks: list) -> np.ndarray:
+    """``(H, W)`` uint16 label image with each matched detection's pixels set to its track id.
+
+    Args:
+        labels: detection labels (detection index + 1).
+        indices: ``(D,)`` detection ``index`` field per detection row.
+        tracks: objects with ``track_id`` and ``detection_index`` (a detection row or -1).
+    """
+    lookup = np.zeros(np.iinfo(np.uint16).max + 1, dtype=np.uint16)
+    for track in tracks:
+        if track.detection_index >= 0:
+            lookup[int(indices[track.detection_index]) + 1] = track.track_id
+    return np.take(lookup, labels)
+
+
+@dataclass
+class _SortTrack:
+    track_id: int
+    mean: np.ndarray
+    cov: np.ndarray
+    hits: int = 0
+    hit_streak: int = 0
+    age: int = 1
+    frames_since_seen: int = 0
+    score: float = 0.0
+    visible_fraction: float = 0.0
+    detection_index: int = -1
+
+
+class SortTracker:
+    """IoU-only SORT baseline: Kalman prediction, one Hungarian stage, no appearance.
+
+    Follows Bewley et al. 2016: a track is reported once it has ``min_hits`` consecutive
+    matches (or within the first ``min_hits`` frames), and removed after ``max_age`` frames
+    without one. Its ``TRACK_DTYPE`` rows use ``TRACK_CONFIRMED`` for reported tracks,
+    ``TRACK_TENTATIVE`` for the others and ``TRACK_LOST`` for unmatched ones; pursuit is 0.
+    """
+
+    def __init__(self, config: SortConfig | None = None) -> None:
+        self.config = config or SortConfig()
+        self._kalman = ConstantVelocityKalman(
+            self.config.std_weight_position, self.config.std_weight_velocity
+        )
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every track; ids start again at 1."""
+        self._tracks: list[_SortTrack] = []
+        self._next_id = 1
+        self.frame_count = 0
+
+    def update(
+        self,
+        detections: np.ndarray,
+        labels: np.ndarray | None = None,
+        amodal_masks: np.ndarray | None = None,
+        image: np.ndarray | None = None,
+        odometry: tuple[float, float, float] | None = None,
+    ) -> TrackerOutput:
+        """Advance one frame; same arguments as ``Tracker.update`` (only boxes are used)."""
+        del amodal_masks, image, odometry  # the baseline uses boxes only, by design
+        config = self.config
+        boxes = _check_detections(detections)
+        self.frame_count += 1
+        keep = np.flatnonzero(detections["score"] >= config.min_score)
+        if self._tracks:
+            mean, cov = self._kalman.predict(
+                np.stack([t.mean for t in self._tracks]), np.stack([t.cov for t in self._tracks])
+            )
+            for track, m, c in zip(self._tracks, mean, cov, strict=True):
+                track.mean, track.cov = m, c
+                track.age += 1
+        predicted = _track_boxes(self._tracks)
+        iou = iou_matrix(predicted, boxes[keep])
+        matches, _, new_rows = assign(np.where(iou >= config.iou_threshold, 1.0 - iou, INFEASIBLE))
+        matched = {a: keep[b] for a, b in matches}
+        if matched:
+            order = sorted(matched)
+            mean, cov = self._kalman.update(
+                np.stack([self._tracks[a].mean for a in order]),
+                np.stack([self._tracks[a].cov for a in order]),
+                xyxy_to_cxcywh(boxes[[matched[a] for a in order]]),
+            )
+            for a, m, c in zip(order, mean, cov, strict=True):
+                track, row = self._tracks[a], matched[a]
+                track.mean, track.cov = m, c
+                track.hits += 1
+                track.hit_streak += 1
+                track.frames_since_seen = 0
+                track.score = float(detections["score"][row])
+                track.visible_fraction = float(detections["visible_fraction"][row])
+                track.detection_index = int(row)
+        for a, track in enumerate(self._tracks):
+            if a not in matched:
+                track.frames_since_seen += 1
+                track.hit_streak = 0
+                track.detection_index = -1
+        for row in keep[new_rows]:
+            mean, cov = self._kalman.initiate(xyxy_to_cxcywh(boxes[row]))
+            self._tracks.append(
+                _SortTrack(
+                    self._next_id,
+                    mean[0],
+                    cov[0],
+                    score=float(detections["score"][row]),
+                    visible_fraction=float(detections["visible_fraction"][row]),
+                    detection_index=int(row),
+                )
+            )
+            self._next_id += 1
+        self._tracks = [t for t in self._tracks if t.frames_since_seen <= config.max_age]
+        table = np.zeros(len(self._tracks), dtype=TRACK_DTYPE)
+        if self._tracks:
+            box_out = _track_boxes(self._tracks)
+            for k, name in enumerate(("x_min", "y_min", "x_max", "y_max")):
+                table[name] = box_out[:, k]
+            table["track_id"] = [t.track_id for t in self._tracks]
+            table["score"] = [t.score for t in self._tracks]
+            table["visible_fraction"] = [t.visible_fraction for t in self._tracks]
+            reported = [
+                t.frames_since_seen == 0
+                and (t.hit_streak >= config.min_hits or self.frame_count <= config.min_hits)
+                for t in self._tracks
+            ]
+            table["state"] = [
+                TRACK_LOST if t.frames_since_seen else TRACK_CONFIRMED if r else TRACK_TENTATIVE
+                for t, r in zip(self._tracks, reported, strict=True)
+            ]
+            table["age"] = [t.age for t in self._tracks]
+            table["frames_since_seen"] = [t.frames_since_seen for t in self._tracks]
+            table["detection_index"] = [t.detection_index for t in self._tracks]
+        labels_out = None if labels is None else relabel(labels, detections["index"], self._tracks)
+        return TrackerOutput(table, labels_out)
