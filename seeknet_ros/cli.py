@@ -17,6 +17,9 @@ from seeknet_core.errors import UserError
 # name -> (module, one-line help). Modules provide add_arguments(parser) and run(args) -> int.
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("sim_bridge.cli", "run the simulator headless and write pictures of an episode"),
+    "launch": ("seeknet_ros.launch", "start the nodes of a YAML launch file as processes"),
+    "record": ("seeknet_ros.record", "record topics into a rosbag2 bag (MCAP, metadata v9)"),
+    "bag": ("seeknet_ros.bag", "inspect (info) or recover (repair) a bag"),
 }
 
 

@@ -1,0 +1,88 @@
+"""The recorder node in-process: QoS matching, discovery of late topics, every message kept."""
+
+from __future__ import annotations
+
+import numpy as np
+from mcap_ros2.reader import read_ros2_messages
+from rclpy.node import Node
+from rclpy.qos import (
+    DurabilityPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+from sensor_msgs.msg import Image
+from std_msgs.msg import String
+
+from seeknet_ros import bag as bagmod
+from seeknet_ros.record import RecordConfig, Recorder, subscription_qos
+
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def test_subscription_qos_follows_the_publishers():
+    reliable = QoSProfile(depth=10)
+    best_effort = qos_profile_sensor_data
+    assert subscription_qos([reliable], 5).reliability == ReliabilityPolicy.RELIABLE
+    assert subscription_qos([reliable, best_effort], 5).reliability == (
+        ReliabilityPolicy.BEST_EFFORT
+    )
+    assert subscription_qos([LATCHED], 5).durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert subscription_qos([LATCHED, reliable], 5).durability == DurabilityPolicy.VOLATILE
+
+
+def test_records_best_effort_images_latched_strings_and_late_topics(
+    tmp_path, ros_context, executor, spin
+):
+    talker = Node("bag_test_talker", namespace="robot_0", context=ros_context)
+    image_pub = talker.create_publisher(Image, "camera/image_raw", qos_profile_sensor_data)
+    latched_pub = talker.create_publisher(String, "mission", LATCHED)
+    latched_pub.publish(String(data="latched before the recorder started"))
+    out = tmp_path / "rec"
+    config = RecordConfig(
+        output=str(out),
+        topics=("camera/image_raw", "mission", "late"),
+        discovery_period=0.1,
+    )
+    recorder = Recorder(config, namespace="robot_0", context=ros_context)
+    executor.add_node(talker)
+    executor.add_node(recorder)
+    assert spin(executor, lambda: len(recorder.subscriptions_by_topic) == 2, timeout=10.0)
+    late_pub = talker.create_publisher(String, "late", 10)
+    assert spin(executor, lambda: "/robot_0/late" in recorder.subscriptions_by_topic, 10.0)
+    # Let the new subscriptions match before publishing; then count what arrives.
+    assert spin(
+        executor,
+        lambda: image_pub.get_subscription_count() >= 1 and late_pub.get_subscription_count() >= 1,
+        10.0,
+    )
+    frame = np.arange(4 * 6 * 3, dtype=np.uint8).reshape(4, 6, 3)
+    for i in range(20):
+        msg = Image(height=4, width=6, encoding="rgb8", step=18, data=frame.tobytes())
+        msg.header.stamp.sec = i
+        image_pub.publish(msg)
+        late_pub.publish(String(data=f"late {i}"))
+        spin(executor, lambda: False, timeout=0.01)
+    counts = recorder.bag.counts
+    assert spin(
+        executor,
+        lambda: counts["/robot_0/late"] == 20 and counts["/robot_0/camera/image_raw"] >= 15,
+        10.0,
+    )
+    executor.remove_node(recorder)
+    summary = recorder.close()
+    recorder.destroy_node()
+    assert str(out) in summary
+    with bagmod.Bag(out) as bag:
+        topics = bag.topics
+        assert not topics["/robot_0/camera/image_raw"].reliable  # best-effort publisher kept
+        assert topics["/robot_0/mission"].transient_local
+        late = [bag.deserialize(m).data for m in bag.messages(["/robot_0/late"])]
+    assert late == [f"late {i}" for i in range(20)]
+    mission = list(read_ros2_messages(str(out / "rec_0.mcap"), topics=["/robot_0/mission"]))
+    assert [m.ros_msg.data for m in mission] == ["latched before the recorder started"]
+    images = list(
+        read_ros2_messages(str(out / "rec_0.mcap"), topics=["/robot_0/camera/image_raw"])
+    )
+    assert len(images) == counts["/robot_0/camera/image_raw"]
+    assert bytes(images[0].ros_msg.data) == frame.tobytes()
