@@ -122,3 +122,42 @@ class Robot:
     max_linear_accel: float | None = None  # m/s^2; None = unlimited
     max_angular_accel: float | None = None  # rad/s^2; None = unlimited
     color: RGB = (230, 230, 235)
+
+
+CollisionKind = Literal["wall", "obstacle", "person", "robot"]
+
+
+@dataclass(frozen=True)
+class CollisionEvent:
+    """A robot touching something during a step.
+
+    ``other_id`` indexes ``World.walls`` / ``World.obstacles`` for walls and obstacles, and is
+    the ``Person.id`` / ``Robot.id`` for people and robots. ``position`` is the robot's (x, y)
+    in metres where the contact was detected (the pose it tried to move to); ``time`` the sim
+    time in seconds at the end of the step.
+    """
+
+    robot_id: int
+    kind: CollisionKind
+    other_id: int
+    position: tuple[float, float]
+    time: float
+
+
+@dataclass
+class WorldSpec:
+    """Everything needed to build a World: what ``scenarios.build_scenario`` and world files make.
+
+    ``bounds`` (x_min, y_min, x_max, y_max) in metres frames the top-down pictures. ``family``
+    is the scenario family (0 for hand-written or loaded worlds) and ``seed`` the seed it was
+    drawn with.
+    """
+
+    name: str
+    walls: list[Wall]
+    obstacles: list[Obstacle]
+    people: list[Person]
+    robots: list[Robot]
+    bounds: tuple[float, float, float, float]
+    family: int = 0
+    seed: int | None = None

@@ -1,0 +1,421 @@
+"""The simulated world: unicycle robots among walls, obstacles and people.
+
+``World.step`` advances people (social force, ``crowd.py``) and robots (unicycle kinematics),
+then checks every robot against the same segments and circles its LiDAR sees and reports
+contacts as ``CollisionEvent`` records. Static geometry is flattened into arrays once per reset;
+dynamic state lives in the ``Person`` and ``Robot`` records, which the camera renderer, the
+ground truth and the pictures read.
+
+Bad commands are rejected, not dropped: ``step`` raises ``CommandError`` (a ``ValueError`` and a
+``UserError``) for a NaN or infinite velocity, a wrong array shape or a robot index that does
+not exist, and the world is left unchanged.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from seeknet_core.errors import UserError
+from sim_bridge import lidar
+from sim_bridge.config import SimConfig
+from sim_bridge.crowd import social_force_step
+from sim_bridge.entities import (
+    CollisionEvent,
+    Obstacle,
+    Person,
+    Robot,
+    Wall,
+    WorldSpec,
+)
+from sim_bridge.geometry import KIND_WALL, StaticGeometry, point_segment_vectors
+
+# One gait cycle (two steps) per ~1.4 m: typical adult step length ~0.7 m.
+_STRIDE_LENGTH = 1.4
+
+
+class CommandError(UserError, ValueError):
+    """A velocity command that cannot be applied (NaN/inf, wrong shape, unknown robot)."""
+
+
+class World:
+    """A world of walls, obstacles, people and robots, stepped in fixed or given time steps.
+
+    Attributes:
+        walls: list of ``Wall``.
+        obstacles: list of ``Obstacle``.
+        people: list of ``Person`` (positions and velocities are updated in place each step).
+        robots: list of ``Robot``; ``World.step`` takes one (v, w) row per robot, in this order.
+        time: simulated seconds since the last reset.
+        config: the ``SimConfig``.
+        rng: the ``numpy.random.Generator`` for sensor noise, reseeded by ``reset(seed)``.
+        spec: the ``WorldSpec`` of the current episode (name, bounds, family, seed).
+        static: the ``StaticGeometry`` arrays of walls and obstacles.
+    """
+
+    def __init__(
+        self,
+        make_spec: Callable[[int], WorldSpec],
+        config: SimConfig | None = None,
+        seed: int | None = None,
+    ) -> None:
+        """Build a world whose episodes come from ``make_spec(seed)``; see ``from_spec``."""
+        self.config = config if config is not None else SimConfig()
+        self._make_spec = make_spec
+        self.rng = np.random.default_rng(seed)
+        self.reset(seed)
+
+    @classmethod
+    def from_spec(
+        cls, spec: WorldSpec, config: SimConfig | None = None, seed: int | None = None
+    ) -> World:
+        """A world that restarts from (a deep copy of) ``spec`` on every reset."""
+        return cls(lambda _seed: copy.deepcopy(spec), config, seed)
+
+    @classmethod
+    def from_scenario(
+        cls,
+        family: int,
+        seed: int = 0,
+        config: SimConfig | None = None,
+        n_robots: int = 1,
+    ) -> World:
+        """A world of scenario ``family`` (1..6); each ``reset(seed)`` draws a new layout."""
+        from sim_bridge.scenarios import build_scenario
+
+        return cls(lambda s: build_scenario(family, s, n_robots=n_robots), config, seed)
+
+    # ------------------------------------------------------------------ episode state
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start a new episode.
+
+        Args:
+            seed: seeds ``rng`` and, for scenario worlds, the layout. ``None`` draws the next
+                seed from the current ``rng`` (deterministic after a seeded reset).
+        """
+        if seed is None:
+            seed = int(self.rng.integers(2**31))
+        self.rng = np.random.default_rng(seed)
+        spec = self._make_spec(seed)
+        self.spec = spec
+        self.walls: list[Wall] = spec.walls
+        self.obstacles: list[Obstacle] = spec.obstacles
+        self.people: list[Person] = spec.people
+        self.robots: list[Robot] = spec.robots
+        self.time = 0.0
+        self.step_count = 0
+        self._validate_spec()
+        for person in self.people:
+            person.position = np.asarray(person.position, dtype=float).copy()
+            person.velocity = np.asarray(person.velocity, dtype=float).copy()
+            person.waypoints = np.asarray(person.waypoints, dtype=float).reshape(-1, 2)
+        for robot in self.robots:
+            robot.pose = np.asarray(robot.pose, dtype=float).copy()
+            robot.velocity = np.asarray(robot.velocity, dtype=float).copy()
+        self.static = StaticGeometry.build(self.walls, self.obstacles)
+        self._cache_arrays()
+        self._scan_cache: tuple[int, np.ndarray] | None = None
+
+    def _validate_spec(self) -> None:
+        ids = [p.id for p in self.people]
+        if len(set(ids)) != len(ids):
+            raise UserError(f"person ids must be unique, got {ids}")
+        robot_ids = [r.id for r in self.robots]
+        if len(set(robot_ids)) != len(robot_ids):
+            raise UserError(f"robot ids must be unique, got {robot_ids}")
+        for person in self.people:
+            if person.behaviour == "walking" and len(person.waypoints) == 0:
+                raise UserError(f"person {person.id}: a walking person needs waypoints")
+
+    def _cache_arrays(self) -> None:
+        """Per-episode constant arrays (limits, radii, who walks) so step() stays vectorised."""
+        robots, people = self.robots, self.people
+        self._v_limits = np.array([r.v_limits for r in robots], dtype=float).reshape(-1, 2)
+        self._w_limits = np.array([r.w_limits for r in robots], dtype=float).reshape(-1, 2)
+        self._lin_accel = np.array(
+            [np.inf if r.max_linear_accel is None else r.max_linear_accel for r in robots]
+        )
+        self._ang_accel = np.array(
+            [np.inf if r.max_angular_accel is None else r.max_angular_accel for r in robots]
+        )
+        self._robot_radii = np.array([r.radius for r in robots], dtype=float)
+        self._person_radii = np.array([p.radius for p in people], dtype=float)
+        self._walking = np.array([p.behaviour == "walking" for p in people], dtype=bool)
+        self._walkers = [p for p in people if p.behaviour == "walking"]
+        self._pref_speed = np.array([p.preferred_speed for p in people], dtype=float)
+        self._targets = np.array(
+            [
+                p.waypoints[p.next_waypoint % len(p.waypoints)] if len(p.waypoints) else p.position
+                for p in people
+            ],
+            dtype=float,
+        ).reshape(-1, 2)
+        n_static = len(self.static.circle_radius)
+        n_people, n_robots = len(people), len(robots)
+        # LiDAR circles: round obstacles, then people, then robots; a robot ignores its own disc.
+        self._exclude = np.zeros((n_robots, n_static + n_people + n_robots), dtype=bool)
+        self._exclude[np.arange(n_robots), n_static + n_people + np.arange(n_robots)] = True
+
+    # ------------------------------------------------------------------ dynamics
+
+    def step(self, actions: Any, dt: float | None = None) -> list[CollisionEvent]:
+        """Advance the world by ``dt`` seconds.
+
+        Args:
+            actions: (N, 2) commanded (v m/s, w rad/s), one row per robot in ``robots`` order.
+                Values are clamped to each robot's limits and acceleration limits.
+            dt: step in seconds (default ``config.dt``).
+
+        Returns:
+            The contacts of this step, one event per (robot, thing touched) pair.
+
+        Raises:
+            CommandError: for a wrong shape or a non-finite value; nothing is changed.
+        """
+        dt = self.config.dt if dt is None else float(dt)
+        if not dt > 0.0:
+            raise CommandError(f"dt must be > 0 seconds, got {dt}")
+        commands = self._check_actions(actions)
+
+        # Robots: clamp to limits, then to the acceleration limits, then integrate exactly.
+        poses = np.array([r.pose for r in self.robots], dtype=float).reshape(-1, 3)
+        previous = np.array([r.velocity for r in self.robots], dtype=float).reshape(-1, 2)
+        v = np.clip(commands[:, 0], self._v_limits[:, 0], self._v_limits[:, 1])
+        w = np.clip(commands[:, 1], self._w_limits[:, 0], self._w_limits[:, 1])
+        v = np.clip(
+            v, previous[:, 0] - self._lin_accel * dt, previous[:, 0] + self._lin_accel * dt
+        )
+        w = np.clip(
+            w, previous[:, 1] - self._ang_accel * dt, previous[:, 1] + self._ang_accel * dt
+        )
+        new_poses = unicycle_step(poses, v, w, dt)
+
+        # People react to the robots' current positions.
+        self._step_people(poses, previous[:, 0], dt)
+
+        events, revert = self._collisions(poses[:, :2], new_poses[:, :2])
+        if self.config.stop_on_collision and revert.any():
+            new_poses[revert] = poses[revert]
+            v[revert] = 0.0
+            w[revert] = 0.0
+        for i, robot in enumerate(self.robots):
+            robot.pose = new_poses[i].copy()
+            robot.velocity = np.array([v[i], w[i]])
+        self.time += dt
+        self.step_count += 1
+        return [
+            CollisionEvent(robot_id, kind, other, position, self.time)
+            for robot_id, kind, other, position in events
+        ]
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        n = len(self.robots)
+        try:
+            commands = np.asarray(actions, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise CommandError(f"actions must be a numeric (N, 2) array: {exc}") from exc
+        if commands.shape == (2,) and n == 1:
+            commands = commands[None, :]
+        if commands.ndim != 2 or commands.shape[1] != 2:
+            raise CommandError(f"actions must have shape ({n}, 2) [v, w], got {commands.shape}")
+        if commands.shape[0] != n:
+            raise CommandError(
+                f"actions has {commands.shape[0]} rows but the world has {n} robot(s); "
+                f"row i commands robots[i] (ids {[r.id for r in self.robots]})"
+            )
+        bad = ~np.isfinite(commands)
+        if bad.any():
+            row, col = np.argwhere(bad)[0]
+            raise CommandError(
+                f"robot {self.robots[row].id}: command {'vw'[col]} is {commands[row, col]}; "
+                "velocities must be finite numbers"
+            )
+        return commands
+
+    def _step_people(self, robot_poses: np.ndarray, robot_speeds: np.ndarray, dt: float) -> None:
+        if not self._walkers:
+            return
+        people = self.people
+        positions = np.array([p.position for p in people], dtype=float)
+        velocities = np.array([p.velocity for p in people], dtype=float)
+        static = self.static
+        new_pos, new_vel = social_force_step(
+            positions,
+            velocities,
+            self._targets,
+            self._pref_speed,
+            self._walking,
+            self._person_radii,
+            robot_poses[:, :2],
+            robot_speeds[:, None]
+            * np.stack([np.cos(robot_poses[:, 2]), np.sin(robot_poses[:, 2])], 1),
+            self._robot_radii,
+            static.seg_start,
+            static.seg_end,
+            static.circle_center,
+            static.circle_radius,
+            self.config.crowd,
+            dt,
+        )
+        speeds = np.hypot(new_vel[:, 0], new_vel[:, 1])
+        reached = np.hypot(*(new_pos - self._targets).T) < self.config.crowd.waypoint_tolerance
+        for i, person in enumerate(people):
+            if not self._walking[i]:
+                continue
+            person.position = new_pos[i]
+            person.velocity = new_vel[i]
+            if speeds[i] > 0.05:
+                person.heading = float(np.arctan2(new_vel[i, 1], new_vel[i, 0]))
+            person.walk_phase = float(
+                (person.walk_phase + 2.0 * np.pi * speeds[i] * dt / _STRIDE_LENGTH) % (2.0 * np.pi)
+            )
+            if reached[i]:
+                person.next_waypoint = (person.next_waypoint + 1) % len(person.waypoints)
+                self._targets[i] = person.waypoints[person.next_waypoint]
+
+    def _collisions(
+        self, old_xy: np.ndarray, new_xy: np.ndarray
+    ) -> tuple[list[tuple[int, str, int, tuple[float, float]]], np.ndarray]:
+        """Contacts at the new robot positions, and which robots must stay put.
+
+        A robot is stopped when its new position is in contact and deeper in contact than
+        before (so a robot a walker bumped into can still drive away).
+        """
+        n = len(self.robots)
+        if n == 0:
+            return [], np.zeros(0, dtype=bool)
+        both = np.concatenate([old_xy, new_xy])  # (2N, 2)
+        radii = np.concatenate([self._robot_radii, self._robot_radii])
+        static = self.static
+        people_xy = np.array([p.position for p in self.people], dtype=float).reshape(-1, 2)
+        # Signed clearances (metres, negative = overlap) of each robot to each thing.
+        clear_seg = np.empty((2 * n, 0))
+        if len(static.seg_start):
+            clear_seg = point_segment_vectors(both, static.seg_start, static.seg_end)[1]
+            clear_seg = clear_seg - radii[:, None]
+        clear_circ = (
+            np.hypot(*(both[:, None, :] - static.circle_center[None]).transpose(2, 0, 1))
+            - static.circle_radius[None, :]
+            - radii[:, None]
+        )
+        clear_people = (
+            np.hypot(*(both[:, None, :] - people_xy[None]).transpose(2, 0, 1))
+            - self._person_radii[None, :]
+            - radii[:, None]
+        )
+        clear_robots = (
+            np.hypot(*(both[:, None, :] - new_xy[None]).transpose(2, 0, 1))
+            - self._robot_radii[None, :]
+            - radii[:, None]
+        )
+        clear_robots[np.arange(2 * n), np.tile(np.arange(n), 2)] = np.inf
+        parts = [clear_seg, clear_circ, clear_people, clear_robots]
+        worst = np.min([p.min(axis=1) if p.shape[1] else np.full(2 * n, np.inf) for p in parts], 0)
+        old_worst, new_worst = worst[:n], worst[n:]
+        revert = (new_worst < 0.0) & (new_worst < old_worst)
+        events: list[tuple[int, str, int, tuple[float, float]]] = []
+        if not (new_worst < 0.0).any():
+            return events, revert
+        for i in np.flatnonzero(new_worst < 0.0):
+            robot = self.robots[i]
+            position = (float(new_xy[i, 0]), float(new_xy[i, 1]))
+            row = n + i
+            for k in np.flatnonzero(clear_seg[row] < 0.0) if clear_seg.shape[1] else []:
+                kind = "wall" if static.segment_kind[k] == KIND_WALL else "obstacle"
+                event = (robot.id, kind, int(static.segment_owner[k]), position)
+                if event not in events:  # an obstacle has 4 edges; report it once
+                    events.append(event)
+            for k in np.flatnonzero(clear_circ[row] < 0.0):
+                events.append((robot.id, "obstacle", int(static.circle_owner[k]), position))
+            for k in np.flatnonzero(clear_people[row] < 0.0):
+                events.append((robot.id, "person", self.people[k].id, position))
+            for k in np.flatnonzero(clear_robots[row] < 0.0):
+                events.append((robot.id, "robot", self.robots[k].id, position))
+        return events, revert
+
+    # ------------------------------------------------------------------ sensors
+
+    def scan_all(self) -> np.ndarray:
+        """(R, beams) float32 LiDAR ranges of every robot for the current state.
+
+        Computed once per step (noise drawn once) and cached; ``scan(i)`` returns row ``i``.
+        """
+        if self._scan_cache is not None and self._scan_cache[0] == self.step_count:
+            return self._scan_cache[1]
+        cfg = self.config.lidar
+        if not self.robots:
+            return np.zeros((0, cfg.beams), dtype=np.float32)
+        poses = np.array([r.pose for r in self.robots], dtype=float)
+        static = self.static
+        people_xy = np.array([p.position for p in self.people], dtype=float).reshape(-1, 2)
+        centers = np.concatenate([static.circle_center, people_xy, poses[:, :2]])
+        radii = np.concatenate([static.circle_radius, self._person_radii, self._robot_radii])
+        ranges = lidar.cast(
+            poses[:, :2],
+            poses[:, 2],
+            cfg,
+            static.seg_start,
+            static.seg_end,
+            centers,
+            radii,
+            self._exclude,
+        )
+        scans = lidar.corrupt(ranges, cfg, self.rng)
+        self._scan_cache = (self.step_count, scans)
+        return scans
+
+    def scan(self, robot_index: int) -> np.ndarray:
+        """(beams,) float32 ranges of robot ``robot_index`` (see ``sim_bridge.lidar``)."""
+        self._check_index(robot_index)
+        return self.scan_all()[robot_index].copy()
+
+    def camera(self, robot_index: int) -> Any:
+        """Robot ``robot_index``'s camera frame: ``sim_bridge.camera.render`` of this world."""
+        self._check_index(robot_index)
+        from sim_bridge import camera  # the renderer is heavy and optional for LiDAR-only use
+
+        return camera.render(self, robot_index, self.config.camera, self.rng)
+
+    def _check_index(self, robot_index: int) -> None:
+        if not 0 <= robot_index < len(self.robots):
+            raise CommandError(
+                f"robot index {robot_index} out of range: "
+                f"the world has {len(self.robots)} robot(s)"
+            )
+
+    def robot_index(self, robot_id: int) -> int:
+        """Position in ``robots`` of the robot with id ``robot_id``."""
+        for index, robot in enumerate(self.robots):
+            if robot.id == robot_id:
+                return index
+        raise CommandError(f"unknown robot id {robot_id}; known ids {[r.id for r in self.robots]}")
+
+
+def unicycle_step(poses: np.ndarray, v: np.ndarray, w: np.ndarray, dt: float) -> np.ndarray:
+    """Exact unicycle integration over ``dt`` with constant (v, w).
+
+    Args:
+        poses: (N, 3) x, y (metres), theta (radians).
+        v: (N,) linear velocities, m/s.
+        w: (N,) angular velocities, rad/s.
+        dt: seconds.
+
+    Returns:
+        (N, 3) poses after the step, theta wrapped to (-pi, pi].
+    """
+    theta = poses[:, 2]
+    new_theta = theta + w * dt
+    straight = np.abs(w) < 1e-9
+    safe_w = np.where(straight, 1.0, w)
+    dx = np.where(
+        straight, v * dt * np.cos(theta), v / safe_w * (np.sin(new_theta) - np.sin(theta))
+    )
+    dy = np.where(
+        straight, v * dt * np.sin(theta), -v / safe_w * (np.cos(new_theta) - np.cos(theta))
+    )
+    wrapped = np.arctan2(np.sin(new_theta), np.cos(new_theta))
+    return np.stack([poses[:, 0] + dx, poses[:, 1] + dy, wrapped], axis=1)
