@@ -11,6 +11,7 @@ import csv
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -51,8 +52,8 @@ def column_title(column: str) -> str:
 
 
 def aggregate(
-    episodes: Iterable[Mapping[str, object]], columns: Sequence[str], confidence: float = 0.95
-) -> list[dict[str, object]]:
+    episodes: Iterable[Mapping[str, Any]], columns: Sequence[str], confidence: float = 0.95
+) -> list[dict[str, Any]]:
     """One row per (training, testing) pair: episode count and each column's mean and CI.
 
     Args:
@@ -65,18 +66,18 @@ def aggregate(
         Rows in first-seen pair order, with ``<column>``, ``<column>_lo``, ``<column>_hi`` in
         percent and ``episodes`` (the number of episodes of the pair).
     """
-    groups: dict[tuple[str, str], list[Mapping[str, object]]] = {}
+    groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
     for episode in episodes:
         groups.setdefault((str(episode["training"]), str(episode["testing"])), []).append(episode)
     rows = []
     for (training, testing), members in groups.items():
-        row: dict[str, object] = {
+        row: dict[str, Any] = {
             "training": training,
             "testing": testing,
             "episodes": len(members),
         }
         for column in columns:
-            values = np.array([float(m.get(column, math.nan)) for m in members]) * 100.0  # type: ignore[arg-type]
+            values = np.array([float(m.get(column, math.nan)) for m in members]) * 100.0
             estimate = mean_ci(values, confidence)
             row[column], row[f"{column}_lo"], row[f"{column}_hi"] = (
                 estimate.mean,
@@ -87,7 +88,7 @@ def aggregate(
     return rows
 
 
-def write_csv(path: Path, rows: Sequence[Mapping[str, object]], columns: Sequence[str]) -> None:
+def write_csv(path: Path, rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> None:
     """Write rows with ``training, testing, episodes`` then each column and its CI bounds."""
     fields = ["training", "testing", "episodes"]
     for column in columns:
@@ -106,12 +107,12 @@ def _csv_value(value: object) -> object:
     return value
 
 
-def read_csv(path: Path) -> list[dict[str, object]]:
+def read_csv(path: Path) -> list[dict[str, Any]]:
     """Rows written by :func:`write_csv`, numbers as floats (NaN for empty cells)."""
     rows = []
     with path.open(newline="") as handle:
         for raw in csv.DictReader(handle):
-            row: dict[str, object] = {}
+            row: dict[str, Any] = {}
             for key, value in raw.items():
                 if key in ("training", "testing"):
                     row[key] = value
@@ -132,7 +133,7 @@ def format_estimate(mean: float, lo: float, hi: float) -> str:
     return f"{mean:.1f} ± {Estimate(mean, lo, hi, 0).half_width:.1f}"
 
 
-def markdown_table(rows: Sequence[Mapping[str, object]], columns: Sequence[str]) -> str:
+def markdown_table(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> str:
     """Our rows as a markdown table: training, testing, n, then 'mean ± CI half width' cells."""
     header = ["Training", "Testing", "n", *(column_title(c) for c in columns)]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -141,9 +142,9 @@ def markdown_table(rows: Sequence[Mapping[str, object]], columns: Sequence[str])
         for column in columns:
             cells.append(
                 format_estimate(
-                    float(row[column]),  # type: ignore[arg-type]
-                    float(row[f"{column}_lo"]),  # type: ignore[arg-type]
-                    float(row[f"{column}_hi"]),  # type: ignore[arg-type]
+                    float(row[column]),
+                    float(row[f"{column}_lo"]),
+                    float(row[f"{column}_hi"]),
                 )
             )
         lines.append("| " + " | ".join(cells) + " |")

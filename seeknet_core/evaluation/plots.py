@@ -1,0 +1,76 @@
+"""Figures of the evaluation: curves over time with CI bands, the scenario gallery, trajectories.
+
+Matplotlib ``Figure`` objects (no pyplot, no GUI backend, no global state); every function
+writes one PNG and returns its path. Curves come as rows ``{label, time, mean, lo, hi}``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+
+def plot_curves(
+    path: Path,
+    curves: Sequence[Mapping[str, Any]],
+    title: str,
+    ylabel: str,
+    xlabel: str = "time since the first frame (s)",
+    marks: Sequence[float] = (),
+) -> Path:
+    """One line per ``label`` with its confidence band; vertical dotted lines at ``marks``.
+
+    Args:
+        path: PNG to write.
+        curves: rows with keys ``label``, ``time`` (s), ``mean``, ``lo``, ``hi``.
+        title: figure title.
+        ylabel: y axis label.
+        xlabel: x axis label.
+        marks: x positions to mark (the table's horizons).
+    """
+    by_label: dict[str, list[Mapping[str, Any]]] = {}
+    for row in curves:
+        by_label.setdefault(str(row["label"]), []).append(row)
+    figure = Figure(figsize=(7.0, 4.2), dpi=110)
+    axes = figure.subplots()
+    for label, rows in by_label.items():
+        rows = sorted(rows, key=lambda r: float(r["time"]))
+        time = np.array([float(r["time"]) for r in rows])
+        mean = np.array([float(r["mean"]) for r in rows])
+        lo = np.array([float(r["lo"]) for r in rows])
+        hi = np.array([float(r["hi"]) for r in rows])
+        (line,) = axes.plot(time, mean, label=label, linewidth=1.6)
+        band = np.isfinite(lo) & np.isfinite(hi)
+        axes.fill_between(time[band], lo[band], hi[band], color=line.get_color(), alpha=0.18)
+    for mark in marks:
+        axes.axvline(mark, color="0.6", linestyle=":", linewidth=0.8)
+    axes.set_title(title)
+    axes.set_xlabel(xlabel)
+    axes.set_ylabel(ylabel)
+    axes.grid(alpha=0.3)
+    axes.legend(fontsize=7, loc="best")
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path)
+    return path
+
+
+def plot_gallery(path: Path, images: Sequence[tuple[str, np.ndarray]], columns: int = 3) -> Path:
+    """A grid of titled RGB images (e.g. one top-down picture per scenario family)."""
+    rows = int(np.ceil(len(images) / columns))
+    figure = Figure(figsize=(3.6 * columns, 3.4 * rows), dpi=100)
+    axes = figure.subplots(rows, columns)
+    for index, axis in enumerate(np.atleast_1d(axes).ravel()):
+        axis.axis("off")
+        if index < len(images):
+            title, image = images[index]
+            axis.imshow(image)
+            axis.set_title(title, fontsize=9)
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path)
+    return path

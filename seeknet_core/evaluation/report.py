@@ -1,0 +1,215 @@
+"""``docs/results.md`` generated from a results folder (``seeknet eval --report``), never typed.
+
+Reads what ``seeknet eval`` and ``seeknet screening`` wrote (``run.json``, ``table1.csv``,
+``table2.csv``, ``screening.csv``, the PNGs) and writes the markdown page: how the numbers were
+made, the metric definitions, our tables with 95% CIs next to the paper's, and where and why
+ours differ. Numbers in the prose are computed from the files here, not written by hand.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from seeknet_core.errors import UserError
+from seeknet_core.evaluation import paper
+from seeknet_core.evaluation.tables import (
+    markdown_table,
+    paper_markdown_table,
+    read_csv,
+)
+
+METRIC_DEFINITIONS = """\
+All metrics are computed per episode and then averaged over episodes; the ± is the half width
+of the 95% Student-t confidence interval over episodes (`seeknet_core/evaluation/stats.py`).
+The paper names its metrics but does not define them beyond a sentence ("classification
+accuracy (Acc_cls), and segmentation accuracy as mean Intersection-over-Union (IoU) on the first
+frame of detection ... tracking accuracy (Acc_tr) ... change in classification accuracy
+(Δacc^h)"), so these are our definitions from those words:
+
+- **First frame of detection**: the first camera frame of the episode, before the robot has
+  moved (t = 0).
+- **Acc_cls**: person classification accuracy on that frame, as computed by the perception
+  package's metric (`seeknet_core/perception`): each ground-truth person with any visible pixel
+  is correctly classified when a detection above the score threshold matches them; see
+  `docs/perception.md` for the matching rule.
+- **mIoU**: mean amodal-mask IoU of the people on that frame, as the perception package
+  defines it (`docs/perception.md`).
+- **Acc_tr**: the tracking accuracy of the whole episode, the tracking package's Acc_tr
+  (`seeknet_core/tracking/metrics.py`, `docs/tracking.md`), with ground-truth ids of the
+  simulator.
+- **Accuracy after h of movement** (the paper's Δacc^h columns, 80/160/320 ms, and our extra
+  1/3/5 s): the classification accuracy, with the same rule as Acc_cls, of the people seen on
+  the first frame (the recognition targets), measured on the frame taken h after the robot
+  started moving along the testing path. A target that left the view counts as missed.
+  The paper's column title says "change in", but its numbers are accuracies (87-90 %), so we
+  report the accuracy and keep the change (accuracy minus Acc_cls) in `episodes.csv`.
+- **Acc_C19** (Table II): the fraction of the people of the scene whose screening outcome
+  (positive if a cough or flush marker is decided present) is right at the end of the episode;
+  a person whose cough or flush was never observed by any screener counts as wrong. See
+  `seeknet_core/screening/fusion.py` and `docs/screening.md`.
+"""
+
+WHY_DIFFERENT = """\
+Why our numbers differ from the paper's:
+
+- **Not their simulator, not their data.** The paper trains perception on OCHuman and JTA
+  and runs the policy in Stage; we train and test on our own 2.5D renderer
+  (`sim_bridge/camera.py`) with its scenario families 1-4 for training and 5-6 held out. The
+  scenes, the people, their occlusions and the image statistics are different, so absolute
+  accuracies are not comparable; only the ordering of methods within one table is.
+- **Definitions.** The paper does not define its metrics, matching thresholds or episode
+  counts; ours are written above. Its Δacc^h numbers are at 80/160/320 ms; at the speeds of
+  the action space (v ≤ 1 m/s) the robot moves at most 8/16/32 cm in that time, so within our
+  confidence intervals these columns barely differ from the first frame; we add 1/3/5 s.
+- **Confidence intervals.** The paper reports single numbers without intervals; where our
+  intervals overlap, our data do not order the methods.
+- **Budget.** Everything here was trained and run on 2 shared CPU cores in one afternoon;
+  the run's episode count and wall time are stated above. The paper trained on two GPUs.
+"""
+
+
+def _load_run(results: Path) -> dict:
+    path = results / "run.json"
+    if not path.is_file():
+        raise UserError(f"{path}: no such file; run `seeknet eval` first (it writes run.json)")
+    return json.loads(path.read_text())
+
+
+def _range(rows: Sequence[Mapping[str, Any]], column: str) -> tuple[float, float]:
+    values = [float(r[column]) for r in rows if not math.isnan(float(r[column]))]
+    return (min(values), max(values)) if values else (math.nan, math.nan)
+
+
+def _paper_range(table: Mapping[tuple[str, str], Mapping[str, float | None]], column: str):
+    values = [v[column] for v in table.values() if v.get(column) is not None]
+    return (min(values), max(values)) if values else (math.nan, math.nan)
+
+
+def _comparison_lines(
+    rows: Sequence[Mapping[str, Any]],
+    table: Mapping[tuple[str, str], Mapping[str, float | None]],
+    columns: Sequence[str],
+) -> list[str]:
+    lines = []
+    for column in columns:
+        ours = _range(rows, column)
+        theirs = _paper_range(table, column)
+        if math.isnan(ours[0]) or math.isnan(theirs[0]):
+            continue
+        lines.append(
+            f"- {column}: ours {ours[0]:.1f}-{ours[1]:.1f} across rows, the paper's "
+            f"{theirs[0]:.1f}-{theirs[1]:.1f}."
+        )
+    return lines
+
+
+def _best_line(rows: Sequence[Mapping[str, Any]], column: str) -> str | None:
+    valid = [r for r in rows if not math.isnan(float(r[column]))]
+    if len(valid) < 2:
+        return None
+    best = max(valid, key=lambda r: float(r[column]))
+    overlapping = [
+        f"{r['training']}/{r['testing']}"
+        for r in valid
+        if r is not best and float(r[f"{column}_hi"]) >= float(best[f"{column}_lo"])
+    ]
+    text = f"- Highest {column}: {best['training']}/{best['testing']} ({float(best[column]):.1f})"
+    if overlapping:
+        text += "; its interval overlaps " + ", ".join(overlapping)
+    return text + "."
+
+
+def _figure(results: Path, docs_dir: Path, name: str, caption: str) -> str | None:
+    path = results / name
+    if not path.is_file():
+        return None
+    return f"![{caption}]({os.path.relpath(path, docs_dir)})\n\n*{caption}*"
+
+
+def build_report(results: Path, docs_path: Path) -> str:
+    """The markdown of ``docs/results.md`` from the files in ``results``.
+
+    Raises:
+        UserError: if ``results`` lacks ``run.json`` or ``table1.csv``.
+    """
+    run = _load_run(results)
+    table1_path = results / "table1.csv"
+    if not table1_path.is_file():
+        raise UserError(f"{table1_path}: no such file; run `seeknet eval` first")
+    table1 = read_csv(table1_path)
+    horizons = [c for c in run["columns"] if c.startswith("acc_") and c[4:5].isdigit()]
+    columns1 = ["acc_cls", "miou", "acc_tr", *horizons]
+    out = [
+        "# Results: the paper's tables on our simulator",
+        "",
+        "<!-- Generated by `seeknet eval --report` from the files in "
+        f"`{os.path.relpath(results, docs_path.parent)}/`; do not edit by hand. -->",
+        "",
+        "## How these numbers were made",
+        "",
+        f"- Command: `{run['command']}`",
+        f"- Wall time: {run['wall_time_s']:.0f} s on {run.get('machine', 'this machine')}; "
+        f"finished {run.get('finished', '?')}; git revision `{run.get('git_revision', '?')}`.",
+        f"- Episodes: {run['episodes_per_cell']} per (training, testing) cell, held-out scenario "
+        f"families {run['families']}, episode seeds {run['seeds']} (fixed); mode: "
+        f"{'quick (pipeline check, not numbers)' if run.get('quick') else 'full'}.",
+        f"- Config used: `{os.path.relpath(results / 'config.yaml', docs_path.parent)}`.",
+        "",
+    ]
+    if run.get("notes"):
+        out += ["Notes on this run:", "", *[f"- {n}" for n in run["notes"]], ""]
+    out += ["## Metrics", "", METRIC_DEFINITIONS, "## Table I: comparison with baselines", ""]
+    out += ["Ours (percent, mean ± 95% CI half width, n = episodes):", ""]
+    out += [markdown_table(table1, columns1), ""]
+    out += ["The paper's Table I (percent, no intervals given):", ""]
+    out += [paper_markdown_table(paper.TABLE1, [c for c in columns1 if c in _paper_columns()]), ""]
+    out += ["Side by side:", ""]
+    out += _comparison_lines(table1, paper.TABLE1, columns1)
+    out += [line for c in columns1 if (line := _best_line(table1, c))]
+    out += [""]
+    table2_path = results / "table2.csv"
+    if table2_path.is_file():
+        table2 = read_csv(table2_path)
+        columns2 = ["acc_cls", "miou", "acc_tr", "acc_c19", *horizons]
+        out += ["## Table II: screening for visual markers", "", "Ours:", ""]
+        out += [markdown_table(table2, columns2), "", "The paper's Table II:", ""]
+        out += [paper_markdown_table(paper.TABLE2, [c for c in columns2 if c in _paper_columns()])]
+        out += ["", *_comparison_lines(table2, paper.TABLE2, columns2), ""]
+    screening_path = results / "screening.csv"
+    if screening_path.is_file():
+        out += ["## Multi-robot screening", ""]
+        out += [screening_path.read_text().strip().join(["```\n", "\n```"]), ""]
+        if (results / "screening.md").is_file():
+            out += [(results / "screening.md").read_text().strip(), ""]
+    out += [WHY_DIFFERENT, "## Figures", ""]
+    for name, caption in (
+        ("accuracy_over_time.png", "Classification accuracy of the first frame's people over "
+         "time, per method, with 95% CI bands"),
+        ("trajectories.png", "Trajectories with viewpoints and detection confidences"),
+        ("scenarios.png", "The six scenario families (5 and 6 held out)"),
+        ("screening_over_time.png", "Fraction of the crowd screened with confidence > lambda"),
+    ):  # fmt: skip
+        figure = _figure(results, docs_path.parent, name, caption)
+        if figure:
+            out += [figure, ""]
+    return "\n".join(out).rstrip() + "\n"
+
+
+def _paper_columns() -> set[str]:
+    columns: set[str] = set()
+    for table in (paper.TABLE1, paper.TABLE2):
+        for values in table.values():
+            columns.update(values)
+    return columns
+
+
+def write_report(results: Path, docs_path: Path) -> Path:
+    """Write :func:`build_report` to ``docs_path`` and return it."""
+    docs_path.parent.mkdir(parents=True, exist_ok=True)
+    docs_path.write_text(build_report(results, docs_path))
+    return docs_path

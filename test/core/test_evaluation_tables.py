@@ -1,0 +1,99 @@
+"""Table aggregation, CSV round trip, markdown and the generated results page."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from seeknet_core.errors import UserError
+from seeknet_core.evaluation.report import build_report
+from seeknet_core.evaluation.tables import (
+    aggregate,
+    column_title,
+    format_estimate,
+    horizon_column,
+    markdown_table,
+    metric_columns,
+    read_csv,
+    write_csv,
+)
+
+
+def test_horizon_columns_and_titles():
+    assert [horizon_column(h) for h in (0.08, 0.16, 0.32, 1.0, 3.0, 5.0)] == [
+        "acc_80ms", "acc_160ms", "acc_320ms", "acc_1s", "acc_3s", "acc_5s",
+    ]  # fmt: skip
+    assert column_title("acc_80ms") == "after 80 ms"
+    assert column_title("acc_3s") == "after 3 s"
+    assert column_title("miou") == "mIoU"
+    with pytest.raises(ValueError):
+        horizon_column(0.0)
+
+
+EPISODES = [
+    {"training": "Passive", "testing": "Passive", "acc_cls": 0.5, "miou": 0.7},
+    {"training": "Passive", "testing": "Passive", "acc_cls": 1.0, "miou": math.nan},
+    {"training": "Passive", "testing": "Passive", "acc_cls": 0.75, "miou": 0.5},
+    {"training": "SeekNet", "testing": "SeekNet", "acc_cls": 0.9, "miou": 0.6},
+]
+
+
+def test_aggregate_in_percent_with_t_intervals():
+    rows = aggregate(EPISODES, ["acc_cls", "miou"])
+    assert [(r["training"], r["testing"], r["episodes"]) for r in rows] == [
+        ("Passive", "Passive", 3),
+        ("SeekNet", "SeekNet", 1),
+    ]
+    # acc_cls 50, 100, 75: mean 75, s = 25, t_{0.975,2} = 4.302653 -> half width 62.1037.
+    assert rows[0]["acc_cls"] == pytest.approx(75.0)
+    assert rows[0]["acc_cls_hi"] - 75.0 == pytest.approx(4.302653 * 25 / math.sqrt(3), abs=1e-4)
+    # The NaN episode is left out of mIoU: mean of 70 and 50.
+    assert rows[0]["miou"] == pytest.approx(60.0)
+    assert math.isnan(rows[1]["acc_cls_lo"])
+
+
+def test_csv_round_trip_and_markdown(tmp_path):
+    rows = aggregate(EPISODES, ["acc_cls", "miou"])
+    path = tmp_path / "t.csv"
+    write_csv(path, rows, ["acc_cls", "miou"])
+    back = read_csv(path)
+    assert back[0]["acc_cls"] == pytest.approx(75.0, abs=1e-3)
+    assert math.isnan(back[1]["acc_cls_lo"])
+    text = markdown_table(back, ["acc_cls", "miou"])
+    assert "| Passive | Passive | 3 | 75.0 ± 62.1 | 60.0 ± " in text
+    assert "| SeekNet | SeekNet | 1 | 90.0 | 60.0 |" in text
+    assert format_estimate(math.nan, 0.0, 1.0) == "-"
+
+
+def test_report_is_built_from_files(tmp_path):
+    columns = metric_columns((0.08, 1.0))
+    episodes = [
+        {"training": "Passive", "testing": "Passive", **{c: v for c in columns}}
+        for v in (0.6, 0.8)
+    ]
+    write_csv(tmp_path / "table1.csv", aggregate(episodes, columns), columns)
+    run = {
+        "command": "seeknet eval --seed 3",
+        "wall_time_s": 12.0,
+        "episodes_per_cell": 2,
+        "families": [5, 6],
+        "seeds": "0-0",
+        "columns": columns,
+        "quick": True,
+    }
+    (tmp_path / "run.json").write_text(json.dumps(run))
+    text = build_report(tmp_path, tmp_path / "docs" / "results.md")
+    assert "seeknet eval --seed 3" in text
+    assert "| Passive | Passive | 2 | 70.0 ± " in text
+    assert "87.5" in text  # the paper's Passive/Passive Acc_cls beside ours
+    assert "acc_cls: ours 70.0-70.0 across rows, the paper's 87.4-87.7." in text
+    (tmp_path / "run.json").unlink()
+    with pytest.raises(UserError, match=r"run\.json"):
+        build_report(tmp_path, tmp_path / "results.md")
+
+
+def test_aggregate_groups_by_pair_in_first_seen_order():
+    episodes = [{"training": t, "testing": "Passive", "acc_cls": 1.0} for t in "BAB"]
+    assert [r["training"] for r in aggregate(episodes, ["acc_cls"])] == ["B", "A"]
+    assert np.isclose(aggregate(episodes, ["acc_cls"])[0]["acc_cls"], 100.0)
