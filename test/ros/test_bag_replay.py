@@ -1,0 +1,117 @@
+"""Replay in-process: every message in order, original spacing scaled by the rate, /clock."""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from rclpy.serialization import serialize_message
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
+from rosbags.interfaces import QosTime as T
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
+
+from seeknet_core.errors import UserError
+from seeknet_ros.bag import Bag
+from seeknet_ros.record import SplitBagWriter
+from seeknet_ros.replay import ReplayConfig, Replayer, publisher_qos
+
+BEST_EFFORT = Qos(
+    QosHistory.KEEP_LAST,
+    5,
+    QosReliability.BEST_EFFORT,
+    QosDurability.VOLATILE,
+    T(0, 0),
+    T(0, 0),
+    QosLiveliness.AUTOMATIC,
+    T(0, 0),
+    False,
+)
+START_NS = 1_700_000_000 * 10**9
+STEP_NS = 20_000_000  # 20 ms between messages
+
+
+def _write(path, n=15):
+    writer = SplitBagWriter(path, 0, 0)
+    writer.add_topic("/replay_test/chatter", "std_msgs/msg/String", [])
+    writer.add_topic("/replay_test/sensor", "std_msgs/msg/String", [BEST_EFFORT])
+    for i in range(n):
+        writer.write(
+            "/replay_test/chatter", START_NS + i * STEP_NS, serialize_message(String(data=str(i)))
+        )
+        writer.write(
+            "/replay_test/sensor",
+            START_NS + i * STEP_NS + 1,
+            serialize_message(String(data=f"s{i}")),
+        )
+    writer.close()
+
+
+def test_publisher_qos_follows_the_bag(tmp_path):
+    _write(tmp_path / "b", 2)
+    with Bag(tmp_path / "b") as bag:
+        topics = bag.topics
+    assert publisher_qos(topics["/replay_test/sensor"]).reliability.name == "BEST_EFFORT"
+    assert publisher_qos(topics["/replay_test/chatter"]).reliability.name == "RELIABLE"
+
+
+def test_replays_in_order_with_timing_and_clock(tmp_path, ros_context, executor, spin):
+    _write(tmp_path / "b")
+    player = Node("replay_test_player", context=ros_context)
+    listener = Node("replay_test_listener", context=ros_context)
+    got: list[tuple[float, str]] = []
+    clocks: list[int] = []
+    listener.create_subscription(
+        String, "/replay_test/chatter", lambda m: got.append((time.monotonic(), m.data)), 50
+    )
+    sensor: list[str] = []
+    listener.create_subscription(
+        String, "/replay_test/sensor", lambda m: sensor.append(m.data), qos_profile_sensor_data
+    )
+    listener.create_subscription(
+        Clock, "/clock", lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec), 50
+    )
+    rate = 2.0
+    replayer = Replayer(player, tmp_path / "b", ReplayConfig(rate=rate, clock_hz=100.0, delay=1.0))
+    executor.add_node(listener)
+    result = {}
+    thread = threading.Thread(target=lambda: result.update(stats=replayer.run()))
+    thread.start()
+    try:
+        assert spin(executor, lambda: len(got) == 15, timeout=15.0)
+    finally:
+        thread.join(timeout=10.0)
+        player.destroy_node()
+    assert [data for _, data in got] == [str(i) for i in range(15)]
+    assert len(sensor) >= 10  # best-effort on loopback: nearly all arrive
+    # Spacing: 14 steps of 20 ms at rate 2 take at least 140 ms (never faster than recorded).
+    assert got[-1][0] - got[0][0] >= 0.9 * 14 * STEP_NS * 1e-9 / rate
+    assert result["stats"].messages == 30
+    assert clocks and clocks == sorted(clocks)
+    assert START_NS <= clocks[0] and clocks[-1] <= START_NS + 15 * STEP_NS
+
+
+def test_unknown_topic_is_an_error(tmp_path, ros_context):
+    _write(tmp_path / "b", 2)
+    node = Node("replay_test_errors", context=ros_context)
+    try:
+        with pytest.raises(UserError, match="no topic /nope"):
+            Replayer(node, tmp_path / "b", ReplayConfig(topics=("/nope",)))
+    finally:
+        node.destroy_node()
+
+
+def test_bag_with_uninstalled_types_is_refused_by_name(ros_context):
+    convert_a = (
+        Path(__file__).resolve().parents[2].parent / "shared/data/bags/rosbag2_resources/convert_a"
+    )
+    node = Node("replay_test_types", context=ros_context)
+    try:
+        with pytest.raises(UserError, match=r"test_msgs/msg/.*not installed"):
+            Replayer(node, convert_a, ReplayConfig())
+    finally:
+        node.destroy_node()
