@@ -3,8 +3,8 @@
 Cues, each a cost in ``[0, 1]`` or a distance (lower is more alike):
 
 - box IoU distance ``1 - IoU`` between the predicted track box and the detection box;
-- the paper's relative-change distance ``d_change`` (section "SSD Adaptation"), with the
-  detection box in the role of the reference box;
+- the paper's relative-change distance ``d_change`` (section "SSD Adaptation";
+  ``seeknet_core.perception.priors.d_change``), the detection box as the reference box;
 - visible-mask overlap: ``1 - IoU`` of the detection's visible mask and the track's last
   visible mask moved by the track's predicted displacement;
 - appearance: Bhattacharyya distance between hue-saturation histograms of visible pixels.
@@ -39,27 +39,6 @@ def iou_matrix(boxes_a: np.ndarray, boxes_b: np.ndarray) -> np.ndarray:
     area_b = np.clip(b[:, 2] - b[:, 0], 0.0, None) * np.clip(b[:, 3] - b[:, 1], 0.0, None)
     union = area_a[:, None] + area_b[None, :] - inter
     return np.divide(inter, union, out=np.zeros_like(inter), where=union > 0.0)
-
-
-def d_change_matrix(boxes: np.ndarray, reference_boxes: np.ndarray) -> np.ndarray:
-    """Pairwise relative-change distance of the paper (its equation for ``d_change``).
-
-    ``d = sqrt(dy_tl^2 / h + dx_tl^2 / w + dy_br^2 / h + dx_br^2 / w)`` where the deltas are
-    the corner differences between a box and a reference box of width ``w`` and height ``h``.
-
-    Args:
-        boxes: ``(A, 4)`` boxes (tracks' predictions), pixels.
-        reference_boxes: ``(B, 4)`` reference boxes (detections), pixels.
-
-    Returns:
-        ``(A, B)`` distances in square-root pixels (0 for identical boxes).
-    """
-    a = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
-    b = np.asarray(reference_boxes, dtype=np.float64).reshape(-1, 4)
-    w = np.maximum(b[:, 2] - b[:, 0], 1.0)[None, :]
-    h = np.maximum(b[:, 3] - b[:, 1], 1.0)[None, :]
-    delta2 = (a[:, None, :] - b[None, :, :]) ** 2
-    return np.sqrt((delta2[..., 0] + delta2[..., 2]) / w + (delta2[..., 1] + delta2[..., 3]) / h)
 
 
 @dataclass(frozen=True)

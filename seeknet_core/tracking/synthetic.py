@@ -69,7 +69,7 @@ def render_people(
         owner[y0:y1, x0:x1] = -1
         image[y0:y1, x0:x1] = 90
     visible_pixels = np.bincount(owner[owner >= 0], minlength=len(boxes))
-    amodal_pixels = amodal.reshape(len(boxes), -1).sum(axis=1)
+    amodal_pixels = amodal.reshape(len(boxes), height * width).sum(axis=1)
     seen = np.flatnonzero(visible_pixels > 0)
     detections = np.zeros(len(seen), dtype=DETECTION_DTYPE)
     for k, name in enumerate(("x_min", "y_min", "x_max", "y_max")):

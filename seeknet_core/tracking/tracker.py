@@ -28,6 +28,7 @@ import numpy as np
 
 from seeknet_core.config import help_field
 from seeknet_core.errors import UserError
+from seeknet_core.perception.priors import d_change
 from seeknet_core.records import (
     DETECTION_DTYPE,
     TRACK_CONFIRMED,
@@ -40,7 +41,6 @@ from seeknet_core.tracking.association import (
     MaskCrop,
     assign,
     bhattacharyya_matrix,
-    d_change_matrix,
     hue_saturation_histograms,
     iou_matrix,
     mask_crops_from_labels,
@@ -182,7 +182,7 @@ class TrackerOutput(NamedTuple):
     Attributes:
         tracks: ``TRACK_DTYPE`` rows of every live track (tentative, confirmed, lost).
         labels: ``(H, W)`` uint16, the track id on each visible pixel of a detection matched
-            this frame, 0 elsewhere; ``None`` when no label image came in.
+            this frame by a confirmed track, 0 elsewhere; ``None`` without a label image.
     """
 
     tracks: np.ndarray
@@ -490,7 +490,7 @@ class Tracker:
             motion = 1.0 - iou
             motion_ok = iou >= config.iou_gate
         else:
-            distance = d_change_matrix(predicted, det_boxes)
+            distance = d_change(predicted, det_boxes)
             motion = np.minimum(distance / config.d_change_gate, 1.0)
             motion_ok = distance <= config.d_change_gate
         total = config.motion_weight * motion
@@ -655,21 +655,25 @@ class Tracker:
     def _relabel(self, labels: np.ndarray | None, indices: np.ndarray) -> np.ndarray | None:
         if labels is None:
             return None
-        return relabel(labels, indices, self._tracks)
+        pairs = [
+            (t.track_id, t.detection_index)
+            for t in self._tracks
+            if t.state == TRACK_CONFIRMED and t.detection_index >= 0
+        ]
+        return relabel(labels, indices, pairs)
 
 
-def relabel(labels: np.ndarray, indices: np.ndarray, tracks: list) -> np.ndarray:
-    """``(H, W)`` uint16 label image with each matched detection's pixels set to its track id.
+def relabel(labels: np.ndarray, indices: np.ndarray, pairs: list[tuple[int, int]]) -> np.ndarray:
+    """``(H, W)`` uint16 label image with each listed detection's pixels set to its track id.
 
     Args:
-        labels: detection labels (detection index + 1).
-        indices: ``(D,)`` detection ``index`` field per detection row.
-        tracks: objects with ``track_id`` and ``detection_index`` (a detection row or -1).
+        labels: ``(H, W)`` uint16 detection labels (detection index + 1, 0 = none).
+        indices: ``(D,)`` the ``index`` field of each detection row.
+        pairs: ``(track_id, detection_row)`` of the tracks to draw; other pixels become 0.
     """
     lookup = np.zeros(np.iinfo(np.uint16).max + 1, dtype=np.uint16)
-    for track in tracks:
-        if track.detection_index >= 0:
-            lookup[int(indices[track.detection_index]) + 1] = track.track_id
+    for track_id, row in pairs:
+        lookup[int(indices[row]) + 1] = track_id
     return np.take(lookup, labels)
 
 
@@ -789,5 +793,12 @@ class SortTracker:
             table["age"] = [t.age for t in self._tracks]
             table["frames_since_seen"] = [t.frames_since_seen for t in self._tracks]
             table["detection_index"] = [t.detection_index for t in self._tracks]
-        labels_out = None if labels is None else relabel(labels, detections["index"], self._tracks)
+        labels_out = None
+        if labels is not None:
+            pairs = [
+                (int(row["track_id"]), int(row["detection_index"]))
+                for row in table
+                if row["state"] == TRACK_CONFIRMED
+            ]
+            labels_out = relabel(labels, detections["index"], pairs)
         return TrackerOutput(table, labels_out)

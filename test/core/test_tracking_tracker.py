@@ -1,0 +1,277 @@
+"""Association on constructed cases: crossing, occlusion, false positives, ego-motion, pursuit."""
+
+import math
+
+import numpy as np
+import pytest
+
+from seeknet_core.config import ConfigError, from_dict
+from seeknet_core.errors import UserError
+from seeknet_core.records import DETECTION_DTYPE, TRACK_CONFIRMED, TRACK_LOST, TRACK_TENTATIVE
+from seeknet_core.tracking import SortTracker, Tracker, TrackerConfig
+from seeknet_core.tracking.association import iou_matrix
+from seeknet_core.tracking.synthetic import render_people
+from seeknet_core.tracking.tracker import ego_motion_transform, odometry_delta
+
+RED, BLUE, GREEN = (200, 30, 30), (30, 40, 200), (40, 170, 60)
+
+
+def person_box(cx, top, height=120.0):
+    return [cx - 0.18 * height, top, cx + 0.18 * height, top + height]
+
+
+def run(tracker, frames, full=True):
+    """Feed frames; return per frame {person: track id} for matched tracks and the outputs."""
+    ids, outputs = [], []
+    for frame in frames:
+        if full:
+            out = tracker.update(frame.detections, frame.labels, frame.amodal_masks, frame.image)
+        else:
+            out = tracker.update(frame.detections)
+        matched = out.tracks[out.tracks["detection_index"] >= 0]
+        ids.append(
+            {int(frame.person_ids[r["detection_index"]]): int(r["track_id"]) for r in matched}
+        )
+        outputs.append(out)
+    return ids, outputs
+
+
+def crossing_frames(n=40):
+    frames = []
+    for f in range(n):
+        a, b = 40 + 6 * f, 280 - 6 * f
+        boxes = [person_box(a, 60), person_box(b, 70)]
+        frames.append(
+            render_people(boxes, np.array([RED, BLUE]), np.array([3.0, 4.0]), scores=[0.9, 0.9])
+        )
+    return frames
+
+
+def test_crossing_people_keep_their_ids():
+    ids, _ = run(Tracker(), crossing_frames())
+    assert ids[5] == {0: 1, 1: 2}
+    # Every frame where a person is detected and confirmed, the id is the one from the start.
+    for frame_ids in ids[5:]:
+        for person, track_id in frame_ids.items():
+            assert track_id == person + 1
+
+
+def hidden_frames(hidden_from=10, hidden_for=15, n=45, colour=RED):
+    """A person walking right behind a tall obstacle that hides them completely."""
+    frames = []
+    occluder = np.array([[0, 0, 0, 0]])
+    for f in range(n):
+        cx = 60 + 4 * f
+        boxes = [person_box(cx, 60)]
+        if hidden_from <= f < hidden_from + hidden_for:
+            # The obstacle covers the person for these frames only (it "moves" with them).
+            occluder = np.array([[cx - 40, 40, cx + 40, 200]])
+        else:
+            occluder = np.zeros((0, 4))
+        frames.append(
+            render_people(boxes, np.array([colour]), np.array([3.0]), occluders=occluder)
+        )
+    return frames
+
+
+def test_person_hidden_for_n_frames_returns_with_the_same_id():
+    frames = hidden_frames()
+    ids, outputs = run(Tracker(), frames)
+    assert ids[5] == {0: 1}
+    for f in range(10, 25):
+        assert ids[f] == {}
+        (row,) = outputs[f].tracks
+        assert row["state"] == TRACK_LOST and row["frames_since_seen"] == f - 9
+    assert ids[25] == {0: 1}
+    assert outputs[25].tracks["state"][0] == TRACK_CONFIRMED
+    # The plain SORT baseline forgets the person after one unmatched frame: new id.
+    sort_ids, _ = run(SortTracker(), frames, full=False)
+    assert sort_ids[5] == {0: 1}
+    assert sort_ids[25][0] != 1
+
+
+def test_hidden_longer_than_max_lost_time_gets_a_new_id():
+    config = TrackerConfig(max_lost_time=1.0, frame_period=0.1)
+    ids, _ = run(Tracker(config), hidden_frames(hidden_for=15))
+    assert ids[5] == {0: 1}
+    assert ids[27] == {0: 2}  # new track, confirmed after min_hits frames
+
+
+def test_false_positive_never_confirms_and_never_labels_pixels():
+    tracker = Tracker()
+    for f in range(12):
+        boxes = [person_box(80 + 2 * f, 60)]
+        colours = [RED]
+        if f in (4, 5):  # a two-frame false positive
+            boxes.append(person_box(250, 80, 80))
+            colours.append(GREEN)
+        frame = render_people(boxes, np.array(colours), np.arange(len(boxes)) + 3.0)
+        out = tracker.update(frame.detections, frame.labels, None, frame.image)
+        ghost = out.tracks[out.tracks["track_id"] == 2]
+        if f in (4, 5):
+            assert ghost["state"][0] == TRACK_TENTATIVE
+            assert not np.any(out.labels == 2)
+        if f >= 6:
+            assert len(ghost) == 0  # a tentative track is removed at its first miss
+    assert set(out.tracks["track_id"]) == {1}
+    assert out.tracks["state"][0] == TRACK_CONFIRMED
+    person_pixels = frame.labels == 1
+    assert np.all(out.labels[person_pixels] == 1) and np.all(out.labels[~person_pixels] == 0)
+
+
+def test_low_confidence_detections_extend_tracks_but_never_start_them():
+    tracker = Tracker()
+    for f in range(20):
+        score = 0.9 if f < 8 else 0.3  # the person becomes hard to see
+        boxes = [person_box(60 + 3 * f, 60)]
+        scores = [score]
+        if f >= 8:  # a weak detection far from any track
+            boxes.append(person_box(270, 80, 60))
+            scores.append(0.3)
+        frame = render_people(
+            boxes,
+            np.array([RED, BLUE][: len(boxes)]),
+            np.arange(1.0, 1 + len(boxes)),
+            scores=scores,
+        )
+        out = tracker.update(frame.detections, frame.labels, None, frame.image)
+    (row,) = out.tracks
+    assert (
+        row["track_id"] == 1 and row["frames_since_seen"] == 0 and row["state"] == TRACK_CONFIRMED
+    )
+    assert row["score"] == pytest.approx(0.3)
+
+
+def reappear_frames(colour_after):
+    """A person vanishes for 10 frames and reappears 60 px from the place they vanished."""
+    frames = []
+    for f in range(30):
+        if 10 <= f < 20:
+            boxes, colours = np.zeros((0, 4)), np.zeros((0, 3), np.uint8)
+        else:
+            cx = 100 if f < 10 else 160
+            boxes, colours = [person_box(cx, 60)], np.array([RED if f < 10 else colour_after])
+        frames.append(render_people(boxes, colours, np.ones(len(boxes))))
+    return frames
+
+
+def test_appearance_reidentifies_a_person_outside_the_box_gate():
+    ids, _ = run(Tracker(), reappear_frames(RED))
+    assert ids[9] == {0: 1}
+    assert ids[20] == {0: 1}  # no box overlap with the prediction: matched by colour
+    other, _ = run(Tracker(), reappear_frames(BLUE))
+    assert other[9] == {0: 1}
+    assert other[20] == {0: 2}  # someone else: a new track, not the old id
+
+
+def test_ego_motion_from_odometry_keeps_a_standing_person_through_a_fast_turn():
+    config = TrackerConfig()
+    focal = config.focal_px
+    ids_with, ids_without = [], []
+    for use_odometry, ids in ((True, ids_with), (False, ids_without)):
+        tracker = Tracker(config)
+        yaw = 0.0
+        for f in range(12):
+            if f >= 6:
+                yaw += 0.16  # the robot turns left at 1.6 rad/s: the person moves right
+            bearing = 0.5 - yaw  # standing still, at first 0.5 rad to the left
+            cx = 160.0 - focal * math.tan(bearing)
+            frame = render_people([person_box(cx, 60)], np.array([RED]), np.ones(1))
+            assert len(frame.detections) == 1
+            out = tracker.update(
+                frame.detections,
+                frame.labels,
+                None,
+                None,
+                (0.0, 0.0, yaw) if use_odometry else None,
+            )
+            ids.append(set(out.tracks["track_id"][out.tracks["detection_index"] >= 0]))
+    assert all(s == {1} for s in ids_with)
+    assert any(s != {1} for s in ids_without[6:])  # lost and restarted without odometry
+
+
+def test_ego_motion_model_rotation_and_forward_motion():
+    principal = (160.0, 120.0)
+    box = np.array([[160.0, 120.0, 40.0, 100.0]])
+    turned = ego_motion_transform(box, (0.0, 0.0, 0.01), 228.5, principal, 1.72)
+    assert turned[0, 0] - 160.0 == pytest.approx(228.5 * 0.01, rel=1e-3)  # f * dyaw
+    depth = 228.5 * 1.72 / 100.0
+    closer = ego_motion_transform(box, (0.5, 0.0, 0.0), 228.5, principal, 1.72)
+    np.testing.assert_allclose(closer[0, 2:], box[0, 2:] * depth / (depth - 0.5))
+    assert odometry_delta((1.0, 1.0, math.pi / 2), (1.0, 2.0, math.pi / 2 + 0.1)) == pytest.approx(
+        (1.0, 0.0, 0.1)
+    )
+
+
+def test_pursuit_is_high_for_weak_recent_people_and_decays_when_unseen():
+    config = TrackerConfig(
+        pursuit_lambda=0.6,
+        confidence_history=5,
+        pursuit_memory=2.0,
+        high_score=0.25,
+        new_track_score=0.25,
+    )
+    tracker = Tracker(config)
+    for f in range(6):
+        frame = render_people(
+            [person_box(100 + f, 60), person_box(240, 60)],
+            np.array([RED, BLUE]),
+            np.array([2.0, 3.0]),
+            scores=[0.3, 0.9],
+        )
+        out = tracker.update(frame.detections, frame.labels, None, frame.image)
+    weak, strong = out.tracks[np.argsort(out.tracks["track_id"])]
+    assert weak["pursuit"] == pytest.approx((0.6 - 0.3) / 0.6, abs=1e-6)
+    assert strong["pursuit"] == 0.0
+    np.testing.assert_allclose(tracker.confidence_history(int(weak["track_id"])), [0.3] * 5)
+    for _ in range(10):  # the weak person is hidden for one second
+        frame = render_people(
+            [person_box(240, 60)], np.array([BLUE]), np.array([3.0]), scores=[0.9]
+        )
+        out = tracker.update(frame.detections, frame.labels, None, frame.image)
+    weak = out.tracks[out.tracks["track_id"] == 1][0]
+    assert weak["state"] == TRACK_LOST
+    assert weak["pursuit"] == pytest.approx(0.5 * math.exp(-1.0 / 2.0), abs=1e-6)
+
+
+def test_d_change_cost_tracks_the_crossing_too():
+    ids, _ = run(Tracker(TrackerConfig(motion_cost="d_change")), crossing_frames())
+    for frame_ids in ids[5:]:
+        for person, track_id in frame_ids.items():
+            assert track_id == person + 1
+
+
+def test_iou_on_hand_computed_boxes():
+    boxes = np.array([[5, 0, 15, 10.0], [20, 20, 30, 30.0], [0, 0, 0, 10.0]])
+    iou = iou_matrix(np.array([[0, 0, 10, 10.0]]), boxes)
+    np.testing.assert_allclose(iou, [[50 / 150, 0.0, 0.0]])
+
+
+def test_amodal_mask_source_and_bad_inputs():
+    frames = crossing_frames(12)
+    ids, _ = run(Tracker(TrackerConfig(mask_source="amodal")), frames)
+    assert ids[-1] == {0: 1, 1: 2}
+    tracker = Tracker()
+    with pytest.raises(UserError, match="DETECTION_DTYPE"):
+        tracker.update(np.zeros(3))
+    frame = frames[0]
+    with pytest.raises(UserError, match="labels must be"):
+        tracker.update(frame.detections, frame.labels.astype(np.int32))
+    with pytest.raises(UserError, match="image is"):
+        tracker.update(frame.detections, frame.labels, None, frame.image[:10])
+    bad = frame.detections.copy()
+    bad["index"][0] = 7
+    with pytest.raises(UserError, match="no slot"):
+        tracker.update(bad, frame.labels, frame.amodal_masks)
+    nan = np.zeros(1, DETECTION_DTYPE)
+    nan["x_min"] = np.nan
+    with pytest.raises(UserError, match="non-finite"):
+        tracker.update(nan)
+
+
+def test_config_from_mapping_names_the_bad_field():
+    assert from_dict(TrackerConfig, {"motion_cost": "d_change"}).motion_cost == "d_change"
+    with pytest.raises(ConfigError, match="motion_cost"):
+        from_dict(TrackerConfig, {"motion_cost": "euclid"})
+    with pytest.raises(ConfigError, match="low_score"):
+        from_dict(TrackerConfig, {"low_score": 0.9, "high_score": 0.5})
