@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
+import yaml
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
@@ -375,3 +376,27 @@ def test_executable_exits_non_zero_on_an_unknown_scenario():
     )
     assert result.returncode == 2
     assert "unknown scenario family 9" in result.stderr
+
+
+def test_parameter_file_is_complete_and_loads(ros_context):
+    path = REPO / "config" / "sim.yaml"
+    listed = yaml.safe_load(path.read_text())["seeknet_sim"]["ros__parameters"]
+
+    def flatten(tree, prefix=""):
+        for key, value in tree.items():
+            if isinstance(value, dict):
+                yield from flatten(value, f"{prefix}{key}.")
+            else:
+                yield f"{prefix}{key}", value
+
+    sim = SimNode(context=ros_context, cli_args=["--ros-args", "--params-file", str(path)])
+    try:
+        declared = set(sim._parameters)
+        for name, value in flatten(listed):
+            assert name in declared, (
+                f"config/sim.yaml sets {name}, which the node does not declare"
+            )
+            assert sim.get_parameter(name).value == value
+        assert sim.config.sim.dt == 0.05 and sim.config.physics_rate == pytest.approx(20.0)
+    finally:
+        sim.destroy_node()
