@@ -391,11 +391,8 @@ def test_parameter_file_is_complete_and_loads(ros_context):
 
     sim = SimNode(context=ros_context, cli_args=["--ros-args", "--params-file", str(path)])
     try:
-        declared = set(sim._parameters)
         for name, value in flatten(listed):
-            assert name in declared, (
-                f"config/sim.yaml sets {name}, which the node does not declare"
-            )
+            assert sim.has_parameter(name), f"config/sim.yaml sets {name}, which is not declared"
             assert sim.get_parameter(name).value == value
         assert sim.config.sim.dt == 0.05 and sim.config.physics_rate == pytest.approx(20.0)
     finally:
