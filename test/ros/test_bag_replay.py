@@ -63,11 +63,9 @@ def test_replays_in_order_with_timing_and_clock(tmp_path, ros_context, executor,
     _write(tmp_path / "b")
     player = Node("replay_test_player", context=ros_context)
     listener = Node("replay_test_listener", context=ros_context)
-    got: list[tuple[float, str]] = []
+    got: list[str] = []
     clocks: list[int] = []
-    listener.create_subscription(
-        String, "/replay_test/chatter", lambda m: got.append((time.monotonic(), m.data)), 50
-    )
+    listener.create_subscription(String, "/replay_test/chatter", lambda m: got.append(m.data), 50)
     sensor: list[str] = []
     listener.create_subscription(
         String, "/replay_test/sensor", lambda m: sensor.append(m.data), qos_profile_sensor_data
@@ -79,17 +77,23 @@ def test_replays_in_order_with_timing_and_clock(tmp_path, ros_context, executor,
     replayer = Replayer(player, tmp_path / "b", ReplayConfig(rate=rate, clock_hz=100.0, delay=1.0))
     executor.add_node(listener)
     result = {}
-    thread = threading.Thread(target=lambda: result.update(stats=replayer.run()))
+
+    def play() -> None:
+        started = time.monotonic()
+        result["stats"] = replayer.run()
+        result["seconds"] = time.monotonic() - started
+
+    thread = threading.Thread(target=play)
     thread.start()
     try:
         assert spin(executor, lambda: len(got) == 15, timeout=15.0)
     finally:
         thread.join(timeout=10.0)
         player.destroy_node()
-    assert [data for _, data in got] == [str(i) for i in range(15)]
+    assert got == [str(i) for i in range(15)]
     assert len(sensor) >= 10  # best-effort on loopback: nearly all arrive
-    # Spacing: 14 steps of 20 ms at rate 2 take at least 140 ms (never faster than recorded).
-    assert got[-1][0] - got[0][0] >= 0.9 * 14 * STEP_NS * 1e-9 / rate
+    # Each message waits for its due time: the 1 s delay plus 14 steps of 20 ms at rate 2.
+    assert result["seconds"] >= 1.0 + 14 * STEP_NS * 1e-9 / rate
     assert result["stats"].messages == 30
     assert clocks and clocks == sorted(clocks)
     assert START_NS <= clocks[0] and clocks[-1] <= START_NS + 15 * STEP_NS
