@@ -506,7 +506,11 @@ class SimNode(Node):
 def main(args: list[str] | None = None) -> int:
     """Run the simulator node until SIGINT/SIGTERM; exit 2 on invalid parameters."""
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except RuntimeError as exc:  # rcl's RCLError: malformed --ros-args or parameter file
+        print(f"seeknet_sim: cannot start: {exc}", file=sys.stderr)
+        return 2
     node = None
     try:
         node = SimNode()

@@ -364,10 +364,21 @@ def test_invalid_start_parameters_fail_clearly(ros_context):
         SimNode(context=ros_context, parameter_overrides=_parameters(scenario=9))
 
 
-def test_executable_exits_non_zero_on_an_unknown_scenario():
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        (["-p", "scenario:=9"], "unknown scenario family 9"),
+        (["-p", "mode:=fast"], "mode: expected one of ['realtime', 'lockstep']"),
+        (["--params-file", "{bad_yaml}"], "Couldn't parse params file"),
+    ],
+)
+def test_executable_exits_non_zero_on_bad_input(tmp_path, arguments, message):
+    bad_yaml = tmp_path / "bad.yaml"
+    bad_yaml.write_text("seeknet_sim:\n  ros__parameters:\n    scenario: [1\n")
+    arguments = [a.format(bad_yaml=bad_yaml) for a in arguments]
     env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     result = subprocess.run(
-        [sys.executable, "-m", "sim_bridge.sim_node", "--ros-args", "-p", "scenario:=9"],
+        [sys.executable, "-m", "sim_bridge.sim_node", "--ros-args", *arguments],
         cwd=REPO,
         env=env,
         capture_output=True,
@@ -375,7 +386,7 @@ def test_executable_exits_non_zero_on_an_unknown_scenario():
         timeout=60,
     )
     assert result.returncode == 2
-    assert "unknown scenario family 9" in result.stderr
+    assert message in result.stderr
 
 
 def test_parameter_file_is_complete_and_loads(ros_context):
