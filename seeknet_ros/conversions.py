@@ -279,13 +279,18 @@ def scan_to_array(msg: LaserScan, clip: bool = False) -> np.ndarray:
     ``-inf`` becomes ``range_min``, and every value is clipped to ``[range_min, range_max]``.
 
     Raises:
-        ValueError: a non-positive or non-finite angle increment, or a beam count that does not
-            match the angles.
+        ValueError: a non-finite angle increment (zero is allowed for a single beam), or a beam
+            count that does not match the angles.
     """
     increment = float(msg.angle_increment)
-    if not math.isfinite(increment) or increment == 0.0:
-        raise ValueError(f"scan angle_increment must be finite and nonzero, got {increment}")
-    span = (float(msg.angle_max) - float(msg.angle_min)) / increment
+    if not math.isfinite(increment):
+        raise ValueError(f"scan angle_increment must be finite, got {increment}")
+    if increment == 0.0:  # a single beam: angle_min == angle_max
+        if msg.angle_max != msg.angle_min:
+            raise ValueError("scan angle_increment is 0 but angle_min != angle_max")
+        span = 0.0
+    else:
+        span = (float(msg.angle_max) - float(msg.angle_min)) / increment
     if not math.isfinite(span) or span < -0.5:
         raise ValueError(
             f"scan angles min={msg.angle_min}, max={msg.angle_max}, increment={increment} "
@@ -323,8 +328,10 @@ def array_to_scan(
     ranges = np.asarray(ranges, dtype=np.float32)
     if ranges.ndim != 1 or ranges.shape[0] == 0:
         raise ValueError(f"ranges must be a non-empty (N,) array, got shape {ranges.shape}")
-    if not math.isfinite(angle_increment) or angle_increment == 0.0:
-        raise ValueError(f"angle_increment must be finite and nonzero, got {angle_increment}")
+    if not math.isfinite(angle_increment) or (angle_increment == 0.0 and ranges.shape[0] > 1):
+        raise ValueError(
+            f"angle_increment must be finite, and nonzero for several beams, got {angle_increment}"
+        )
     return LaserScan(
         header=header,
         angle_min=float(angle_min),

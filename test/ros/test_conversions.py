@@ -194,8 +194,18 @@ def test_scan_count_mismatch_raises():
     with pytest.raises(ValueError, match=r"has 4 ranges .* describe 5"):
         cv.scan_to_array(msg)
     msg.angle_increment = 0.0
-    with pytest.raises(ValueError, match="angle_increment"):
+    with pytest.raises(ValueError, match="angle_increment is 0"):
         cv.scan_to_array(msg)
+    msg.angle_increment = float("nan")
+    with pytest.raises(ValueError, match="finite"):
+        cv.scan_to_array(msg)
+
+
+def test_single_beam_scan(header):
+    msg = cv.array_to_scan(np.array([2.5], np.float32), header, 0.0, 0.0, 0.05, 6.0)
+    np.testing.assert_array_equal(cv.scan_to_array(msg), [2.5])
+    with pytest.raises(ValueError, match="nonzero for several beams"):
+        cv.array_to_scan(np.ones(3, np.float32), header, 0.0, 0.0, 0.05, 6.0)
 
 
 # ---- tables -------------------------------------------------------------------------------
