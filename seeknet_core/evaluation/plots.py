@@ -74,3 +74,29 @@ def plot_gallery(path: Path, images: Sequence[tuple[str, np.ndarray]], columns: 
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path)
     return path
+
+
+def plot_scenario_gallery(path: Path, seed: int = 0, scale: float = 30.0) -> Path:
+    """The six scenario families (seed ``seed`` of each) as top-down pictures in one PNG."""
+    from sim_bridge.scenarios import FAMILY_NAMES, HELD_OUT_FAMILIES
+    from sim_bridge.topdown import render_topdown
+    from sim_bridge.world import World
+
+    images = []
+    for family, name in sorted(FAMILY_NAMES.items()):
+        world = World.from_scenario(family, seed)
+        held_out = " (held out)" if family in HELD_OUT_FAMILIES else ""
+        images.append((f"{family}: {name}{held_out}", render_topdown(world, scale=scale)))
+    return plot_gallery(path, images)
+
+
+def map_extent(bounds: Sequence[float], image_shape: Sequence[int], scale: float):
+    """``imshow`` extent (left, right, bottom, top) in metres of a ``render_topdown`` picture.
+
+    The picture covers ``bounds`` plus a margin on every side; the margin is read back from the
+    picture's size so that map coordinates can be plotted on it directly.
+    """
+    x_min, y_min, x_max, y_max = bounds
+    margin_x = 0.5 * (image_shape[1] / scale - (x_max - x_min))
+    margin_y = 0.5 * (image_shape[0] / scale - (y_max - y_min))
+    return (x_min - margin_x, x_max + margin_x, y_min - margin_y, y_max + margin_y)

@@ -1,0 +1,187 @@
+"""The multi-robot screening experiment: fraction of the crowd screened over time, per method.
+
+For each method (Passive, ShortestPath, the greedy next-best-view planner, SeekNet) and robot
+count (1, 2), episodes on the held-out families run in the policy environment with a
+:class:`~seeknet_core.screening.multi_robot.ScreeningView`; every step records the fraction of
+the crowd screened with confidence > lambda and Acc_C19 so far. Outputs (``write_outputs``):
+
+- ``screening.csv``: per method and robot count, the fraction screened at a few times and
+  Acc_C19 at the end, each with a 95% CI over episodes;
+- ``screening_curves.csv``: the fraction screened at every step (mean, lo, hi);
+- ``screening_over_time.png``: those curves with CI bands.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from seeknet_core.config import help_field
+from seeknet_core.evaluation.plots import plot_curves
+from seeknet_core.evaluation.stats import mean_ci, mean_ci_curve
+from seeknet_core.screening.ensemble import ScreeningConfig
+
+METHODS = ("Passive", "ShortestPath", "Greedy", "SeekNet")
+
+
+@dataclass(frozen=True)
+class ScreeningExperimentConfig:
+    """Which runs to make and how long."""
+
+    methods: tuple[str, ...] = help_field(METHODS, "testing paths to compare")
+    robots: tuple[int, ...] = help_field((1, 2), "robot counts to compare")
+    families: tuple[int, ...] = help_field((5, 6), "scenario families (held out)")
+    episodes_per_family: int = help_field(10, "episodes per family and (method, robots) cell")
+    seed: int = help_field(0, "episode e of a family uses scenario seed seed + e")
+    duration: float = help_field(30.0, "seconds per episode")
+    report_times: tuple[float, ...] = help_field(
+        (5.0, 10.0, 20.0, 30.0), "times at which screening.csv reports the fraction, seconds"
+    )
+    screening: ScreeningConfig = help_field(ScreeningConfig(), "screeners, fusion and lambda")  # noqa: RUF009 (frozen: safe to share)
+
+    def __post_init__(self) -> None:
+        if not self.methods or not self.robots or self.episodes_per_family < 1:
+            raise ValueError("need at least one method, one robot count and one episode")
+        if any(r < 1 for r in self.robots):
+            raise ValueError(f"robots must be >= 1, got {self.robots}")
+        if self.duration <= 0.0 or any(t > self.duration for t in self.report_times):
+            raise ValueError("duration must be > 0 and cover every report time")
+
+
+@dataclass
+class ScreeningEpisode:
+    """One episode's record: the fraction screened and Acc_C19 after every step."""
+
+    method: str
+    robots: int
+    family: int
+    seed: int
+    times: np.ndarray  # (T,) seconds
+    screened: np.ndarray  # (T,) fraction of the crowd
+    acc_c19: np.ndarray  # (T,)
+    people: int
+
+
+# (method, n_robots) -> an object with ``env`` (EmbodiedRecognitionEnv whose view is a
+# ScreeningView), ``reset(seed, family) -> obs`` and ``act(obs) -> (R, 2)`` velocities.
+RunnerFactory = Callable[[str, int], Any]
+
+
+def run_episode(runner: Any, method: str, robots: int, family: int, seed: int,
+                steps: int) -> ScreeningEpisode:  # fmt: skip
+    """Run one episode with ``runner`` and record the screening state after every step."""
+    obs = runner.reset(seed, family)
+    env = runner.env
+    dt = env.world.config.dt
+    times, screened, accuracy = [0.0], [], []
+    state = env.view.state
+    screened.append(float(state.screened().mean()) if len(state.person_ids) else np.nan)
+    accuracy.append(state.acc_c19())
+    for k in range(steps):
+        obs, *_ = env.step(runner.act(obs))
+        state = env.view.state
+        times.append((k + 1) * dt)
+        screened.append(float(state.screened().mean()) if len(state.person_ids) else np.nan)
+        accuracy.append(state.acc_c19())
+    return ScreeningEpisode(
+        method, robots, family, seed, np.array(times), np.array(screened), np.array(accuracy),
+        len(state.person_ids),
+    )  # fmt: skip
+
+
+def run_experiment(
+    config: ScreeningExperimentConfig,
+    make_runner: RunnerFactory,
+    progress: Callable[[int], None] | None = None,
+) -> list[ScreeningEpisode]:
+    """Every (method, robots, family, episode) of ``config``; fixed seeds, same worlds per cell."""
+    episodes = []
+    for method in config.methods:
+        for robots in config.robots:
+            runner = make_runner(method, robots)
+            dt = runner.env.world.config.dt
+            steps = round(config.duration / dt)
+            for family in config.families:
+                for e in range(config.episodes_per_family):
+                    episodes.append(
+                        run_episode(runner, method, robots, family, config.seed + e, steps)
+                    )
+                    if progress is not None:
+                        progress(1)
+    return episodes
+
+
+def _label(method: str, robots: int) -> str:
+    return f"{method}, {robots} robot{'s' if robots > 1 else ''}"
+
+
+def summary_rows(
+    episodes: Sequence[ScreeningEpisode], report_times: Sequence[float]
+) -> list[dict[str, Any]]:
+    """Per (method, robots): fraction screened at ``report_times`` and final Acc_C19, percent."""
+    groups: dict[tuple[str, int], list[ScreeningEpisode]] = {}
+    for episode in episodes:
+        groups.setdefault((episode.method, episode.robots), []).append(episode)
+    rows = []
+    for (method, robots), members in groups.items():
+        row: dict[str, Any] = {"method": method, "robots": robots, "episodes": len(members)}
+        for t in report_times:
+            values = [100.0 * m.screened[int(np.argmin(np.abs(m.times - t)))] for m in members]
+            estimate = mean_ci(np.array(values))
+            key = f"screened_{t:g}s"
+            row[key], row[f"{key}_lo"], row[f"{key}_hi"] = estimate.mean, estimate.lo, estimate.hi
+        estimate = mean_ci(np.array([100.0 * m.acc_c19[-1] for m in members]))
+        row["acc_c19"], row["acc_c19_lo"], row["acc_c19_hi"] = (
+            estimate.mean, estimate.lo, estimate.hi,
+        )  # fmt: skip
+        rows.append(row)
+    return rows
+
+
+def curve_rows(episodes: Sequence[ScreeningEpisode]) -> list[dict[str, Any]]:
+    """``{label, time, mean, lo, hi}`` rows of the percent screened, per (method, robots)."""
+    groups: dict[tuple[str, int], list[ScreeningEpisode]] = {}
+    for episode in episodes:
+        groups.setdefault((episode.method, episode.robots), []).append(episode)
+    rows = []
+    for (method, robots), members in groups.items():
+        length = min(len(m.times) for m in members)
+        values = np.stack([100.0 * m.screened[:length] for m in members])
+        for t, estimate in zip(members[0].times[:length], mean_ci_curve(values), strict=True):
+            rows.append({"label": _label(method, robots), "time": float(t),
+                         "mean": estimate.mean, "lo": estimate.lo, "hi": estimate.hi})  # fmt: skip
+    return rows
+
+
+def _write(path: Path, rows: Sequence[dict[str, Any]]) -> None:
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        for row in rows:
+            writer.writerow(
+                {k: (f"{v:.3f}" if isinstance(v, float) else v) for k, v in row.items()}
+            )
+
+
+def write_outputs(
+    out_dir: Path, episodes: Sequence[ScreeningEpisode], config: ScreeningExperimentConfig
+) -> list[Path]:
+    """Write ``screening.csv``, ``screening_curves.csv`` and ``screening_over_time.png``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summary, curves = summary_rows(episodes, config.report_times), curve_rows(episodes)
+    _write(out_dir / "screening.csv", summary)
+    _write(out_dir / "screening_curves.csv", curves)
+    plot_curves(
+        out_dir / "screening_over_time.png",
+        curves,
+        f"People screened with confidence > lambda = {config.screening.threshold:g}",
+        "screened (% of the crowd)",
+        marks=config.report_times,
+    )
+    return [out_dir / n for n in ("screening.csv", "screening_curves.csv",
+                                  "screening_over_time.png")]  # fmt: skip
