@@ -367,7 +367,7 @@ class Tracker:
                 c if c is not None and c.area >= config.appearance_min_pixels else None
                 for c in visible
             ]
-            hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
+            hsv = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2HSV)
             histograms, valid_hist = hue_saturation_histograms(
                 hsv, visible, config.appearance_bins
             )

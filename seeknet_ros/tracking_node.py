@@ -1,0 +1,270 @@
+"""The tracking node ``seeknet_tracking``: detections and masks in, stable person tracks out.
+
+Subscribes (relative names, so namespaces work):
+
+- ``seeknet/detections`` (sensor_msgs/PointCloud2 table of ``DETECTION_DTYPE``),
+- ``seeknet/instances`` (sensor_msgs/Image mono16, detection index + 1 per visible pixel),
+- ``seeknet/amodal_masks`` (sensor_msgs/Image mono8, ``N * H`` rows; only when
+  ``tracker.mask_source`` is ``amodal``),
+- ``camera/image_raw`` (sensor_msgs/Image rgb8/bgr8, for the appearance cue; only when
+  ``use_image`` is true),
+- ``odom`` (nav_msgs/Odometry, optional: the latest pose corrects for the robot's motion).
+
+The per-frame inputs are matched by their header stamp (the source camera image's stamp, exact
+match) in a buffer of ``queue_size`` stamps. A frame is tracked once all its required parts are
+in. Inputs older than the last tracked frame, or pushed out of the buffer, are dropped and
+counted (``dropped``); malformed messages are logged, counted and dropped.
+
+Publishes, each with the source image's stamp and frame:
+
+- ``seeknet/tracks`` (sensor_msgs/PointCloud2 table of ``TRACK_DTYPE``, every live track),
+- ``seeknet/track_labels`` (sensor_msgs/Image mono16, confirmed track id per visible pixel),
+- ``seeknet/track_markers`` (visualization_msgs/MarkerArray: each track's amodal box drawn in
+  the camera frame at the depth its height implies, and its id, for RViz/Foxglove).
+
+Parameters: ``queue_size``, ``use_image``, ``marker_lifetime`` and every field of
+``seeknet_core.tracking.TrackerConfig`` under ``tracker.`` (see config/tracking.yaml).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import Point
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from sensor_msgs.msg import Image, PointCloud2
+from std_msgs.msg import ColorRGBA, Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from seeknet_core.config import ConfigError, help_field
+from seeknet_core.errors import UserError
+from seeknet_core.records import DETECTION_DTYPE, TRACK_CONFIRMED, TRACK_LOST
+from seeknet_core.tracking import Tracker, TrackerConfig
+from seeknet_ros.conversions import (
+    image_to_array,
+    image_to_labels,
+    image_to_masks,
+    labels_to_image,
+    pose_to_array,
+    records_to_table,
+    stamp_to_seconds,
+    table_to_records,
+)
+from seeknet_ros.params import declare_config, read_config
+
+# RGBA per track state for the markers: confirmed green, lost grey, tentative amber.
+_STATE_COLOURS = {
+    TRACK_CONFIRMED: (0.1, 0.85, 0.2, 1.0),
+    TRACK_LOST: (0.6, 0.6, 0.6, 0.8),
+}
+_TENTATIVE_COLOUR = (1.0, 0.7, 0.0, 0.8)
+
+
+@dataclass(frozen=True)
+class TrackingNodeConfig:
+    """Settings of the tracking node; the tracker's own are under ``tracker``."""
+
+    queue_size: int = help_field(5, "frames (stamps) waiting for their other inputs, at most")
+    use_image: bool = help_field(True, "wait for camera/image_raw and use it for appearance")
+    marker_lifetime: float = help_field(0.5, "seconds a published marker stays without update")
+    tracker: TrackerConfig = help_field(TrackerConfig(), "the tracker")  # noqa: RUF009 (frozen)
+
+    def __post_init__(self) -> None:
+        if self.queue_size < 1:
+            raise ValueError(f"queue_size must be >= 1, got {self.queue_size}")
+        if self.marker_lifetime < 0.0:
+            raise ValueError(f"marker_lifetime must be >= 0, got {self.marker_lifetime}")
+
+
+def tracks_to_markers(
+    tracks: np.ndarray,
+    header: Header,
+    config: TrackerConfig,
+    image_shape: tuple[int, int],
+    lifetime: float,
+) -> MarkerArray:
+    """Markers for RViz/Foxglove: a rectangle and an id label per track, in the camera frame.
+
+    A box ``(u0, v0, u1, v1)`` is placed at the depth ``Z = f * person_height / h`` its pixel
+    height implies and back-projected through the pinhole model (optical frame: x right,
+    y down, z forward), so the rectangles stand where the people are. The first marker
+    deletes every marker of the previous frame.
+
+    Args:
+        tracks: ``TRACK_DTYPE`` rows.
+        header: the source image's header (stamp and optical frame).
+        config: focal length, principal point and person height.
+        image_shape: ``(H, W)`` of the source image, pixels (default principal point).
+        lifetime: seconds each marker lives without an update.
+    """
+    px = config.principal_x if config.principal_x is not None else 0.5 * image_shape[1]
+    py = config.principal_y if config.principal_y is not None else 0.5 * image_shape[0]
+    f = config.focal_px
+    seconds = int(lifetime)
+    life = Duration(sec=seconds, nanosec=round((lifetime - seconds) * 1e9))
+    markers = [Marker(header=header, action=Marker.DELETEALL)]
+    for row in tracks:
+        height = max(float(row["y_max"] - row["y_min"]), 1.0)
+        depth = f * config.person_height / height
+        x0, x1 = ((float(row[k]) - px) * depth / f for k in ("x_min", "x_max"))
+        y0, y1 = ((float(row[k]) - py) * depth / f for k in ("y_min", "y_max"))
+        colour = ColorRGBA()
+        colour.r, colour.g, colour.b, colour.a = _STATE_COLOURS.get(
+            int(row["state"]), _TENTATIVE_COLOUR
+        )
+        box = Marker(header=header, ns="tracks", id=int(row["track_id"]), type=Marker.LINE_STRIP)
+        box.action = Marker.ADD
+        box.pose.orientation.w = 1.0
+        box.scale.x = 0.03
+        box.color = colour
+        box.lifetime = life
+        box.points = [
+            Point(x=x, y=y, z=depth) for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0))
+        ]
+        text = Marker(
+            header=header, ns="track_ids", id=int(row["track_id"]), type=Marker.TEXT_VIEW_FACING
+        )
+        text.action = Marker.ADD
+        text.pose.position = Point(x=0.5 * (x0 + x1), y=y0 - 0.1, z=depth)
+        text.pose.orientation.w = 1.0
+        text.scale.z = 0.25
+        text.color = colour
+        text.lifetime = life
+        text.text = f"{int(row['track_id'])} p={float(row['pursuit']):.2f}"
+        markers += [box, text]
+    return MarkerArray(markers=markers)
+
+
+class TrackingNode(Node):
+    """Tracks people across frames (see the module docstring for topics and parameters)."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("seeknet_tracking", **kwargs)
+        declare_config(self, TrackingNodeConfig)
+        self.config = read_config(self, TrackingNodeConfig)
+        self.tracker = Tracker(self.config.tracker)
+        self.dropped: Counter[str] = Counter()
+        self.frames_tracked = 0
+        self._pending: dict[tuple[int, int], dict[str, object]] = {}
+        self._last_stamp: tuple[int, int] | None = None
+        self._odometry: tuple[float, float, float] | None = None
+        self._required = {"detections", "instances"}
+        if self.config.tracker.mask_source == "amodal":
+            self._required.add("amodal_masks")
+        if self.config.use_image:
+            self._required.add("image")
+
+        reliable = QoSProfile(depth=10)
+        self.tracks_pub = self.create_publisher(PointCloud2, "seeknet/tracks", reliable)
+        self.labels_pub = self.create_publisher(Image, "seeknet/track_labels", reliable)
+        self.markers_pub = self.create_publisher(MarkerArray, "seeknet/track_markers", reliable)
+        sensor = qos_profile_sensor_data
+        self.create_subscription(
+            PointCloud2, "seeknet/detections", self._input("detections"), sensor
+        )
+        self.create_subscription(Image, "seeknet/instances", self._input("instances"), sensor)
+        if "amodal_masks" in self._required:
+            self.create_subscription(
+                Image, "seeknet/amodal_masks", self._input("amodal_masks"), sensor
+            )
+        if "image" in self._required:
+            self.create_subscription(Image, "camera/image_raw", self._input("image"), sensor)
+        self.create_subscription(Odometry, "odom", self._on_odom, reliable)
+        self.get_logger().info(
+            f"tracking {sorted(self._required)} by stamp; queue {self.config.queue_size}"
+        )
+
+    def _input(self, part: str):
+        def callback(msg) -> None:
+            self._on_part(part, msg)
+
+        return callback
+
+    def _on_odom(self, msg: Odometry) -> None:
+        x, y, yaw = pose_to_array(msg.pose.pose)
+        self._odometry = (float(x), float(y), float(yaw))
+
+    def _on_part(self, part: str, msg) -> None:
+        stamp = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
+        if self._last_stamp is not None and stamp <= self._last_stamp:
+            self._drop("stale", f"{part} at {stamp_to_seconds(msg.header.stamp):.3f} s")
+            return
+        entry = self._pending.setdefault(stamp, {})
+        if part in entry:
+            self._drop("duplicate", f"second {part} for one stamp")
+        entry[part] = msg
+        while len(self._pending) > self.config.queue_size:
+            oldest = min(self._pending)
+            del self._pending[oldest]
+            self._drop("unmatched", "a frame whose inputs never all arrived")
+        if self._required <= entry.keys():
+            self._track(stamp, entry)
+
+    def _drop(self, reason: str, what: str) -> None:
+        self.dropped[reason] += 1
+        self.get_logger().warn(
+            f"dropped {what} ({reason}; {sum(self.dropped.values())} dropped so far)",
+            throttle_duration_sec=5.0,
+        )
+
+    def _track(self, stamp: tuple[int, int], entry: dict[str, object]) -> None:
+        for older in [s for s in self._pending if s < stamp]:
+            del self._pending[older]
+            self._drop("unmatched", "an older frame superseded by a newer complete one")
+        del self._pending[stamp]
+        self._last_stamp = stamp
+        header = entry["detections"].header
+        try:
+            detections = table_to_records(entry["detections"], DETECTION_DTYPE)
+            labels = image_to_labels(entry["instances"])
+            masks = None
+            if "amodal_masks" in entry:
+                masks = image_to_masks(entry["amodal_masks"], labels.shape[0])
+            image = image_to_array(entry["image"]) if "image" in entry else None
+            output = self.tracker.update(detections, labels, masks, image, self._odometry)
+        except (ValueError, UserError) as exc:
+            self.dropped["malformed"] += 1
+            self.get_logger().error(f"dropped a malformed frame: {exc}")
+            return
+        self.frames_tracked += 1
+        self.tracks_pub.publish(records_to_table(output.tracks, header))
+        self.labels_pub.publish(labels_to_image(output.labels, header))
+        self.markers_pub.publish(
+            tracks_to_markers(
+                output.tracks,
+                header,
+                self.config.tracker,
+                labels.shape,
+                self.config.marker_lifetime,
+            )
+        )
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = TrackingNode()
+        rclpy.spin(node)
+    except ConfigError as exc:
+        print(f"seeknet_tracking: bad parameter: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

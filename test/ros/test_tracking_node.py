@@ -1,0 +1,146 @@
+"""The tracking node in-process: synthetic detections, labels and images in, tracks out."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from sensor_msgs.msg import Image, PointCloud2
+from std_msgs.msg import Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from seeknet_core.config import ConfigError
+from seeknet_core.records import TRACK_CONFIRMED, TRACK_DTYPE
+from seeknet_core.tracking.synthetic import render_people
+from seeknet_ros import conversions
+from seeknet_ros.tracking_node import TrackingNode, TrackingNodeConfig
+
+
+class Probe:
+    """Publishes the segmentation node's outputs and records the tracking node's."""
+
+    def __init__(self, context) -> None:
+        self.node = rclpy.create_node("tracking_test_probe", context=context)
+        sensor = qos_profile_sensor_data
+        self.detections = self.node.create_publisher(PointCloud2, "seeknet/detections", sensor)
+        self.instances = self.node.create_publisher(Image, "seeknet/instances", sensor)
+        self.masks = self.node.create_publisher(Image, "seeknet/amodal_masks", sensor)
+        self.image = self.node.create_publisher(Image, "camera/image_raw", sensor)
+        self.tracks, self.labels, self.markers = [], [], []
+        reliable = QoSProfile(depth=50)
+        self.node.create_subscription(PointCloud2, "seeknet/tracks", self.tracks.append, reliable)
+        self.node.create_subscription(Image, "seeknet/track_labels", self.labels.append, reliable)
+        self.node.create_subscription(
+            MarkerArray, "seeknet/track_markers", self.markers.append, reliable
+        )
+
+    def connected(self, masks: bool = False) -> bool:
+        publishers = [self.detections, self.instances, self.image] + (
+            [self.masks] if masks else []
+        )
+        return all(p.get_subscription_count() > 0 for p in publishers)
+
+    def send(self, frame, seconds: float, parts=("detections", "instances", "masks", "image")):
+        header = conversions.make_header(seconds, "robot_0/camera_optical")
+        if "detections" in parts:
+            self.detections.publish(conversions.records_to_table(frame.detections, header))
+        if "instances" in parts:
+            self.instances.publish(conversions.labels_to_image(frame.labels, header))
+        if "masks" in parts:
+            self.masks.publish(conversions.masks_to_image(frame.amodal_masks, header))
+        if "image" in parts:
+            self.image.publish(conversions.array_to_image(frame.image, header, "rgb8"))
+
+
+def walking(f: int):
+    boxes = [[60 + 4 * f, 60, 100 + 4 * f, 180], [250, 70, 280, 160]]
+    return render_people(boxes, np.array([[200, 30, 30], [30, 40, 200]]), np.array([3.0, 5.0]))
+
+
+def make_node(ros_context, **overrides) -> TrackingNode:
+    parameters = [Parameter(name, value=value) for name, value in overrides.items()]
+    return TrackingNode(context=ros_context, parameter_overrides=parameters)
+
+
+def test_tracks_labels_and_markers_with_the_source_stamp(ros_context, executor, spin):
+    node = make_node(ros_context, **{"tracker.mask_source": "amodal"})
+    probe = Probe(ros_context)
+    executor.add_node(node)
+    executor.add_node(probe.node)
+    assert spin(executor, lambda: probe.connected(masks=True))
+    for f in range(6):
+        probe.send(walking(f), 10.0 + 0.1 * f)
+        assert spin(executor, lambda f=f: len(probe.tracks) == f + 1)
+    assert spin(executor, lambda: len(probe.labels) == 6 and len(probe.markers) == 6)
+    tracks = conversions.table_to_records(probe.tracks[-1], TRACK_DTYPE)
+    assert sorted(tracks["track_id"]) == [1, 2]
+    assert np.all(tracks["state"] == TRACK_CONFIRMED)
+    header = probe.tracks[-1].header
+    assert conversions.stamp_to_seconds(header.stamp) == 10.5
+    assert header.frame_id == "robot_0/camera_optical"
+    assert probe.labels[-1].header.stamp == header.stamp
+    frame = walking(5)
+    labels = conversions.image_to_labels(probe.labels[-1])
+    by_detection = {int(r["detection_index"]): int(r["track_id"]) for r in tracks}
+    for row, track_id in by_detection.items():
+        assert np.all(labels[frame.labels == row + 1] == track_id)
+    assert np.all(labels[frame.labels == 0] == 0)
+    markers = probe.markers[-1].markers
+    assert markers[0].action == Marker.DELETEALL
+    boxes = [m for m in markers if m.ns == "tracks"]
+    assert sorted(m.id for m in boxes) == [1, 2] and all(len(m.points) == 5 for m in boxes)
+    assert all(m.header.stamp == header.stamp for m in markers)
+    assert node.frames_tracked == 6 and sum(node.dropped.values()) == 0
+
+
+def test_matches_by_exact_stamp_and_drops_stale_and_malformed(ros_context, executor, spin):
+    node = make_node(ros_context, queue_size=3)
+    probe = Probe(ros_context)
+    executor.add_node(node)
+    executor.add_node(probe.node)
+    assert spin(executor, probe.connected)
+    # Parts of one frame under two different stamps never combine.
+    probe.send(walking(0), 1.0, parts=("detections",))
+    probe.send(walking(0), 1.05, parts=("instances", "image"))
+    assert not spin(executor, lambda: len(probe.tracks) > 0, timeout=0.5)
+    probe.send(walking(1), 2.0)
+    assert spin(executor, lambda: len(probe.tracks) == 1)
+    assert node.dropped["unmatched"] == 2  # the two half frames before 2.0 s
+    # An older frame after a newer one is stale: dropped and counted, nothing published.
+    probe.send(walking(2), 1.5)
+    assert spin(executor, lambda: node.dropped["stale"] == 3)
+    # A malformed frame (mask-less label image of the wrong type) is dropped; the node goes on.
+    header = conversions.make_header(3.0, "robot_0/camera_optical")
+    frame = walking(3)
+    probe.detections.publish(conversions.records_to_table(frame.detections, header))
+    probe.instances.publish(conversions.array_to_image(frame.labels.astype(np.uint8), header))
+    probe.image.publish(conversions.array_to_image(frame.image, header, "rgb8"))
+    assert spin(executor, lambda: node.dropped["malformed"] == 1)
+    wrong = np.zeros(2, dtype=TRACK_DTYPE)  # a table of the wrong record type
+    probe.send(frame, 3.5, parts=("instances", "image"))
+    probe.detections.publish(
+        conversions.records_to_table(wrong, Header(stamp=conversions.seconds_to_stamp(3.5)))
+    )
+    assert spin(executor, lambda: node.dropped["malformed"] == 2)
+    probe.send(walking(4), 4.0)
+    assert spin(executor, lambda: len(probe.tracks) == 2)
+    assert len(conversions.table_to_records(probe.tracks[-1], TRACK_DTYPE)) == 2
+    assert node.frames_tracked == 2
+
+
+def test_bad_parameter_is_a_config_error(ros_context):
+    with pytest.raises(ConfigError, match="motion_cost"):
+        make_node(ros_context, **{"tracker.motion_cost": "euclid"})
+
+
+def test_parameter_file_gives_the_default_config(ros_context):
+    params = Path(__file__).resolve().parents[2] / "config" / "tracking.yaml"
+    node = TrackingNode(context=ros_context, cli_args=["--ros-args", "--params-file", str(params)])
+    try:
+        assert node.config == TrackingNodeConfig()
+    finally:
+        node.destroy_node()
