@@ -114,6 +114,11 @@ def bag_files(path: str | Path) -> list[Path]:
             raise UserError(f"{metadata_path}: relative_file_paths is empty")
         return files
     files = sorted(path.glob("*.mcap"))
+    if not files and list(path.glob("*/*.mcap")):
+        raise UserError(
+            f"{path}: an unfinished recording (no metadata.yaml, the file in progress is in a "
+            f"sub-directory). Recover its complete messages with: seeknet bag repair {path}"
+        )
     if not files:
         raise UserError(f"{path}: no metadata.yaml and no .mcap file in it")
     return files
