@@ -100,3 +100,47 @@ def map_extent(bounds: Sequence[float], image_shape: Sequence[int], scale: float
     margin_x = 0.5 * (image_shape[1] / scale - (x_max - x_min))
     margin_y = 0.5 * (image_shape[0] / scale - (y_max - y_min))
     return (x_min - margin_x, x_max + margin_x, y_min - margin_y, y_max + margin_y)
+
+
+def plot_trajectories(
+    path: Path, runs: Sequence[Mapping[str, Any]], scale: float = 30.0, columns: int = 3
+) -> Path:
+    """Each run's path on its world's top-down picture, with viewpoints and confidences.
+
+    Like the paper's result figure: the trajectory in the robot's colour, viewpoints as yellow
+    dots, each labelled with the mean detection confidence of the recognition targets seen
+    from there.
+
+    Args:
+        path: PNG to write.
+        runs: mappings with ``label``, ``family``, ``seed`` (the world, drawn at its start),
+            ``trajectory`` (T, 2) metres, ``viewpoints`` (V, 2) metres and
+            ``confidences`` (V,) in [0, 1] (NaN: no target in view).
+        scale: pixels per metre of the background.
+        columns: subplots per row.
+    """
+    from sim_bridge.topdown import render_topdown
+    from sim_bridge.world import World
+
+    rows = int(np.ceil(len(runs) / columns))
+    figure = Figure(figsize=(4.2 * columns, 3.8 * rows), dpi=100)
+    axes = np.atleast_1d(figure.subplots(rows, columns)).ravel()
+    for axis in axes:
+        axis.axis("off")
+    for axis, run in zip(axes, runs, strict=False):
+        world = World.from_scenario(int(run["family"]), int(run["seed"]))
+        image = render_topdown(world, scale=scale)
+        axis.imshow(image, extent=map_extent(world.spec.bounds, image.shape, scale))
+        trajectory = np.asarray(run["trajectory"], float).reshape(-1, 2)
+        axis.plot(trajectory[:, 0], trajectory[:, 1], color="tab:blue", linewidth=2.0)
+        points = np.asarray(run["viewpoints"], float).reshape(-1, 2)
+        axis.scatter(points[:, 0], points[:, 1], s=28, color="gold", edgecolor="black", zorder=3)
+        for (x, y), confidence in zip(points, run["confidences"], strict=True):
+            if np.isfinite(confidence):
+                axis.annotate(f"{confidence:.2f}", (x, y), textcoords="offset points",
+                              xytext=(4, 4), fontsize=7)  # fmt: skip
+        axis.set_title(str(run["label"]), fontsize=9)
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path)
+    return path
