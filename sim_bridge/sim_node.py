@@ -22,11 +22,11 @@ Global: publishes ``/clock`` (rosgraph_msgs/Clock); services ``~/reset`` (std_sr
 rebuild the episode from the ``scenario`` and ``seed`` parameters) and ``~/step``
 (std_srvs/Trigger: advance one step, lock-step mode only).
 
-Parameters: the fields of ``SimNodeConfig`` (``scenario``, ``seed``, ``robots``, ``mode``,
-``real_time_factor``, ``scan_rate``, ``camera_rate``, ``ground_truth``) and of
-``sim_bridge.config.SimConfig`` under ``sim.`` (``sim.dt``, ``sim.lidar.beams``, ...), each
-declared with its help string as description. Only ``scenario`` and ``seed`` may change at run
-time (applied at the next reset).
+Parameters: the fields of ``SimNodeConfig`` (``scenario``, ``seed``, ``robots``,
+``world_file``, ``mode``, ``real_time_factor``, ``scan_rate``, ``camera_rate``,
+``ground_truth``) and of ``sim_bridge.config.SimConfig`` under ``sim.`` (``sim.dt``,
+``sim.lidar.beams``, ...), each declared with its help string as description. Only
+``scenario`` and ``seed`` may change at run time (applied at the next reset).
 
 Time: simulated seconds since the node started, monotonic across resets (a reset does not
 rewind ``/clock``). Every message is stamped with the simulated time of the step it shows.
@@ -59,7 +59,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image, LaserScan, PointCloud2
 from std_srvs.srv import Trigger
 
-from seeknet_core.config import help_field
+from seeknet_core.config import ConfigError, help_field
 from seeknet_core.errors import UserError
 from seeknet_ros import conversions
 from seeknet_ros.params import declare_config, read_config
@@ -68,6 +68,7 @@ from sim_bridge.config import SimConfig
 from sim_bridge.entities import CollisionEvent
 from sim_bridge.scenarios import FAMILY_NAMES
 from sim_bridge.world import World
+from sim_bridge.worldfile import load_world
 
 # collisions: one row per (robot, thing touched) contact of a step, in the map frame.
 COLLISION_KINDS = ("wall", "obstacle", "person", "robot")
@@ -94,6 +95,11 @@ class SimNodeConfig:
         0, "episode seed used at start and by every reset; -1 = draw a new seed each reset"
     )
     robots: int = help_field(1, "number of robots, in namespaces robot_0/ .. robot_{N-1}/")
+    world_file: str = help_field(
+        "",
+        "world file (YAML scene or scenario reference, sim_bridge/worldfile.py) used instead of "
+        "scenario; it must hold `robots` robots; empty = use scenario",
+    )
     mode: Literal["realtime", "lockstep"] = help_field(
         "realtime",
         "realtime: step on a wall-clock timer; lockstep: step when every robot's cmd_vel "
@@ -295,7 +301,7 @@ class SimNode(Node):
         self.create_timer(2.0, self._housekeeping, clock=wall)
         self._publish_observations([])
         self.get_logger().info(
-            f"{self.world.spec.name}: scenario {self._family}, seed {self.world.spec.seed}, "
+            f"{self._episode_summary()}, "
             f"{cfg.robots} robot(s), {cfg.mode} at {cfg.physics_rate:g} Hz physics, "
             f"scan {cfg.scan_rate:g} Hz, camera "
             + (f"{cfg.camera_rate:g} Hz" if cfg.sim.camera.enabled else "off")
@@ -304,11 +310,17 @@ class SimNode(Node):
     # ------------------------------------------------------------------ world
 
     def _build_world(self, family: int, seed: int) -> World:
+        seed_or_none = None if seed < 0 else seed
+        if self.config.world_file:
+            spec = load_world(self.config.world_file)  # ConfigError names file and field
+            if len(spec.robots) != self.config.robots:
+                raise ConfigError(
+                    f"{self.config.world_file} holds {len(spec.robots)} robot(s) but robots is "
+                    f"{self.config.robots}: set robots:={len(spec.robots)}"
+                )
+            return World.from_spec(spec, config=self.config.sim, seed=seed_or_none)
         world = World.from_scenario(
-            family,
-            seed=None if seed < 0 else seed,
-            config=self.config.sim,
-            n_robots=self.config.robots,
+            family, seed=seed_or_none, config=self.config.sim, n_robots=self.config.robots
         )
         if len(world.robots) != self.config.robots:
             raise UserError(
@@ -316,6 +328,12 @@ class SimNode(Node):
                 f"{self.config.robots} were asked for"
             )
         return world
+
+    def _episode_summary(self) -> str:
+        spec = self.world.spec
+        if self.config.world_file:
+            return f"{spec.name} (world file {self.config.world_file})"
+        return f"{spec.name}: scenario {spec.family}, seed {spec.seed}"
 
     def _start_poses(self) -> np.ndarray:
         return np.array([robot.pose for robot in self.world.robots], dtype=float)
@@ -328,13 +346,15 @@ class SimNode(Node):
     def reset(self) -> str:
         """Start a new episode from the ``scenario`` and ``seed`` parameters; returns a summary.
 
+        With a ``world_file`` the scene is the file's every time; the seed drives sensor noise.
+
         Raises:
             UserError: the scenario cannot be built; the current episode is kept.
         """
         family = int(self.get_parameter("scenario").value)
         seed = int(self.get_parameter("seed").value)
         elapsed = self.world.time
-        if family != self._family:
+        if family != self._family and not self.config.world_file:
             self.world = self._build_world(family, seed)
             self._family = family
         else:
@@ -343,7 +363,7 @@ class SimNode(Node):
         self._origins = self._start_poses()
         self.commands = CommandBuffer(self.config.robots, self.config.sim.watchdog_timeout)
         self._publish_observations([])
-        return f"{self.world.spec.name}: scenario {family}, seed {self.world.spec.seed}"
+        return self._episode_summary()
 
     def advance(self) -> None:
         """One physics step with the current commands, then publish what is due."""

@@ -408,3 +408,23 @@ def test_parameter_file_is_complete_and_loads(ros_context):
         assert sim.config.sim.dt == 0.05 and sim.config.physics_rate == pytest.approx(20.0)
     finally:
         sim.destroy_node()
+
+
+def test_world_file_sets_the_scene(ros_context, tmp_path):
+    world_file = str(REPO / "config" / "worlds" / "bench_irsim.yaml")
+    sim = SimNode(
+        context=ros_context,
+        parameter_overrides=_parameters(world_file=world_file, robots=2, mode="lockstep"),
+    )
+    try:
+        assert sim.world.spec.name == "bench_irsim" and len(sim.world.people) == 8
+        np.testing.assert_allclose(sim.world.robots[1].pose, [1.0, 11.0, 0.0])
+        assert "world file" in sim.reset()
+    finally:
+        sim.destroy_node()
+    with pytest.raises(ConfigError, match="set robots:=2"):
+        SimNode(context=ros_context, parameter_overrides=_parameters(world_file=world_file))
+    bad = tmp_path / "bad_world.yaml"
+    bad.write_text("obstacles:\n  - {shape: triangle, center: [1, 1], size: [1, 1], height: 1}\n")
+    with pytest.raises(ConfigError, match=r"bad_world\.yaml: obstacles\[0\]\.shape"):
+        SimNode(context=ros_context, parameter_overrides=_parameters(world_file=str(bad)))
