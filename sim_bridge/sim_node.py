@@ -261,7 +261,15 @@ class _RobotIO:
 
 
 class SimNode(Node):
-    """The simulator node; see the module docstring for topics, services and parameters."""
+    """The simulator node; see the module docstring for topics, services and parameters.
+
+    Attributes:
+        world: the ``World`` of the current episode.
+        config: the ``SimNodeConfig`` read from the parameters at start.
+        dropped_commands: count of malformed (NaN/inf) ``cmd_vel`` messages dropped.
+        ignored_command_topics: ``cmd_vel`` topics seen in the graph for robots that do not
+            exist (each is warned about once).
+    """
 
     def __init__(self, **kwargs) -> None:
         super().__init__("seeknet_sim", **kwargs)
@@ -284,7 +292,7 @@ class SimNode(Node):
         self._origins = self._start_poses()
         self.commands = CommandBuffer(cfg.robots, cfg.sim.watchdog_timeout)
         self._stopped = np.ones(cfg.robots, dtype=bool)  # watchdog state, for logging changes
-        self._warned_topics: set[str] = set()
+        self.ignored_command_topics: set[str] = set()
         self.dropped_commands = 0
 
         self._clock_pub = self.create_publisher(ClockMsg, "/clock", QoSProfile(depth=10))
@@ -438,8 +446,8 @@ class SimNode(Node):
         """Warn about commands for robots that do not exist and about a lagging clock."""
         names = (name for name, _ in self.get_topic_names_and_types())
         for topic in unknown_robot_topics(names, self.get_namespace(), self.config.robots):
-            if topic not in self._warned_topics:
-                self._warned_topics.add(topic)
+            if topic not in self.ignored_command_topics:
+                self.ignored_command_topics.add(topic)
                 self.get_logger().warning(
                     f"{topic}: no such robot (this simulator has robot_0 .. "
                     f"robot_{self.config.robots - 1}); those commands are ignored"

@@ -428,3 +428,12 @@ def test_world_file_sets_the_scene(ros_context, tmp_path):
     bad.write_text("obstacles:\n  - {shape: triangle, center: [1, 1], size: [1, 1], height: 1}\n")
     with pytest.raises(ConfigError, match=r"bad_world\.yaml: obstacles\[0\]\.shape"):
         SimNode(context=ros_context, parameter_overrides=_parameters(world_file=str(bad)))
+
+
+def test_commands_for_unknown_robots_are_reported(start, executor, spin):
+    sim, probe = start()
+    stray = probe.node.create_publisher(Twist, "robot_5/cmd_vel", 10)
+    stray.publish(conversions.action_to_twist([0.5, 0.0]))
+    # The graph is checked every 2 s of wall time.
+    assert spin(executor, lambda: "/robot_5/cmd_vel" in sim.ignored_command_topics, timeout=6.0)
+    assert len(sim.world.robots) == 1
