@@ -10,6 +10,7 @@ value per robot) and broadcast.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -30,6 +31,11 @@ class RewardConfig:
     w_threshold: float = help_field(0.7, "angular speed above which turning is penalised, rad/s")
     r_p: float = help_field(2.5, "reward when the pursued person's confidence rose (paper)")
     r_n: float = help_field(-0.5, "reward when it did not rise, while pursuing (paper)")
+    confidence_reference: Literal["previous", "best"] = help_field(
+        "previous",
+        "what the confidence must exceed for r_p: the previous step's (paper) or the best so far"
+        " in this pursuit (a robot cannot farm r_p by wiggling the confidence up and down)",
+    )
 
     def __post_init__(self) -> None:
         if self.arrival_radius <= 0.0:
@@ -66,7 +72,8 @@ def recognition_reward(previous_confidence, confidence, pursuing, config: Reward
     """``r_h``: ``r_p`` if the pursued person's confidence rose, else ``r_n``; 0 if not pursuing.
 
     Args:
-        previous_confidence: detection confidence of the targeted person at t-1, [0, 1].
+        previous_confidence: detection confidence of the targeted person at t-1, [0, 1] (or
+            the best so far, see ``RewardConfig.confidence_reference``).
         confidence: its confidence at t (same person), [0, 1].
         pursuing: whether the robot had a target at t-1 and still has the same one at t.
     """

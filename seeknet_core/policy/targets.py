@@ -15,6 +15,9 @@ from scipy.optimize import linear_sum_assignment
 
 from seeknet_core.config import ConfigError, help_field
 
+# Cost of a forbidden pairing; finite so that linear_sum_assignment always has a solution.
+INFEASIBLE = 1.0e6
+
 
 @dataclass(frozen=True)
 class TargetConfig:
@@ -73,6 +76,7 @@ def assign_targets(
     confidence: np.ndarray,
     config: TargetConfig,
     targets_per_robot: int = 1,
+    eligible: np.ndarray | None = None,
 ) -> np.ndarray:
     """Assign weakly detected people to robots, each person to at most one robot.
 
@@ -82,8 +86,11 @@ def assign_targets(
     Args:
         robot_xy: ``(R, 2)`` robot positions, metres.
         person_xy: ``(P, 2)`` person positions, metres.
-        confidence: ``(P,)`` detection confidences in [0, 1].
+        confidence: ``(P,)`` detection confidences in [0, 1], or ``(R, P)`` as each robot's
+            own perception sees them.
         targets_per_robot: target slots per robot.
+        eligible: optional ``(R, P)`` bool further restricting who each robot may pursue
+            (e.g. in its field of view, not already pursued by another robot).
 
     Returns:
         ``(R, targets_per_robot)`` person indices, ``-1`` for an empty slot; slots of one robot
@@ -91,25 +98,27 @@ def assign_targets(
     """
     robot_xy = np.asarray(robot_xy, dtype=np.float64).reshape(-1, 2)
     person_xy = np.asarray(person_xy, dtype=np.float64).reshape(-1, 2)
-    n_robots = robot_xy.shape[0]
+    n_robots, n_people = robot_xy.shape[0], person_xy.shape[0]
     result = np.full((n_robots, targets_per_robot), -1, dtype=np.int64)
-    candidates = candidate_targets(confidence, config.confidence_threshold)
-    if n_robots == 0 or candidates.size == 0:
+    if n_robots == 0 or n_people == 0:
         return result
-    cost = viewpoint_distance(robot_xy, person_xy[candidates], config.social_distance)
-    reachable = (
-        np.linalg.norm(robot_xy[:, None] - person_xy[candidates][None], axis=-1)
-        <= config.max_range
+    confidence = np.nan_to_num(np.asarray(confidence, dtype=np.float64), nan=0.0)
+    allowed = np.broadcast_to(confidence < config.confidence_threshold, (n_robots, n_people))
+    gap = np.linalg.norm(robot_xy[:, None] - person_xy[None], axis=-1)
+    allowed = allowed & (gap <= config.max_range)
+    if eligible is not None:
+        allowed = allowed & np.asarray(eligible, dtype=bool).reshape(n_robots, n_people)
+    if not allowed.any():
+        return result
+    cost = np.where(
+        allowed, viewpoint_distance(robot_xy, person_xy, config.social_distance), INFEASIBLE
     )
-    big = 1e6
-    cost = np.where(reachable, cost, big)
     rows, cols = linear_sum_assignment(np.repeat(cost, targets_per_robot, axis=0))
     picks: list[list[tuple[float, int]]] = [[] for _ in range(n_robots)]
     for row, col in zip(rows, cols, strict=True):
         robot = row // targets_per_robot
-        if cost[robot, col] >= big:
-            continue
-        picks[robot].append((cost[robot, col], int(candidates[col])))
+        if allowed[robot, col]:
+            picks[robot].append((cost[robot, col], int(col)))
     for robot, chosen in enumerate(picks):
         for slot, (_, person) in enumerate(sorted(chosen)):
             result[robot, slot] = person

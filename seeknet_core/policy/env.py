@@ -1,0 +1,309 @@
+"""The embodied-recognition environment: navigate to a goal while seeing weak detections better.
+
+Built on the simulator ``sim_bridge.world.World`` (any number of robots sharing one world,
+CrowdMove style: every robot is one PPO "agent" with the same parameters). Each step:
+
+1. the robots' (v, w) commands advance the world; contacts are collisions;
+2. every robot's camera is rendered and turned into a :class:`PersonView` by a *view model*:
+   :class:`GroundTruthView` (camera ground-truth masks, confidence from the surrogate) for
+   training, or :class:`NetworkView` (the real perception network's detections and amodal
+   masks, matched to ground-truth people) for evaluation;
+3. people in a robot's view with confidence below lambda are candidate targets; robots keep
+   their target while it stays a candidate, free robots get one by the Hungarian method
+   (``targets.assign_targets``), no person is pursued by two robots;
+4. reward per robot ``r = r_g + r_c + r_w + r_h`` (``rewards.py``, the paper's constants);
+5. a robot that reaches its goal or collides terminates; that ends the world's episode: the
+   other robots are truncated (PPO bootstraps their value), as they all are after
+   ``max_steps``. Ending the whole world keeps every observation exact (no robot is teleported
+   mid-episode); with one robot per world it is the usual episode.
+
+Observations are per-robot dicts (``network.PolicyConfig.observation_space``), built by
+``observation.ObservationHistory``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from seeknet_core.config import ConfigError, help_field
+from seeknet_core.policy.network import PolicyConfig
+from seeknet_core.policy.observation import ObservationHistory
+from seeknet_core.policy.rewards import RewardConfig, total_reward
+from seeknet_core.policy.surrogate import ConfidenceSurrogate
+from seeknet_core.policy.targets import TargetConfig, assign_targets
+from sim_bridge.config import CameraConfig, SimConfig
+from sim_bridge.entities import WorldSpec
+from sim_bridge.scenarios import TRAIN_FAMILIES, build_scenario
+from sim_bridge.world import World
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The embodied-recognition environment."""
+
+    families: tuple[int, ...] = help_field(TRAIN_FAMILIES, "scenario families drawn at reset")
+    n_robots: int = help_field(1, "robots sharing one world (shared policy parameters)")
+    max_steps: int = help_field(400, "steps before the world is truncated (dt = 0.1 s)")
+    camera_width: int = help_field(64, "rendered camera width, pixels (320 = full simulator)")
+    camera_height: int = help_field(48, "rendered camera height, pixels")
+    # The nested configs are frozen, so sharing one default instance is safe.
+    policy: PolicyConfig = help_field(PolicyConfig(), "the policy network's inputs")  # noqa: RUF009
+    rewards: RewardConfig = help_field(RewardConfig(), "reward constants")  # noqa: RUF009
+    targets: TargetConfig = help_field(TargetConfig(), "target selection")  # noqa: RUF009
+
+    def __post_init__(self) -> None:
+        if not self.families or any(f not in range(1, 7) for f in self.families):
+            raise ConfigError(f"families: expected scenario families in 1..6, got {self.families}")
+        if self.n_robots < 1 or self.max_steps < 1:
+            raise ConfigError("n_robots and max_steps must be >= 1")
+
+    def sim_config(self) -> SimConfig:
+        """The simulator config with this environment's camera size."""
+        return SimConfig(camera=CameraConfig(width=self.camera_width, height=self.camera_height))
+
+
+@dataclass(frozen=True)
+class PersonView:
+    """What one robot's perception says about every person in the world, this frame.
+
+    Attributes:
+        confidence: ``(P,)`` detection confidence per person (``world.people`` order), 0 when
+            not detected.
+        in_view: ``(P,)`` bool, some of the person's (amodal) figure is inside the image.
+        visible_masks, amodal_masks: person id -> ``(H, W)`` bool masks.
+    """
+
+    confidence: np.ndarray
+    in_view: np.ndarray
+    visible_masks: dict[int, np.ndarray]
+    amodal_masks: dict[int, np.ndarray]
+
+
+class ViewModel(Protocol):
+    """Turns a rendered ``sim_bridge.camera.CameraFrame`` into a :class:`PersonView`."""
+
+    def __call__(self, frame) -> PersonView: ...
+
+
+def in_view(people: np.ndarray) -> np.ndarray:
+    """``(P,)`` bool: ground-truth rows whose amodal box has area in the image."""
+    return (people["x_max"] > people["x_min"]) & (people["y_max"] > people["y_min"])
+
+
+class GroundTruthView:
+    """Camera ground-truth masks; confidence from a :class:`ConfidenceSurrogate`."""
+
+    def __init__(self, surrogate: ConfidenceSurrogate) -> None:
+        self.surrogate = surrogate
+
+    def __call__(self, frame) -> PersonView:
+        people = frame.people
+        confidence = self.surrogate.predict(
+            people["visible_fraction"], people["distance"], people["bearing"]
+        )
+        return PersonView(
+            confidence.astype(np.float64), in_view(people), frame.visible_masks, frame.amodal_masks
+        )
+
+
+class EmbodiedRecognitionEnv:
+    """A world of ``n_robots`` robots; arrays have a leading robot axis.
+
+    Args:
+        config: environment settings.
+        view: the view model (:class:`GroundTruthView` or :class:`NetworkView`).
+        seed: seeds the stream of episode seeds and families.
+        make_spec: optional ``seed -> WorldSpec`` replacing the scenario families (tests, tiny
+            worlds); it must place ``config.n_robots`` robots.
+    """
+
+    def __init__(
+        self,
+        config: EnvConfig,
+        view: ViewModel,
+        seed: int = 0,
+        make_spec: Callable[[int], WorldSpec] | None = None,
+    ) -> None:
+        self.config = config
+        self.view = view
+        self.rng = np.random.default_rng(seed)
+        self.families = tuple(config.families)
+        self._make_spec = make_spec
+        self.family = self.families[0]
+        self.world = World(self._spec, config.sim_config(), seed=None)
+        n = config.n_robots
+        if len(self.world.robots) != n:
+            raise ConfigError(f"n_robots: the world has {len(self.world.robots)} robots, not {n}")
+        self.history = ObservationHistory(config.policy, n, config.sim_config().lidar.range_max)
+        self.targets = np.full((n, config.policy.targets_per_robot), -1, dtype=np.int64)
+
+    def _spec(self, seed: int) -> WorldSpec:
+        if self._make_spec is not None:
+            return self._make_spec(seed)
+        return build_scenario(self.family, seed, n_robots=self.config.n_robots)
+
+    # ------------------------------------------------------------------ episode
+
+    def reset(self, seed: int | None = None, family: int | None = None) -> dict[str, np.ndarray]:
+        """Start a new world (family drawn from ``families`` unless given); returns obs."""
+        if seed is None:
+            seed = int(self.rng.integers(2**31 - 1))
+        self.family = int(family if family is not None else self.rng.choice(self.families))
+        self.world.reset(seed)
+        self.seed = seed
+        self.steps = 0
+        self.done = False
+        self.history.reset()
+        self.targets[:] = -1
+        self.views = self._observe_people()
+        self._update_targets()
+        self._best = self._target_confidence(self.targets[:, 0])
+        self._command = np.zeros((self.config.n_robots, 2))
+        self._push_sensors()
+        self._distance = self.goal_distance()
+        return self._observations()
+
+    def goal_distance(self) -> np.ndarray:
+        """``(R,)`` metres from each robot to its goal."""
+        return np.array(
+            [np.hypot(*(np.asarray(r.goal) - r.pose[:2])) for r in self.world.robots], dtype=float
+        )
+
+    def step(self, velocities: np.ndarray):
+        """Apply ``(R, 2)`` (v m/s, w rad/s) commands for one ``dt``.
+
+        Returns:
+            ``(obs, reward (R,), terminated (R,), truncated (R,), infos)``; ``infos[i]`` has
+            ``arrived``, ``collided``, ``target`` (person index or -1) and
+            ``target_confidence`` (of the person pursued before the step). After a step with
+            ``done`` set, call :meth:`reset`.
+        """
+        cfg = self.config
+        velocities = np.asarray(velocities, dtype=np.float64).reshape(cfg.n_robots, 2)
+        events = self.world.step(velocities)
+        self.steps += 1
+        collided = np.zeros(cfg.n_robots, dtype=bool)
+        for event in events:
+            collided[self.world.robot_index(event.robot_id)] = True
+        previous_targets = self.targets[:, 0].copy()
+        reference = self._target_confidence(previous_targets)
+        if cfg.rewards.confidence_reference == "best":
+            reference = np.maximum(reference, self._best)
+        self.views = self._observe_people()
+        confidence = self._target_confidence(previous_targets)
+        self._update_targets()
+        same = self.targets[:, 0] == previous_targets
+        self._best = np.where(
+            same, np.maximum(self._best, confidence), self._target_confidence(self.targets[:, 0])
+        )
+        distance = self.goal_distance()
+        reward = total_reward(
+            self._distance,
+            distance,
+            collided,
+            velocities[:, 1],
+            reference,
+            confidence,
+            previous_targets >= 0,
+            cfg.rewards,
+        )
+        arrived = distance < cfg.rewards.arrival_radius
+        terminated = arrived | collided
+        self.done = bool(terminated.any() or self.steps >= cfg.max_steps)
+        truncated = np.full(cfg.n_robots, self.done) & ~terminated
+        self._command = np.array([r.velocity for r in self.world.robots])
+        self._push_sensors()
+        self._distance = distance
+        infos = [
+            {
+                "arrived": bool(arrived[i]),
+                "collided": bool(collided[i]),
+                "target": int(self.targets[i, 0]),
+                "target_confidence": float(confidence[i]),
+            }
+            for i in range(cfg.n_robots)
+        ]
+        return self._observations(), reward.astype(np.float32), terminated, truncated, infos
+
+    # ------------------------------------------------------------------ perception and targets
+
+    def _observe_people(self) -> list[PersonView]:
+        return [self.view(self.world.camera(i)) for i in range(self.config.n_robots)]
+
+    def _target_confidence(self, targets: np.ndarray) -> np.ndarray:
+        return np.array(
+            [self.views[i].confidence[t] if t >= 0 else 0.0 for i, t in enumerate(targets)]
+        )
+
+    def candidates(self) -> np.ndarray:
+        """``(R, P)`` bool: people in each robot's view, within range, confidence < lambda."""
+        cfg = self.config.targets
+        people_xy = self.people_xy()
+        candidates = np.zeros((self.config.n_robots, len(people_xy)), dtype=bool)
+        for i, robot in enumerate(self.world.robots):
+            view = self.views[i]
+            near = np.hypot(*(people_xy - robot.pose[:2]).T) <= cfg.max_range
+            candidates[i] = view.in_view & near & (view.confidence < cfg.confidence_threshold)
+        return candidates
+
+    def people_xy(self) -> np.ndarray:
+        """``(P, 2)`` person positions in the map, metres."""
+        return np.array([p.position for p in self.world.people], dtype=float).reshape(-1, 2)
+
+    def _update_targets(self) -> None:
+        """Keep targets that are still candidates; fill free slots by the Hungarian method."""
+        candidates = self.candidates()
+        keep = np.zeros_like(self.targets, dtype=bool)
+        for i in range(self.config.n_robots):
+            for slot, person in enumerate(self.targets[i]):
+                keep[i, slot] = person >= 0 and candidates[i, person]
+        self.targets[~keep] = -1
+        free = np.flatnonzero((~keep).any(axis=1))
+        if free.size == 0 or not candidates[free].any():
+            return
+        eligible = candidates[free].copy()
+        eligible[:, self.targets[keep]] = False  # nobody chases a person another robot keeps
+        confidence = np.stack([self.views[i].confidence for i in free])
+        robot_xy = np.array([self.world.robots[i].pose[:2] for i in free])
+        assigned = assign_targets(
+            robot_xy,
+            self.people_xy(),
+            confidence,
+            self.config.targets,
+            self.config.policy.targets_per_robot,
+            eligible=eligible,
+        )
+        for row, i in enumerate(free):
+            new = [p for p in assigned[row] if p >= 0]
+            open_slots = np.flatnonzero(~keep[i])
+            self.targets[i, open_slots[: len(new)]] = new
+
+    # ------------------------------------------------------------------ observations
+
+    def _push_sensors(self) -> None:
+        scans = self.world.scan_all()
+        for i in range(self.config.n_robots):
+            self._push_sensor(i, scans[i])
+
+    def _push_sensor(self, robot: int, scan: np.ndarray) -> None:
+        view = self.views[robot]
+        ids = [self.world.people[p].id for p in np.flatnonzero(view.in_view)]
+        self.history.push_masks(robot, view.visible_masks, view.amodal_masks, ids)
+        self.history.push_scan(robot, scan)
+
+    def target_ids(self, robot: int) -> np.ndarray:
+        """Person ids (not indices) of a robot's target slots, -1 for empty."""
+        return np.array([self.world.people[t].id if t >= 0 else -1 for t in self.targets[robot]])
+
+    def _observations(self) -> dict[str, np.ndarray]:
+        per_robot = [
+            self.history.observation(
+                i, self.target_ids(i), self._command[i], robot.pose, np.asarray(robot.goal)
+            )
+            for i, robot in enumerate(self.world.robots)
+        ]
+        return {key: np.stack([o[key] for o in per_robot]) for key in per_robot[0]}

@@ -1,0 +1,476 @@
+"""PPO training of the SeekNet policy (stable-baselines3), CrowdMove style.
+
+Every robot of every world is one slot of a single-process ``VecEnv``
+(:class:`RecognitionVecEnv`), so all robots share the policy's parameters, as in CrowdMove.
+A curriculum widens the scenario families as training progresses (family 1 first, then 1-2,
+1-3, 1-4). Progress shows with tqdm; SB3's logger writes ``progress.csv`` and this module
+writes ``episodes.csv`` (one row per finished robot episode); checkpoints (SB3 zip, for
+``--resume``) every ``checkpoint_every`` steps; the final policy is exported as a state dict
+and a JSON card (``network.save_policy``) with a learning-curve PNG.
+
+Usage: ``seeknet train-policy --config config/policy.yaml --out runs/policy``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import shlex
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import VecEnv
+from tqdm import tqdm
+
+from seeknet_core.config import ConfigError, from_dict, help_field, load_yaml, to_dict
+from seeknet_core.errors import UserError
+from seeknet_core.policy.env import EmbodiedRecognitionEnv, EnvConfig, GroundTruthView
+from seeknet_core.policy.network import PolicyConfig, SeekNetPolicy, policy_kwargs, save_policy
+from seeknet_core.policy.rewards import RewardConfig
+from seeknet_core.policy.surrogate import ConfidenceSurrogate, provisional_surrogate
+
+CHECKPOINT_DIR = Path(__file__).resolve().parents[1] / "checkpoints"
+DEFAULT_POLICY = CHECKPOINT_DIR / "policy_default.pt"
+DEFAULT_SURROGATE = CHECKPOINT_DIR / "policy_surrogate.json"
+
+# Training-size network: 32x32 masks and narrower f_human (README/docs: throughput on 2 cores).
+TRAINING_POLICY = PolicyConfig(mask_size=32, human_channels=(8, 16, 16, 16))
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """PPO training settings (defaults: the committed default policy's run)."""
+
+    env: EnvConfig = help_field(  # noqa: RUF009 (frozen: safe to share)
+        EnvConfig(policy=TRAINING_POLICY, rewards=RewardConfig(confidence_reference="best")),
+        "the environment (its policy field shapes the network)",
+    )
+    n_worlds: int = help_field(8, "worlds stepped in the vectorised env (slots = worlds x robots)")
+    total_steps: int = help_field(200_000, "environment steps (robot transitions) to train")
+    n_steps: int = help_field(128, "steps per slot per PPO rollout")
+    batch_size: int = help_field(256, "PPO minibatch size")
+    n_epochs: int = help_field(3, "PPO epochs per rollout")
+    learning_rate: float = help_field(4e-5, "RMSProp learning rate (paper: 0.00004)")
+    rmsprop_eps: float = help_field(5e-5, "RMSProp epsilon (paper: 0.00005)")
+    gamma: float = help_field(0.99, "discount factor")
+    gae_lambda: float = help_field(0.95, "GAE lambda")
+    clip_range: float = help_field(0.2, "PPO clip range")
+    ent_coef: float = help_field(0.01, "entropy bonus coefficient")
+    vf_coef: float = help_field(0.5, "value loss coefficient")
+    max_grad_norm: float = help_field(0.5, "gradient norm clip")
+    curriculum: tuple[float, ...] = help_field(
+        (0.0, 0.15, 0.3, 0.5),
+        "training progress (0-1) at which families 1, 2, 3, 4 join the pool",
+    )
+    checkpoint_every: int = help_field(20_000, "steps between resumable checkpoints")
+    surrogate: str = help_field(
+        "", "surrogate JSON; empty = the packaged fit if present, else the provisional one"
+    )
+    seed: int = help_field(0, "seed of PPO and of the worlds")
+    threads: int = help_field(1, "torch CPU threads")
+
+    def __post_init__(self) -> None:
+        if self.total_steps < 1 or self.n_worlds < 1 or self.n_steps < 1:
+            raise ConfigError("total_steps, n_worlds and n_steps must be >= 1")
+        if len(self.curriculum) != len(self.env.families):
+            raise ConfigError(
+                f"curriculum: one start fraction per family in env.families {self.env.families}"
+            )
+        if list(self.curriculum) != sorted(self.curriculum) or self.curriculum[0] != 0.0:
+            raise ConfigError("curriculum: increasing fractions starting at 0.0")
+
+
+def curriculum_families(config: TrainConfig, progress: float) -> tuple[int, ...]:
+    """Families in the pool at ``progress`` in [0, 1]."""
+    return tuple(
+        f
+        for f, start in zip(config.env.families, config.curriculum, strict=True)
+        if progress >= start
+    )
+
+
+def load_surrogate(path: str) -> ConfidenceSurrogate:
+    """The surrogate at ``path``; empty: the packaged fit if present, else the provisional."""
+    if path:
+        return ConfidenceSurrogate.load(path)
+    if DEFAULT_SURROGATE.is_file():
+        return ConfidenceSurrogate.load(DEFAULT_SURROGATE)
+    return provisional_surrogate()
+
+
+class RecognitionVecEnv(VecEnv):
+    """Many :class:`EmbodiedRecognitionEnv` worlds as one SB3 ``VecEnv`` of robot slots.
+
+    Slot ``k`` is robot ``k % n_robots`` of world ``k // n_robots``. When a world's episode
+    ends every slot of it is done (``TimeLimit.truncated`` for robots that did not terminate)
+    and the world resets; ``infos[k]['episode']`` carries the return and length (SB3's
+    Monitor convention) plus ``arrived``, ``collided`` and ``family``.
+    """
+
+    def __init__(self, worlds: list[EmbodiedRecognitionEnv]) -> None:
+        self.worlds = worlds
+        self.n_robots = worlds[0].config.n_robots
+        policy = worlds[0].config.policy
+        super().__init__(
+            len(worlds) * self.n_robots, policy.observation_space(), policy.action_space()
+        )
+        self.policy_config = policy
+        self._returns = np.zeros(self.num_envs)
+        self._lengths = np.zeros(self.num_envs, dtype=np.int64)
+        self._actions: np.ndarray | None = None
+
+    def set_families(self, families: tuple[int, ...]) -> None:
+        """Families drawn at the next world resets."""
+        for world in self.worlds:
+            world.families = tuple(families)
+
+    def _stack(self, per_world: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+        return {k: np.concatenate([o[k] for o in per_world]) for k in per_world[0]}
+
+    def reset(self):
+        self._returns[:] = 0.0
+        self._lengths[:] = 0
+        return self._stack([world.reset() for world in self.worlds])
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self):
+        velocities = self.policy_config.action_to_velocity(self._actions)
+        r = self.n_robots
+        observations, rewards, dones, infos = [], [], [], []
+        for index, world in enumerate(self.worlds):
+            obs, reward, _, truncated, world_infos = world.step(
+                velocities[index * r : (index + 1) * r]
+            )
+            slots = slice(index * r, (index + 1) * r)
+            self._returns[slots] += reward
+            self._lengths[slots] += 1
+            done = world.done
+            if done:
+                for i, info in enumerate(world_infos):
+                    slot = index * r + i
+                    info["terminal_observation"] = {k: v[i] for k, v in obs.items()}
+                    info["TimeLimit.truncated"] = bool(truncated[i])
+                    info["episode"] = {
+                        "r": float(self._returns[slot]),
+                        "l": int(self._lengths[slot]),
+                        "arrived": info["arrived"],
+                        "collided": info["collided"],
+                        "family": world.family,
+                    }
+                self._returns[slots] = 0.0
+                self._lengths[slots] = 0
+                obs = world.reset()
+            observations.append(obs)
+            rewards.append(reward)
+            dones.append(np.full(r, done))
+            infos.extend(world_infos)
+        return self._stack(observations), np.concatenate(rewards), np.concatenate(dones), infos
+
+    def close(self) -> None:
+        return None
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [
+            getattr(self.worlds[i // self.n_robots], attr_name) for i in self._get_indices(indices)
+        ]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        for i in self._get_indices(indices):
+            setattr(self.worlds[i // self.n_robots], attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
+        return [
+            getattr(self.worlds[i // self.n_robots], method_name)(*method_args, **method_kwargs)
+            for i in self._get_indices(indices)
+        ]
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def seed(self, seed: int | None = None):
+        for offset, world in enumerate(self.worlds):
+            world.rng = np.random.default_rng(None if seed is None else seed + offset)
+        return [seed] * self.num_envs
+
+
+def make_vec_env(config: TrainConfig, surrogate: ConfidenceSurrogate, make_spec=None):
+    """The training ``VecEnv``: ``n_worlds`` worlds seeded ``seed * 1000 + k``."""
+    view = GroundTruthView(surrogate)
+    worlds = [
+        EmbodiedRecognitionEnv(config.env, view, seed=config.seed * 1000 + k, make_spec=make_spec)
+        for k in range(config.n_worlds)
+    ]
+    return RecognitionVecEnv(worlds)
+
+
+class TrainingCallback(BaseCallback):
+    """Curriculum, tqdm progress, per-episode CSV and periodic resumable checkpoints."""
+
+    def __init__(self, config: TrainConfig, out: Path, total: int, start: int) -> None:
+        super().__init__()
+        self.config = config
+        self.out = out
+        self.total = total
+        self.bar = tqdm(total=total, initial=start, unit="step", smoothing=0.05, mininterval=5)
+        self._last_checkpoint = start
+        self._last_count = start
+        new = not (out / "episodes.csv").is_file()
+        self._file = (out / "episodes.csv").open("a", newline="")
+        self._csv = csv.writer(self._file)
+        if new:
+            self._csv.writerow(
+                ["step", "wall_s", "family", "episode_return", "length", "arrived", "collided"]
+            )
+        self._t0 = time.monotonic()
+        self._wall_before = 0.0
+
+    def _on_training_start(self) -> None:
+        self._update_curriculum()
+
+    def _update_curriculum(self) -> None:
+        progress = self.num_timesteps / max(1, self.total)
+        self.training_env.set_families(curriculum_families(self.config, progress))
+
+    def _on_step(self) -> bool:
+        for info in self.locals.get("infos", []):
+            episode = info.get("episode")
+            if episode is not None:
+                self._csv.writerow(
+                    [
+                        self.num_timesteps,
+                        round(time.monotonic() - self._t0, 1),
+                        episode["family"],
+                        round(episode["r"], 3),
+                        episode["l"],
+                        int(episode["arrived"]),
+                        int(episode["collided"]),
+                    ]
+                )
+        self.bar.update(self.num_timesteps - self._last_count)
+        self._last_count = self.num_timesteps
+        if self.num_timesteps - self._last_checkpoint >= self.config.checkpoint_every:
+            self._last_checkpoint = self.num_timesteps
+            self.model.save(self.out / "checkpoint.zip")
+            self._file.flush()
+        return True
+
+    def _on_rollout_end(self) -> None:
+        self._update_curriculum()
+        self._file.flush()
+
+    def _on_training_end(self) -> None:
+        self.bar.close()
+        self._file.close()
+
+
+def build_model(config: TrainConfig, env: VecEnv, out: Path | None) -> PPO:
+    """A fresh PPO with the SeekNet policy and the paper's RMSProp settings."""
+    kwargs = policy_kwargs(config.env.policy)
+    kwargs["optimizer_kwargs"] = {"eps": config.rmsprop_eps}
+    model = PPO(
+        SeekNetPolicy,
+        env,
+        learning_rate=config.learning_rate,
+        n_steps=config.n_steps,
+        batch_size=config.batch_size,
+        n_epochs=config.n_epochs,
+        gamma=config.gamma,
+        gae_lambda=config.gae_lambda,
+        clip_range=config.clip_range,
+        ent_coef=config.ent_coef,
+        vf_coef=config.vf_coef,
+        max_grad_norm=config.max_grad_norm,
+        policy_kwargs=kwargs,
+        seed=config.seed,
+        device="cpu",
+        verbose=0,
+    )
+    if out is not None:
+        model.set_logger(configure(str(out), ["csv"]))
+    return model
+
+
+def git_revision() -> str:
+    """Short git revision of the source tree ('unknown' outside a checkout)."""
+    try:
+        return subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=Path(__file__).resolve().parent,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def train(
+    config: TrainConfig,
+    out: Path,
+    resume: bool = False,
+    make_spec=None,
+    progress_csv: bool = True,
+) -> tuple[PPO, dict]:
+    """Train (or resume) and return the model and a summary.
+
+    Args:
+        config: training settings.
+        out: run directory (``checkpoint.zip``, ``progress.csv``, ``episodes.csv``,
+            ``train_config.yaml``).
+        resume: continue from ``out/checkpoint.zip`` up to ``config.total_steps``.
+        make_spec: optional ``seed -> WorldSpec`` (tiny worlds for tests) instead of families.
+        progress_csv: write SB3's ``progress.csv`` logger output.
+    """
+    torch.set_num_threads(config.threads)
+    out.mkdir(parents=True, exist_ok=True)
+    surrogate = load_surrogate(config.surrogate)
+    env = make_vec_env(config, surrogate, make_spec)
+    checkpoint = out / "checkpoint.zip"
+    if resume:
+        if not checkpoint.is_file():
+            raise UserError(f"{checkpoint}: nothing to resume from")
+        model = PPO.load(checkpoint, env=env, device="cpu")
+        if progress_csv:
+            model.set_logger(configure(str(out), ["csv"]))
+    else:
+        model = build_model(config, env, out if progress_csv else None)
+    start = int(model.num_timesteps)
+    remaining = max(0, config.total_steps - start)
+    callback = TrainingCallback(config, out, config.total_steps, start)
+    t0 = time.monotonic()
+    model.learn(remaining, callback=callback, reset_num_timesteps=not resume)
+    wall = time.monotonic() - t0
+    model.save(checkpoint)
+    sessions_path = out / "sessions.json"
+    sessions = json.loads(sessions_path.read_text()) if resume and sessions_path.is_file() else []
+    sessions.append(
+        {"start_step": start, "end_step": int(model.num_timesteps), "wall_s": round(wall, 1)}
+    )
+    sessions_path.write_text(json.dumps(sessions, indent=2) + "\n")
+    steps = int(model.num_timesteps) - start
+    summary = {
+        "steps": int(model.num_timesteps),
+        "wall_s": round(sum(s["wall_s"] for s in sessions), 1),
+        "sessions": sessions,
+        "steps_per_s_last_session": round(steps / max(wall, 1e-9), 1),
+        "surrogate": {"source": surrogate.source, **surrogate.fit},
+    }
+    return model, summary
+
+
+def episode_table(path: Path) -> np.ndarray:
+    """``episodes.csv`` as a structured array (step, return, arrived, collided, ...)."""
+    return np.genfromtxt(path, delimiter=",", names=True)
+
+
+def plot_learning_curve(episodes_csv: Path, png: Path, window: int = 50) -> None:
+    """Rolling mean episode return, success and collision rates against env steps."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    table = np.atleast_1d(episode_table(episodes_csv))
+    if table.size == 0:
+        raise UserError(f"{episodes_csv}: no finished episodes to plot")
+    k = max(1, min(window, table.size))
+    kernel = np.ones(k) / k
+
+    def smooth(values):
+        return np.convolve(values, kernel, mode="valid")
+
+    steps = table["step"][k - 1 :]
+    fig, (ax_r, ax_s) = plt.subplots(2, 1, figsize=(6, 5), sharex=True)
+    ax_r.plot(steps, smooth(table["episode_return"]))
+    ax_r.set_ylabel(f"episode return ({k}-episode mean)")
+    ax_s.plot(steps, smooth(table["arrived"]), label="reached goal")
+    ax_s.plot(steps, smooth(table["collided"]), label="collided")
+    ax_s.set_ylabel("rate")
+    ax_s.set_xlabel("environment steps (robot transitions)")
+    ax_s.legend(loc="upper left")
+    fig.tight_layout()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=80)
+    plt.close(fig)
+
+
+def export(
+    model: PPO, config: TrainConfig, out: Path, target: Path, summary: dict, command: str
+) -> None:
+    """Save the policy state dict and its card to ``target`` and the curve beside it."""
+    png = target.with_name(target.stem + "_learning_curve.png")
+    plot_learning_curve(out / "episodes.csv", png)
+    table = np.atleast_1d(episode_table(out / "episodes.csv"))
+    last = table[-min(200, table.size) :]
+    card = {
+        "command": command,
+        "seed": config.seed,
+        "train_config": to_dict(config),
+        "git_revision": git_revision(),
+        "learning_curve": png.name,
+        "episodes": int(table.size),
+        "last_episodes": {
+            "n": int(last.size),
+            "mean_return": float(np.mean(last["episode_return"])),
+            "arrived": float(np.mean(last["arrived"])),
+            "collided": float(np.mean(last["collided"])),
+        },
+        **summary,
+    }
+    save_policy(model.policy, config.env.policy, target, card)
+
+
+# ---------------------------------------------------------------------------------- CLI
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", type=Path, help="YAML with a 'train' mapping (TrainConfig)")
+    parser.add_argument("--out", type=Path, default=Path("runs/policy"), help="run directory")
+    parser.add_argument("--steps", type=int, help="override total_steps")
+    parser.add_argument("--seed", type=int, help="override seed")
+    parser.add_argument("--resume", action="store_true", help="continue out/checkpoint.zip")
+    parser.add_argument(
+        "--export",
+        type=Path,
+        default=DEFAULT_POLICY,
+        help=f"where to write the trained policy (default {DEFAULT_POLICY})",
+    )
+
+
+def config_from_args(args: argparse.Namespace) -> TrainConfig:
+    data = load_yaml(args.config).get("train", {}) if args.config else {}
+    config = from_dict(TrainConfig, data)
+    overrides = {}
+    if args.steps is not None:
+        overrides["total_steps"] = args.steps
+    if args.seed is not None:
+        overrides["seed"] = args.seed
+    return dataclasses.replace(config, **overrides) if overrides else config
+
+
+def run(args: argparse.Namespace) -> int:
+    config = config_from_args(args)
+    args.out.mkdir(parents=True, exist_ok=True)
+    import yaml
+
+    (args.out / "train_config.yaml").write_text(yaml.safe_dump({"train": to_dict(config)}))
+    model, summary = train(config, args.out, resume=args.resume)
+    command = "seeknet train-policy " + shlex.join(sys.argv[2:] if len(sys.argv) > 2 else [])
+    export(model, config, args.out, args.export, summary, command)
+    print(
+        f"trained {summary['steps']} steps in {summary['wall_s']} s "
+        f"({summary['steps_per_s_last_session']} steps/s last session); policy -> {args.export}"
+    )
+    return 0

@@ -1,0 +1,136 @@
+"""A 2,000-step PPO smoke run on a tiny world improves the return; the VecEnv contract holds."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from seeknet_core.policy.env import EmbodiedRecognitionEnv, EnvConfig, GroundTruthView
+from seeknet_core.policy.network import PolicyConfig
+from seeknet_core.policy.surrogate import provisional_surrogate
+from seeknet_core.policy.train import (
+    TrainConfig,
+    curriculum_families,
+    make_vec_env,
+    plot_learning_curve,
+    train,
+)
+from sim_bridge.entities import Obstacle, Person, Robot, Wall, WorldSpec
+
+TINY_POLICY = PolicyConfig(
+    mask_size=16,
+    human_channels=(4, 4, 4, 4),
+    z_img_dim=16,
+    scan_beams=32,
+    z_lidar_dim=32,
+    hidden=32,
+    v_bins=3,
+    w_bins=3,
+)
+
+
+def tiny_world(seed: int) -> WorldSpec:
+    """A 6 x 4 m room: goal 3 m straight ahead, one person half hidden behind a low box."""
+    rng = np.random.default_rng(seed)
+    corners = [(0, 0), (6, 0), (6, 4), (0, 4)]
+    walls = [Wall(corners[i], corners[(i + 1) % 4]) for i in range(4)]
+    box = Obstacle("square", (3.0, 3.0), (0.6, 0.6), 0.9)
+    person = Person(0, np.array([3.6, 3.2]), np.pi)
+    robot = Robot(
+        0, np.array([1.0, 2.0, rng.uniform(-0.3, 0.3)]), start=(1.0, 2.0), goal=(4.0, 2.0)
+    )
+    return WorldSpec("tiny", walls, [box], [person], [robot], (0, 0, 6, 4), seed=seed)
+
+
+def small_config(**changes) -> TrainConfig:
+    env = EnvConfig(
+        families=(1,), max_steps=60, camera_width=32, camera_height=24, policy=TINY_POLICY
+    )
+    base = TrainConfig(
+        env=env,
+        n_worlds=4,
+        n_steps=64,
+        batch_size=64,
+        n_epochs=4,
+        total_steps=2000,
+        learning_rate=1e-3,
+        checkpoint_every=1000,
+        curriculum=(0.0,),
+        seed=0,
+    )
+    return dataclasses.replace(base, **changes)
+
+
+def mean_return(policy, config: TrainConfig, episodes: int = 4) -> float:
+    """Deterministic return of ``policy`` on fixed tiny-world seeds."""
+    env = EmbodiedRecognitionEnv(
+        config.env, GroundTruthView(provisional_surrogate()), make_spec=tiny_world
+    )
+    returns = []
+    policy.set_training_mode(False)
+    for episode in range(episodes):
+        obs, total = env.reset(seed=100 + episode), 0.0
+        while not env.done:
+            action, _ = policy.predict(obs, deterministic=True)
+            obs, reward, *_ = env.step(config.env.policy.action_to_velocity(action))
+            total += float(reward[0])
+        returns.append(total)
+    return float(np.mean(returns))
+
+
+def test_ppo_smoke_run_improves_the_return(tmp_path):
+    torch.manual_seed(0)
+    config = small_config()
+    from seeknet_core.policy.train import build_model
+
+    untrained = build_model(
+        config, make_vec_env(config, provisional_surrogate(), tiny_world), None
+    )
+    before = mean_return(untrained.policy, config)
+    model, summary = train(config, tmp_path, make_spec=tiny_world)
+    after = mean_return(model.policy, config)
+    assert summary["steps"] >= 2000
+    # Driving 3 m to the goal earns 2.5 * 2.5 m of progress + 15 on arrival.
+    assert after > before + 5.0, (before, after)
+    assert (tmp_path / "checkpoint.zip").is_file()
+    rows = np.genfromtxt(tmp_path / "episodes.csv", delimiter=",", names=True)
+    assert rows.size > 10
+    plot_learning_curve(tmp_path / "episodes.csv", tmp_path / "curve.png")
+    assert (tmp_path / "curve.png").stat().st_size > 1000
+
+
+def test_resume_continues_to_the_new_total(tmp_path):
+    config = small_config(total_steps=256, checkpoint_every=10**6)
+    train(config, tmp_path, make_spec=tiny_world)
+    model, summary = train(
+        dataclasses.replace(config, total_steps=512), tmp_path, resume=True, make_spec=tiny_world
+    )
+    assert model.num_timesteps == 512
+    assert [s["end_step"] for s in summary["sessions"]] == [256, 512]
+
+
+def test_vec_env_marks_every_slot_of_a_finished_world_done():
+    config = small_config(env=dataclasses.replace(small_config().env, max_steps=5), n_worlds=2)
+    vec = make_vec_env(config, provisional_surrogate(), tiny_world)
+    obs = vec.reset()
+    assert obs["masks"].shape == (2, TINY_POLICY.mask_channels, 16, 16)
+    for _ in range(4):
+        _, _, dones, _ = vec.step(np.zeros(2, dtype=np.int64))
+        assert not dones.any()
+    _, rewards, dones, infos = vec.step(np.zeros(2, dtype=np.int64))
+    assert dones.all() and rewards.shape == (2,)
+    assert all(info["TimeLimit.truncated"] for info in infos)
+    assert all("terminal_observation" in info and info["episode"]["l"] == 5 for info in infos)
+
+
+def test_curriculum_widens_the_families():
+    config = TrainConfig()
+    assert curriculum_families(config, 0.0) == (1,)
+    assert curriculum_families(config, 0.2) == (1, 2)
+    assert curriculum_families(config, 1.0) == (1, 2, 3, 4)
+
+
+def test_curriculum_must_match_the_families():
+    with pytest.raises(ValueError, match="curriculum"):
+        TrainConfig(curriculum=(0.0, 0.5))
