@@ -1,0 +1,230 @@
+"""``seeknet eval``: Table I and Table II on the held-out families, one command, one seed.
+
+    seeknet eval --out results --seed 0                 # the full run (config in results/)
+    seeknet eval --quick --out /tmp/eval                # CI: a few episodes, checks the pipeline
+    seeknet eval --report --out results                 # regenerate docs/results.md only
+    seeknet eval --prepare-perception --time-budget 1800  # both perception training sets + models
+
+Writes into ``--out``: ``config.yaml`` (the EvalConfig used), ``run.json`` (command, wall time,
+seeds, machine, git revision, notes), ``episodes.csv`` (one row per episode), ``table1.csv`` /
+``table1.md``, ``table2.csv`` / ``table2.md`` (one row per training/testing pair, 95% CIs),
+``accuracy_curves.csv`` and the PNGs ``accuracy_over_time.png``, ``trajectories.png`` and
+``scenarios.png``; then regenerates ``docs/results.md`` from them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from tqdm import tqdm
+
+from seeknet_core.config import from_dict, load_yaml, to_dict
+from seeknet_core.evaluation.harness import EpisodeResult, EvalConfig, run_episode
+from seeknet_core.evaluation.plots import plot_curves, plot_scenario_gallery, plot_trajectories
+from seeknet_core.evaluation.report import write_report
+from seeknet_core.evaluation.stats import mean_ci_curve
+from seeknet_core.evaluation.tables import (
+    aggregate,
+    markdown_table,
+    metric_columns,
+    write_csv,
+)
+
+REPO = Path(__file__).resolve().parents[2]
+# --quick: one episode of one held-out family per cell, horizons up to 1 s.
+QUICK = {"families": [5], "episodes_per_family": 1, "horizons": [0.08, 0.16, 0.32, 1.0]}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", default="", help="YAML of EvalConfig fields")
+    parser.add_argument("--out", default="results", help="results folder (default: results)")
+    parser.add_argument("--seed", type=int, default=None, help="first episode seed")
+    parser.add_argument("--episodes", type=int, default=None, help="episodes per family")
+    parser.add_argument("--quick", action="store_true", help="a few episodes: pipeline check")
+    parser.add_argument("--report", action="store_true", help="only regenerate docs/results.md")
+    parser.add_argument(
+        "--docs", default=str(REPO / "docs" / "results.md"), help="results page to write"
+    )
+    parser.add_argument("--no-docs", action="store_true", help="do not write the results page")
+
+
+def load_config(args: argparse.Namespace) -> EvalConfig:
+    """The EvalConfig from ``--config`` with ``--quick``, ``--seed`` and ``--episodes`` applied."""
+    data = load_yaml(args.config) if args.config else {}
+    if args.quick:
+        data = {**data, **QUICK}
+    if args.seed is not None:
+        data["seed"] = args.seed
+    if args.episodes is not None:
+        data["episodes_per_family"] = args.episodes
+    return from_dict(EvalConfig, data)
+
+
+def git_revision() -> str:
+    """The repository's HEAD commit ('unknown' outside git)."""
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"],
+            capture_output=True, text=True, check=True, timeout=10,
+        )  # fmt: skip
+        return out.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def run_cells(
+    config: EvalConfig,
+    cells: Sequence[tuple[str, str]],
+    screening: bool,
+    progress: tqdm,
+) -> list[EpisodeResult]:
+    """Every episode of every cell (the same worlds for every cell)."""
+    from seeknet_core.evaluation.methods import Pipeline
+
+    pipeline = Pipeline(config)
+    results = []
+    for training, testing in cells:
+        runner = pipeline.runner(training, testing, screening=screening)
+        for family, seed in config.episode_seeds():
+            progress.set_postfix_str(f"{training}/{testing} f{family} s{seed}")
+            results.append(
+                run_episode(runner, training, testing, family, seed, config, pipeline.tracker())
+            )
+            progress.update(1)
+    return results
+
+
+def curve_rows(results: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
+    """``{label, time, mean, lo, hi}`` of the accuracy curve (percent) per cell."""
+    groups: dict[str, list[EpisodeResult]] = {}
+    for result in results:
+        groups.setdefault(f"{result.training}/{result.testing}", []).append(result)
+    rows = []
+    for label, members in groups.items():
+        values = 100.0 * np.stack([m.accuracy for m in members])
+        for t, estimate in zip(members[0].times, mean_ci_curve(values), strict=True):
+            rows.append({"label": label, "time": float(t), "mean": estimate.mean,
+                         "lo": estimate.lo, "hi": estimate.hi})  # fmt: skip
+    return rows
+
+
+def _write_rows(path: Path, rows: Sequence[dict[str, Any]]) -> None:
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: f"{v:.4f}" if isinstance(v, float) else v for k, v in row.items()})
+
+
+def trajectory_runs(results: Sequence[EpisodeResult], config: EvalConfig) -> list[dict]:
+    """One episode per testing path (family ``trajectory_family``, the first seed), viewpoints
+    at the horizons, for ``trajectories.png``."""
+    chosen: dict[str, EpisodeResult] = {}
+    for result in results:
+        if result.family == config.trajectory_family and result.seed == config.seed:
+            chosen.setdefault(result.testing, result)
+    runs = []
+    for testing, result in chosen.items():
+        index = [round(h / config.dt) for h in (0.0, *config.horizons)]
+        index = [i for i in index if i < len(result.trajectory)]
+        runs.append({
+            "label": f"{result.training}/{testing} (family {result.family}, seed {result.seed})",
+            "family": result.family, "seed": result.seed, "trajectory": result.trajectory,
+            "viewpoints": result.trajectory[index],
+            "confidences": result.target_confidence[index],
+        })  # fmt: skip
+    return runs
+
+
+def notes(config: EvalConfig, cells: Sequence[tuple[str, str]]) -> list[str]:
+    """Honest remarks about this run that the results page must show."""
+    out = []
+    used: dict[str, list[str]] = {}
+    for training in sorted({t for t, _ in cells}):
+        used.setdefault(config.perception_checkpoint(training) or "(packaged default)", []).append(
+            training
+        )
+    for checkpoint, trainings in used.items():
+        if len(trainings) > 1:
+            out.append(
+                f"Training paths {', '.join(trainings)} all used the same perception checkpoint "
+                f"{checkpoint}: in this run the Training column does not change the perception "
+                "model, only the label."
+            )
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    if args.report:
+        path = write_report(out, Path(args.docs))
+        print(f"wrote {path}")
+        return 0
+    config = load_config(args)
+    command = "seeknet eval " + shlex.join(sys.argv[2:] if sys.argv[1:2] == ["eval"] else [])
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.yaml").write_text(yaml.safe_dump(to_dict(config), sort_keys=False))
+    started = time.time()
+    cells1, cells2 = list(config.table1_cells), list(config.table2_cells)
+    total = (len(cells1) + len(cells2)) * len(config.episode_seeds())
+    with tqdm(total=total, desc="seeknet eval", unit="episode") as progress:
+        table1 = run_cells(config, cells1, screening=False, progress=progress)
+        table2 = run_cells(config, cells2, screening=True, progress=progress)
+    horizons = tuple(config.horizons)
+    columns = metric_columns(horizons)
+    episodes = [
+        {**r.row(horizons), "table": table} for table, rs in (("I", table1), ("II", table2))
+        for r in rs
+    ]  # fmt: skip
+    _write_rows(out / "episodes.csv", episodes)
+    columns1 = [c for c in columns if c != "acc_c19"]
+    rows1 = aggregate([e for e in episodes if e["table"] == "I"], columns1)
+    rows2 = aggregate([e for e in episodes if e["table"] == "II"], columns)
+    write_csv(out / "table1.csv", rows1, columns1)
+    write_csv(out / "table2.csv", rows2, columns)
+    (out / "table1.md").write_text(markdown_table(rows1, columns1) + "\n")
+    (out / "table2.md").write_text(markdown_table(rows2, columns) + "\n")
+    curves = curve_rows(table1)
+    _write_rows(out / "accuracy_curves.csv", curves)
+    plot_curves(
+        out / "accuracy_over_time.png", curves,
+        "Accuracy on the first frame's people while moving (95% CI)", "accuracy (%)",
+        marks=horizons,
+    )  # fmt: skip
+    plot_trajectories(out / "trajectories.png", trajectory_runs(table1, config))
+    plot_scenario_gallery(out / "scenarios.png", seed=config.seed)
+    wall = time.time() - started
+    run_info = {
+        "command": command,
+        "wall_time_s": round(wall, 1),
+        "started": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(started)),
+        "finished": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()),
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores, {platform.system()}",
+        "git_revision": git_revision(),
+        "quick": bool(args.quick),
+        "episodes_per_cell": len(config.episode_seeds()),
+        "families": list(config.families),
+        "seeds": f"{config.seed}-{config.seed + config.episodes_per_family - 1}",
+        "columns": columns,
+        "notes": notes(config, cells1 + cells2),
+    }
+    (out / "run.json").write_text(json.dumps(run_info, indent=2) + "\n")
+    print(markdown_table(rows1, columns1))
+    print(markdown_table(rows2, columns))
+    print(f"wrote {out}/ in {wall:.0f} s")
+    if not args.no_docs:
+        print(f"wrote {write_report(out, Path(args.docs))}")
+    return 0

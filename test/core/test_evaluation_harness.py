@@ -1,0 +1,82 @@
+"""The harness's configuration, per-episode records, curves and run notes."""
+
+import math
+
+import numpy as np
+import pytest
+
+from seeknet_core.evaluation.cli import curve_rows, notes, trajectory_runs
+from seeknet_core.evaluation.harness import TABLE1_CELLS, EpisodeResult, EvalConfig
+
+
+def test_table1_cells_cover_both_trainings_every_testing_path_and_seeknet_seeknet():
+    assert len(TABLE1_CELLS) == 11
+    assert ("ShortestPath", "Greedy") in TABLE1_CELLS and ("Passive", "SeekNet") in TABLE1_CELLS
+    assert TABLE1_CELLS[-1] == ("SeekNet", "SeekNet")
+
+
+def test_default_config_puts_frames_on_the_paper_horizons():
+    config = EvalConfig()
+    assert config.dt == 0.04 and config.steps == 125  # 5 s
+    assert [round(h / config.dt) for h in config.horizons] == [2, 4, 8, 25, 75, 125]
+    assert len(config.episode_seeds()) == 200  # 100 per family, families 5 and 6
+    assert config.episode_seeds()[:2] == [(5, 0), (5, 1)]
+    assert config.perception_checkpoint("ShortestPath").endswith("perception_shortestpath.pt")
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"horizons": (0.05,)}, "whole number"),
+        ({"families": (7,)}, "families"),
+        ({"table1_cells": (("Passive", "Teleport"),)}, "testing"),
+        ({"dt": 0.5}, "dt"),
+        ({"episodes_per_family": 0}, "episodes_per_family"),
+    ],
+)
+def test_bad_config(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        EvalConfig(**kwargs)
+
+
+def episode(training="ShortestPath", testing="SeekNet", seed=0, accuracy=(0.5, 0.5, 1.0)):
+    n = len(accuracy)
+    return EpisodeResult(
+        training=training, testing=testing, family=5, seed=seed, acc_cls=0.5, miou=0.6,
+        visible_miou=0.7, targets=2, times=np.arange(n) * 0.04, accuracy=np.array(accuracy),
+        target_confidence=np.linspace(0.2, 0.9, n), trajectory=np.zeros((n, 2)),
+        tracking={"mota": 0.8, "idf1": 0.9, "hota": 0.7, "id_switches": 1.0},
+    )  # fmt: skip
+
+
+def test_episode_row_reads_horizons_on_exact_frames():
+    result = episode()
+    assert result.horizon_accuracy(0.08) == 1.0
+    assert math.isnan(result.horizon_accuracy(1.0))  # past the end of a 3-frame episode
+    row = result.row((0.04, 0.08))
+    assert row["acc_40ms"] == 0.5 and row["acc_80ms"] == 1.0
+    assert row["delta_80ms"] == pytest.approx(0.5)
+    assert row["acc_tr"] == 0.8 and row["idf1"] == 0.9 and math.isnan(row["acc_c19"])
+
+
+def test_curves_average_episodes_per_cell():
+    rows = curve_rows([episode(seed=0), episode(seed=1, accuracy=(1.0, 0.5, 1.0))])
+    assert [r["mean"] for r in rows] == pytest.approx([75.0, 50.0, 100.0])
+    assert rows[0]["label"] == "ShortestPath/SeekNet"
+    assert rows[1]["lo"] == pytest.approx(50.0) and rows[1]["hi"] == pytest.approx(50.0)
+
+
+def test_trajectory_runs_pick_one_episode_per_testing_path():
+    config = EvalConfig(horizons=(0.04, 0.08))
+    runs = trajectory_runs([episode(), episode(seed=1), episode(testing="Passive")], config)
+    assert [r["label"].split(" ")[0] for r in runs] == ["ShortestPath/SeekNet",
+                                                         "ShortestPath/Passive"]  # fmt: skip
+    assert len(runs[0]["viewpoints"]) == 3
+    np.testing.assert_allclose(runs[0]["confidences"], [0.2, 0.55, 0.9])
+
+
+def test_notes_say_when_training_paths_share_a_checkpoint():
+    config = EvalConfig(perception_passive="", perception_shortestpath="")
+    text = " ".join(notes(config, [("Passive", "Passive"), ("ShortestPath", "SeekNet")]))
+    assert "Passive, ShortestPath" in text and "same perception checkpoint" in text
+    assert notes(EvalConfig(), [("Passive", "Passive"), ("ShortestPath", "SeekNet")]) == []
