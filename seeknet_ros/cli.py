@@ -21,10 +21,12 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "record": ("seeknet_ros.record", "record topics into a rosbag2 bag (MCAP, metadata v9)"),
     "bag": ("seeknet_ros.bag", "inspect (info) or recover (repair) a bag"),
     "replay": ("seeknet_ros.replay", "publish a bag's messages with their timing"),
+    "demo": ("seeknet_ros.demo", "run the simulator and every node, record, summarise"),
     "make-perception-data": ("seeknet_core.perception.datasets.synthetic", "render person data"),
     "compute-priors": ("seeknet_core.perception.priors", "k-means prior boxes of a dataset"),
     "train-perception": ("seeknet_core.perception.train", "train the amodal person segmenter"),
     "eval-perception": ("seeknet_core.perception.evaluate", "perception metrics (+ HOG)"),
+    "eval-tracking": ("seeknet_core.tracking.evaluate", "MOTA/IDF1/HOTA on sim or MOT data"),
 }
 
 

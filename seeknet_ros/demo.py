@@ -1,0 +1,496 @@
+"""``seeknet demo``: the whole system on the default scenario, then a summary and a picture.
+
+What it does:
+
+1. checks that every node of the graph is installed (the simulator, segmentation, tracking
+   and policy nodes); a missing one is named and left out, and the summary says what could not
+   be measured without it;
+2. starts ``config/launch/sim_single.yaml`` (``--robots 2``: ``sim_multi.yaml``) through the
+   launcher, every node its own process over DDS on loopback, plus a ``seeknet_record``
+   process recording every topic (but the on-demand ``amodal_masks``/``debug_image``);
+3. sends each robot its scenario goal on ``robot_i/goal_pose`` (latched) and watches
+   ``ground_truth/odom`` until every robot is within the arrival radius of its goal or
+   ``--duration`` simulated seconds have passed;
+4. stops the graph (recorder first, so the bag is closed while everything still runs), reads
+   the bag back and prints: goal reached, collisions, detection accuracy of the people seen
+   in the first frame at the start and after 1 s and 3 s, messages recorded;
+5. writes ``trajectory.png``: the robot's path on the top-down world with a viewpoint every
+   second labelled with the mean confidence of the target people seen from it.
+
+Detection accuracy here follows ``seeknet eval-perception`` (seeknet_core.perception.evaluate):
+targets are the people with at least 16 visible pixels in the first perceived frame; a target
+counts as recognised in a later frame when a detection's amodal box overlaps its true amodal box
+with IoU >= 0.5 (greedy VOC matching). Acc(t) = recognised targets / targets in the frame nearest
+to ``t`` seconds after the first.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import math
+import sys
+import threading
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from seeknet_core.errors import UserError
+from seeknet_ros.launch import LaunchDescription, Launcher, NodeEntry, load_launch_file
+
+# Console script -> module, as declared in setup.py.
+NODE_MODULES = {
+    "seeknet_sim": "sim_bridge.sim_node",
+    "seeknet_segmentation": "seeknet_ros.segmentation_node",
+    "seeknet_tracking": "seeknet_ros.tracking_node",
+    "seeknet_policy": "seeknet_ros.policy_node",
+}
+ACCURACY_HORIZONS = (0.0, 1.0, 3.0)  # seconds after the first perceived frame
+MIN_VISIBLE_PIXELS = 16  # as seeknet eval-perception's default
+MATCH_IOU = 0.5  # PASCAL VOC
+RECORD_EXCLUDE = "amodal_masks|debug_image"
+
+
+def config_dir() -> Path:
+    """``config/`` of the source tree, else the installed ``share/seeknet/config``."""
+    source = Path(__file__).resolve().parents[1] / "config"
+    if source.is_dir():
+        return source
+    installed = Path(sys.prefix) / "share" / "seeknet" / "config"
+    if installed.is_dir():
+        return installed
+    raise UserError(f"no config directory at {source} or {installed}")
+
+
+def missing_nodes() -> list[str]:
+    """Console scripts of the graph whose module is not importable."""
+    return [
+        exe for exe, module in NODE_MODULES.items() if importlib.util.find_spec(module) is None
+    ]
+
+
+def demo_description(
+    robots: int, scenario: int, seed: int, bag: Path, skip: list[str]
+) -> tuple[LaunchDescription, Path]:
+    """The launch description of the demo: the sim launch file, minus ``skip``, plus a recorder."""
+    name = "sim_single.yaml" if robots == 1 else "sim_multi.yaml"
+    if robots not in (1, 2):
+        raise UserError(f"--robots must be 1 or 2 (the launch files), got {robots}")
+    description, base_dir = load_launch_file(config_dir() / "launch" / name)
+    nodes = []
+    for entry in description.nodes:
+        if entry.executable in skip:
+            continue
+        if entry.executable == "seeknet_sim":
+            entry = replace(entry, params={**entry.params, "scenario": scenario, "seed": seed})
+        nodes.append(entry)
+    recorder = NodeEntry(
+        name="record",
+        executable="seeknet_record",
+        arguments=("-o", str(bag), "--all", "--exclude", RECORD_EXCLUDE),
+        use_sim_time=True,
+    )
+    return replace(description, nodes=(*nodes, recorder)), base_dir
+
+
+# ---------------------------------------------------------------- after the run: the bag
+
+
+@dataclass
+class RobotSummary:
+    """What one robot did, read back from the bag."""
+
+    name: str
+    goal: tuple[float, float]
+    trajectory: np.ndarray  # (T, 3) sim time s, x, y in the map
+    reached: bool
+    final_distance: float
+    collisions: int
+    accuracy: dict[float, float | None]  # horizon s -> Acc, None when no frame / no target
+    targets: int
+    viewpoints: np.ndarray  # (V, 2) map metres
+    confidences: np.ndarray  # (V,) mean target confidence, NaN: none seen
+    cmd_vel: int
+
+
+@dataclass
+class DemoSummary:
+    robots: list[RobotSummary] = field(default_factory=list)
+    messages: int = 0
+    topics: dict[str, int] = field(default_factory=dict)
+    sim_seconds: float = 0.0
+
+
+def _frames(bag, prefix: str) -> dict[int, dict[str, object]]:
+    """Per camera stamp (ns): ground-truth people and instances, and detections."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import Image, PointCloud2
+
+    from seeknet_core.records import DETECTION_DTYPE, GT_PERSON_DTYPE
+    from seeknet_ros.conversions import image_to_labels, table_to_records
+
+    wanted = {
+        f"{prefix}/ground_truth/people": ("people", PointCloud2),
+        f"{prefix}/ground_truth/instances": ("instances", Image),
+        f"{prefix}/seeknet/detections": ("detections", PointCloud2),
+    }
+    present = [t for t in wanted if t in bag.topics]
+    frames: dict[int, dict[str, object]] = {}
+    for message in bag.messages(present):
+        part, cls = wanted[message.topic]
+        msg = deserialize_message(message.data, cls)
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if part == "people":
+            value: object = table_to_records(msg, GT_PERSON_DTYPE)
+        elif part == "detections":
+            value = table_to_records(msg, DETECTION_DTYPE)
+        else:
+            value = image_to_labels(msg)
+        frames.setdefault(stamp, {})[part] = value
+    return frames
+
+
+def _boxes(rows: np.ndarray) -> np.ndarray:
+    return np.stack([rows["x_min"], rows["y_min"], rows["x_max"], rows["y_max"]], 1).astype(
+        np.float64
+    )
+
+
+def target_matches(frame: dict[str, object], targets: np.ndarray) -> np.ndarray:
+    """Score of the detection matched to each target person id in ``frame`` (NaN: missed)."""
+    from seeknet_core.perception.evaluate import greedy_match
+
+    people = frame["people"]
+    detections = frame["detections"]
+    scores = np.full(len(targets), np.nan)
+    assert isinstance(people, np.ndarray) and isinstance(detections, np.ndarray)
+    rows = {int(pid): i for i, pid in enumerate(people["person_id"])}
+    present = [(k, rows[int(t)]) for k, t in enumerate(targets) if int(t) in rows]
+    if not present or len(detections) == 0:
+        return scores
+    gt = people[[i for _, i in present]]
+    match = greedy_match(_boxes(detections), detections["score"], _boxes(gt), MATCH_IOU)
+    for d in np.flatnonzero(match >= 0):
+        scores[present[int(match[d])][0]] = float(detections["score"][d])
+    return scores
+
+
+def accuracy_over_time(
+    frames: dict[int, dict[str, object]], horizons=ACCURACY_HORIZONS
+) -> tuple[dict[float, float | None], np.ndarray, list[tuple[int, np.ndarray]]]:
+    """Acc at each horizon, the target ids, and (stamp, target scores) for every frame."""
+    complete = sorted(
+        s for s, f in frames.items() if {"people", "instances", "detections"} <= f.keys()
+    )
+    accuracy: dict[float, float | None] = {h: None for h in horizons}
+    if not complete:
+        return accuracy, np.zeros(0, np.uint32), []
+    first = frames[complete[0]]
+    labels = first["instances"]
+    people = first["people"]
+    assert isinstance(labels, np.ndarray) and isinstance(people, np.ndarray)
+    counts = np.bincount(labels.ravel(), minlength=int(people["person_id"].max(initial=0)) + 2)
+    targets = np.array(
+        [pid for pid in people["person_id"] if counts[int(pid) + 1] >= MIN_VISIBLE_PIXELS],
+        np.uint32,
+    )
+    per_frame = [(s, target_matches(frames[s], targets)) for s in complete]
+    if len(targets) == 0:
+        return accuracy, targets, per_frame
+    stamps = np.array(complete, np.int64)
+    for horizon in horizons:
+        wanted = complete[0] + int(horizon * 1e9)
+        index = int(np.argmin(np.abs(stamps - wanted)))
+        if abs(int(stamps[index]) - wanted) <= 0.2e9:  # a frame within 0.2 s of the horizon
+            accuracy[horizon] = float(np.mean(np.isfinite(per_frame[index][1])))
+    return accuracy, targets, per_frame
+
+
+def summarize(
+    bag_path: Path, goals: list[tuple[float, float]], arrival_radius: float
+) -> DemoSummary:
+    """Read the demo bag back into a :class:`DemoSummary`."""
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message
+
+    from seeknet_ros.bag import Bag
+
+    summary = DemoSummary()
+    with Bag(bag_path) as bag:
+        summary.messages = bag.message_count
+        summary.topics = {t: s.count for t, s in bag.topics.items()}
+        for index, goal in enumerate(goals):
+            prefix = f"/robot_{index}"
+            path = []
+            odom_topic = f"{prefix}/ground_truth/odom"
+            if odom_topic in bag.topics:
+                for message in bag.messages([odom_topic]):
+                    msg = deserialize_message(message.data, Odometry)
+                    t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                    path.append((t, msg.pose.pose.position.x, msg.pose.pose.position.y))
+            trajectory = np.array(path, np.float64).reshape(-1, 3)
+            distance = (
+                float(math.hypot(trajectory[-1, 1] - goal[0], trajectory[-1, 2] - goal[1]))
+                if len(trajectory)
+                else math.nan
+            )
+            collisions = (
+                bag.topics[f"{prefix}/collisions"].count
+                if f"{prefix}/collisions" in bag.topics
+                else 0
+            )
+            frames = _frames(bag, prefix)
+            accuracy, targets, per_frame = accuracy_over_time(frames)
+            viewpoints, confidences = _viewpoints(trajectory, per_frame)
+            summary.robots.append(
+                RobotSummary(
+                    name=f"robot_{index}",
+                    goal=goal,
+                    trajectory=trajectory,
+                    reached=bool(distance < arrival_radius),
+                    final_distance=distance,
+                    collisions=collisions,
+                    accuracy=accuracy,
+                    targets=len(targets),
+                    viewpoints=viewpoints,
+                    confidences=confidences,
+                    cmd_vel=summary.topics.get(f"{prefix}/cmd_vel", 0),
+                )
+            )
+            if len(trajectory):
+                summary.sim_seconds = max(
+                    summary.sim_seconds, trajectory[-1, 0] - trajectory[0, 0]
+                )
+    return summary
+
+
+def _viewpoints(
+    trajectory: np.ndarray, per_frame: list[tuple[int, np.ndarray]], period: float = 1.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """A viewpoint every ``period`` s: robot (x, y) and the mean matched target confidence."""
+    points, confidences = [], []
+    next_time = -math.inf
+    for stamp, scores in per_frame:
+        t = stamp * 1e-9
+        if t < next_time or not len(trajectory):
+            continue
+        next_time = t + period
+        row = int(np.argmin(np.abs(trajectory[:, 0] - t)))
+        points.append(trajectory[row, 1:])
+        seen = scores[np.isfinite(scores)]
+        confidences.append(float(seen.mean()) if len(seen) else math.nan)
+    return np.array(points, np.float64).reshape(-1, 2), np.array(confidences, np.float64)
+
+
+def format_summary(summary: DemoSummary, missing: list[str]) -> str:
+    lines = ["", "SeekNet demo summary", "===================="]
+    for robot in summary.robots:
+        acc = []
+        for horizon, value in robot.accuracy.items():
+            label = "start" if horizon == 0.0 else f"{horizon:g} s"
+            acc.append(f"{label}: " + ("n/a" if value is None else f"{100 * value:.0f}%"))
+        lines += [
+            f"{robot.name}: goal reached: {'yes' if robot.reached else 'no'} "
+            f"(final distance {robot.final_distance:.2f} m to goal {robot.goal[0]:.2f}, "
+            f"{robot.goal[1]:.2f}); collisions: {robot.collisions}; cmd_vel messages: "
+            f"{robot.cmd_vel}",
+            f"  detection accuracy of {robot.targets} target(s) seen in the first frame: "
+            + ", ".join(acc),
+        ]
+    lines.append(
+        f"messages recorded: {summary.messages} on {len(summary.topics)} topics over "
+        f"{summary.sim_seconds:.1f} s of simulated time"
+    )
+    if missing:
+        lines.append(
+            "NOT MEASURED: these nodes are not installed yet and did not run: "
+            + ", ".join(f"{m} ({NODE_MODULES[m]})" for m in missing)
+        )
+        if "seeknet_policy" in missing:
+            lines.append(
+                "  without seeknet_policy nothing drives the robot: it stays at its start"
+            )
+        if "seeknet_segmentation" in missing:
+            lines.append("  without seeknet_segmentation there are no detections: accuracy n/a")
+    return "\n".join(lines)
+
+
+def write_trajectory_png(
+    path: Path, summary: DemoSummary, scenario: int, seed: int, robots: int
+) -> Path:
+    """Top-down world with each robot's path, viewpoints and confidences."""
+    from seeknet_core.evaluation.plots import plot_trajectories
+
+    runs = [
+        {
+            "label": f"{robot.name}: scenario {scenario}, seed {seed}"
+            + (" (goal reached)" if robot.reached else ""),
+            "family": scenario,
+            "seed": seed,
+            "trajectory": robot.trajectory[:, 1:],
+            "viewpoints": robot.viewpoints,
+            "confidences": robot.confidences,
+        }
+        for robot in summary.robots
+    ]
+    return plot_trajectories(path, runs, columns=len(runs))
+
+
+# ---------------------------------------------------------------- the run
+
+
+def scenario_goals(scenario: int, seed: int, robots: int) -> list[tuple[float, float]]:
+    """Each robot's goal (map, metres) in the world the simulator builds."""
+    from sim_bridge.world import World
+
+    world = World.from_scenario(scenario, seed=seed, n_robots=robots)
+    return [(float(r.goal[0]), float(r.goal[1])) for r in world.robots]
+
+
+class _Monitor:
+    """An in-process node: sends the goals, follows ground truth until arrival."""
+
+    def __init__(self, goals: list[tuple[float, float]], arrival_radius: float) -> None:
+        import rclpy
+        from geometry_msgs.msg import PoseStamped
+        from nav_msgs.msg import Odometry
+        from rclpy.node import Node
+        from rclpy.qos import DurabilityPolicy, QoSProfile
+        from rclpy.signals import SignalHandlerOptions
+
+        self.context = rclpy.Context()
+        # No rclpy signal handlers: Ctrl-C must reach this process as KeyboardInterrupt.
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = Node("seeknet_demo", context=self.context)
+        self.goals = goals
+        self.arrival_radius = arrival_radius
+        self.poses: list[tuple[float, float, float] | None] = [None] * len(goals)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.goal_publishers = []
+        for index, goal in enumerate(goals):
+            publisher = self.node.create_publisher(
+                PoseStamped, f"/robot_{index}/goal_pose", latched
+            )
+            msg = PoseStamped()
+            msg.header.frame_id = "map"
+            msg.pose.position.x, msg.pose.position.y = goal
+            msg.pose.orientation.w = 1.0
+            publisher.publish(msg)
+            self.goal_publishers.append(publisher)
+            self.node.create_subscription(
+                Odometry,
+                f"/robot_{index}/ground_truth/odom",
+                lambda m, i=index: self._on_odom(i, m),
+                10,
+            )
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+
+        try:
+            while self.context.ok():
+                self.executor.spin_once(timeout_sec=0.1)
+        except ExternalShutdownException:
+            pass  # close() shut the context down
+
+    def _on_odom(self, index: int, msg) -> None:
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.poses[index] = (t, msg.pose.pose.position.x, msg.pose.pose.position.y)
+
+    def sim_time(self) -> float:
+        return max((p[0] for p in self.poses if p is not None), default=0.0)
+
+    def distances(self) -> list[float]:
+        return [
+            math.inf if p is None else math.hypot(p[1] - g[0], p[2] - g[1])
+            for p, g in zip(self.poses, self.goals, strict=True)
+        ]
+
+    def all_arrived(self) -> bool:
+        return all(d < self.arrival_radius for d in self.distances())
+
+    def close(self) -> None:
+        import rclpy
+
+        rclpy.try_shutdown(context=self.context)
+        self.thread.join(timeout=2.0)
+        self.node.destroy_node()
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--robots", type=int, default=1, choices=(1, 2), help="1 or 2 robots")
+    parser.add_argument("--scenario", type=int, default=1, help="scenario family 1..6")
+    parser.add_argument("--seed", type=int, default=0, help="episode seed")
+    parser.add_argument(
+        "--duration", type=float, default=60.0, help="most simulated seconds before giving up"
+    )
+    parser.add_argument(
+        "--wall-timeout", type=float, default=240.0, help="most wall seconds for the run"
+    )
+    parser.add_argument(
+        "-o", "--output", type=Path, default=Path("demo_output"), help="folder for bag and PNG"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from seeknet_core.policy.rewards import RewardConfig
+
+    arrival_radius = RewardConfig().arrival_radius
+    missing = missing_nodes()
+    if "seeknet_sim" in missing:
+        raise UserError("the simulator node sim_bridge/sim_node.py is not installed: no demo")
+    if missing:
+        print(
+            "seeknet demo: these nodes are missing and will not run: "
+            + ", ".join(f"{m} ({NODE_MODULES[m]})" for m in missing),
+            flush=True,
+        )
+    args.output.mkdir(parents=True, exist_ok=True)
+    bag = args.output / f"demo_{time.strftime('%Y%m%d_%H%M%S')}"
+    description, base_dir = demo_description(args.robots, args.scenario, args.seed, bag, missing)
+    goals = scenario_goals(args.scenario, args.seed, args.robots)
+    launcher = Launcher(description, base_dir)
+    monitor = _Monitor(goals, arrival_radius)
+    started = time.monotonic()
+    reason = "wall-clock limit"
+    try:
+        launcher.start()
+        next_report = started + 5.0
+        while time.monotonic() - started < args.wall_timeout:
+            if not launcher.poll():
+                reason = "a required process exited"
+                break
+            if monitor.all_arrived():
+                reason = "every robot reached its goal"
+                break
+            if monitor.sim_time() >= args.duration:
+                reason = f"{args.duration:g} s of simulated time"
+                break
+            if time.monotonic() >= next_report:
+                next_report += 5.0
+                far = ", ".join(f"{d:.2f} m" for d in monitor.distances())
+                print(
+                    f"[demo] sim t={monitor.sim_time():.1f} s, distance to goal: {far}", flush=True
+                )
+            time.sleep(0.1)
+    except KeyboardInterrupt:
+        reason = "Ctrl-C"
+    finally:
+        monitor.close()
+        launcher.stop()
+    print(f"[demo] stopped after {time.monotonic() - started:.0f} s: {reason}", flush=True)
+    summary = summarize(bag, goals, arrival_radius)
+    print(format_summary(summary, missing))
+    png = write_trajectory_png(
+        args.output / "trajectory.png", summary, args.scenario, args.seed, args.robots
+    )
+    print(f"bag: {bag}\ntrajectory: {png}")
+    return 1 if missing else 0
