@@ -13,6 +13,7 @@ import json
 import time
 from types import SimpleNamespace
 
+import cv2
 import numpy as np
 
 from sim_bridge.camera import render
@@ -66,23 +67,27 @@ def main() -> None:
     parser.add_argument("--width", type=int, default=320)
     parser.add_argument("--height", type=int, default=240)
     args = parser.parse_args()
+    cv2.setNumThreads(1)  # one core, as the target is stated
     world = benchmark_scene()
     config = CameraConfig(width=args.width, height=args.height)
     rng = np.random.default_rng(0)
     render(world, 0, config, rng)  # warm the per-config tables
     visible = 0
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     for frame in range(args.frames):
         # Turn the robot a little each frame so the view (and what is visible) changes.
         world.robots[0].pose[2] = 0.1 + 0.6 * np.sin(0.05 * frame)
         result = render(world, 0, config, rng)
         visible += int((result.people["visible_fraction"] > 0).sum())
     elapsed = time.perf_counter() - start
+    cpu = time.process_time() - start_cpu
     print(
         json.dumps(
             {
                 "renders_per_s": round(args.frames / elapsed, 1),
                 "ms_per_render": round(1000.0 * elapsed / args.frames, 3),
+                # CPU time of this process: less sensitive to other jobs on a shared machine.
+                "renders_per_cpu_s": round(args.frames / cpu, 1),
                 "width": args.width,
                 "height": args.height,
                 "frames": args.frames,

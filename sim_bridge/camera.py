@@ -124,11 +124,11 @@ class _Tables:
     level_cx: float
     level_cy: float
     column_x: np.ndarray  # (Wl,) (u - cx) / f of each level column
-    rows: np.ndarray  # (Hl,) float row coordinates
+    rows_column: np.ndarray  # (Hl, 1) int row numbers
     floor_first_row: int  # first level row whose centre looks below the horizon
-    floor_depth_over_tile: np.ndarray  # (Hl - floor_first_row, 1) float32 depth / FLOOR_TILE
+    floor_depth_over_tile: np.ndarray  # (Hl - floor_first_row,) float32 floor depth / FLOOR_TILE
     background_palette: np.ndarray  # (2 * Hl,) uint32 packed RGBA: 2 tones per row
-    background_base: np.ndarray  # (Hl, 1) int32 index of each row's first tone
+    background_base: np.ndarray  # (Hl,) int32 index of each row's first tone
     remap: tuple[np.ndarray, np.ndarray] | None  # fixed-point maps level -> output, or None
 
 
@@ -198,154 +198,187 @@ def _tables(config: CameraConfig) -> _Tables:
         level_cx=level_cx,
         level_cy=level_cy,
         column_x=column_x,
-        rows=rows,
+        rows_column=np.arange(level_h)[:, None],
         floor_first_row=floor_first_row,
-        floor_depth_over_tile=(floor_depth / FLOOR_TILE).astype(np.float32)[:, None],
+        floor_depth_over_tile=(floor_depth / FLOOR_TILE).astype(np.float32),
         background_palette=_pack(palette).reshape(-1),
-        background_base=(2 * np.arange(level_h, dtype=np.int32))[:, None],
+        background_base=2 * np.arange(level_h, dtype=np.int32),
         remap=remap,
     )
-    for array in (K, column_x, rows, tables.floor_depth_over_tile, tables.background_palette):
+    for array in (
+        K,
+        column_x,
+        tables.rows_column,
+        tables.floor_depth_over_tile,
+        tables.background_palette,
+    ):
         array.flags.writeable = False
     return tables
 
 
-@dataclass
-class _Occluders:
-    """Background hit candidates for one frame: segments then circles, culled to the view."""
+class _Identity:
+    """A cache key that is equal for the same objects in the same order (not for equal values).
 
-    seg_start: np.ndarray  # (S, 2)
-    seg_dir: np.ndarray  # (S, 2) end - start
-    seg_normal: np.ndarray  # (S, 2) unit normal
-    seg_length: np.ndarray  # (S,)
-    seg_panels: np.ndarray  # (S,) bool, draw wall panel seams
-    circle_center: np.ndarray  # (C, 2)
-    circle_radius: np.ndarray  # (C,)
+    Walls and obstacles are static between resets (``World.reset`` builds new records), so the
+    renderer flattens them once per set of objects. The key holds the objects, so their ids
+    cannot be reused while it is cached.
+    """
+
+    __slots__ = ("_hash", "items")
+
+    def __init__(self, items: list[Any]) -> None:
+        self.items = tuple(items)
+        self._hash = hash(tuple(map(id, self.items)))
+
+    def __hash__(self) -> int:
+        return self._hash
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            isinstance(other, _Identity)
+            and len(other.items) == len(self.items)
+            and all(a is b for a, b in zip(self.items, other.items, strict=True))
+        )
+
+
+@dataclass(frozen=True)
+class _Occluders:
+    """Background primitives: segments (walls, box faces) then circles (round obstacles, robots).
+
+    Per-primitive rows of ``height``, ``split``, ``upper``, ``lower`` and ``lambert`` run over
+    segments first, then circles.
+    """
+
+    seg_start: np.ndarray  # (S, 2) metres
+    seg_dir: np.ndarray  # (S, 2) end - start, metres
+    seg_length: np.ndarray  # (S,) metres
+    seg_is_wall: np.ndarray  # (S,) bool: draw wall panel seams
+    circle_center: np.ndarray  # (C, 2) metres
+    circle_radius: np.ndarray  # (C,) metres
     height: np.ndarray  # (S + C,) top height, metres
     split: np.ndarray  # (S + C,) height where the upper colour band starts, metres
     upper: np.ndarray  # (S + C, 3) float RGB above ``split``
     lower: np.ndarray  # (S + C, 3) float RGB below ``split``
+    lambert: np.ndarray  # (S + C,) |face normal . light| of flat faces (circles: per hit)
+
+    @property
+    def n_segments(self) -> int:
+        return len(self.seg_start)
 
 
-def _occluders(world: Any, robot_index: int, camera_xy: np.ndarray, reach: float) -> _Occluders:
-    """Walls, obstacle faces, round obstacles and other robots within ``reach`` of the camera."""
-    starts, ends, heights, colors = [], [], [], []
-    for wall in world.walls:
-        starts.append(wall.start)
-        ends.append(wall.end)
-        heights.append(wall.height)
-        colors.append(wall.color)
-    n_walls = len(starts)
-    boxes = [o for o in world.obstacles if o.shape != "round"]
-    rounds = [o for o in world.obstacles if o.shape == "round"]
-    box_heights, box_colors, box_distractor = [], [], []
-    if boxes:
-        centers = np.array([o.center for o in boxes], dtype=float)
-        half = 0.5 * np.array([o.size for o in boxes], dtype=float)
-        yaw = np.array([o.yaw for o in boxes], dtype=float)
-        local = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
-        corners_local = local[None, :, :] * half[:, None, :]  # (B, 4, 2), counter-clockwise
-        c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
-        corners = (
-            np.stack(
-                [
-                    c * corners_local[..., 0] - s * corners_local[..., 1],
-                    s * corners_local[..., 0] + c * corners_local[..., 1],
-                ],
-                axis=-1,
-            )
-            + centers[:, None, :]
-        )
-        box_start = corners.reshape(-1, 2)
-        box_end = np.roll(corners, -1, axis=1).reshape(-1, 2)
-        for o in boxes:
-            box_heights.extend([o.height] * 4)
-            box_colors.extend([o.color] * 4)
-            box_distractor.extend([o.distractor] * 4)
-    else:
-        box_start = box_end = np.zeros((0, 2))
-    seg_start = np.concatenate([np.asarray(starts, dtype=float).reshape(-1, 2), box_start])
-    seg_end = np.concatenate([np.asarray(ends, dtype=float).reshape(-1, 2), box_end])
-    circle_center = [o.center for o in rounds]
-    circle_radius = [o.radius for o in rounds]
-    circle_heights = [o.height for o in rounds]
-    circle_colors = [o.color for o in rounds]
-    circle_distractor = [o.distractor for o in rounds]
-    for index, robot in enumerate(world.robots):
-        if index == robot_index:
-            continue
-        circle_center.append((robot.pose[0], robot.pose[1]))
-        circle_radius.append(robot.radius)
-        circle_heights.append(ROBOT_HEIGHT)
-        circle_colors.append(robot.color)
-        circle_distractor.append(False)
-    circle_center = np.asarray(circle_center, dtype=float).reshape(-1, 2)
-    circle_radius = np.asarray(circle_radius, dtype=float)
+def _light_factor(normal: np.ndarray) -> np.ndarray:
+    return np.abs(normal[..., 0] * LIGHT_DIRECTION[0] + normal[..., 1] * LIGHT_DIRECTION[1])
 
-    seg_dir = seg_end - seg_start
+
+@functools.lru_cache(maxsize=16)
+def _static_occluders(n_walls: int, key: _Identity) -> _Occluders:
+    """Flatten walls (one face each) and obstacles (4 faces, or a circle) into arrays."""
+    walls, obstacles = key.items[:n_walls], key.items[n_walls:]
+    boxes = [o for o in obstacles if o.shape != "round"]
+    rounds = [o for o in obstacles if o.shape == "round"]
+    starts = [w.start for w in walls]
+    ends = [w.end for w in walls]
+    for o in boxes:
+        corners = o.corners()
+        starts.extend(corners)
+        ends.extend(np.roll(corners, -1, axis=0))
+    seg_start = np.asarray(starts, dtype=float).reshape(-1, 2)
+    seg_dir = np.asarray(ends, dtype=float).reshape(-1, 2) - seg_start
     seg_length = np.hypot(seg_dir[:, 0], seg_dir[:, 1])
-    # Cull faces entirely beyond reach (distance from the camera to the segment).
-    rel = camera_xy - seg_start
-    t = np.clip(np.einsum("ij,ij->i", rel, seg_dir) / np.maximum(seg_length**2, 1e-12), 0, 1)
-    nearest = seg_start + t[:, None] * seg_dir
-    seg_keep = (np.hypot(*(nearest - camera_xy).T) < reach) & (seg_length > 0)
-    circle_keep = np.hypot(*(circle_center - camera_xy).T) - circle_radius < reach
-
-    n_seg = len(seg_start)
-    seg_height = np.asarray(heights + box_heights, dtype=float).reshape(n_seg)
-    seg_color = np.asarray(colors + box_colors, dtype=float).reshape(n_seg, 3)
-    seg_distractor = np.asarray([False] * n_walls + box_distractor, dtype=bool).reshape(n_seg)
-    is_wall = np.arange(n_seg) < n_walls
-    n_circ = len(circle_center)
-    circ_height = np.asarray(circle_heights, dtype=float).reshape(n_circ)
-    circ_color = np.asarray(circle_colors, dtype=float).reshape(n_circ, 3)
-    circ_distractor = np.asarray(circle_distractor, dtype=bool).reshape(n_circ)
-    is_robot = np.arange(n_circ) >= len(rounds)
-
-    height = np.concatenate([seg_height, circ_height])
-    color = np.concatenate([seg_color, circ_color])
-    distractor = np.concatenate([seg_distractor, circ_distractor])
-    upper = color.copy()
-    lower = color.copy()
-    split = np.zeros(len(height))
+    keep = seg_length > 0.0
+    seg_start, seg_dir, seg_length = seg_start[keep], seg_dir[keep], seg_length[keep]
+    seg_is_wall = (np.arange(len(keep)) < len(walls))[keep]
+    seg_records = [*walls] + [o for o in boxes for _ in range(4)]
+    seg_records = [r for r, k in zip(seg_records, keep, strict=True) if k]
+    records = seg_records + rounds
+    height = np.array([r.height for r in records], dtype=float)
+    color = np.array([r.color for r in records], dtype=float).reshape(-1, 3)
+    distractor = np.array([getattr(r, "distractor", False) for r in records], dtype=bool)
+    upper, lower, split = color.copy(), color.copy(), np.zeros(len(records))
     # Walls: a dark baseboard below BASEBOARD_HEIGHT.
-    wall_rows = np.flatnonzero(is_wall)
+    wall_rows = np.flatnonzero(seg_is_wall)
     split[wall_rows] = np.minimum(BASEBOARD_HEIGHT, height[wall_rows])
     lower[wall_rows] *= BASEBOARD_SHADE
     # Distractors: body in the obstacle colour under a skin-toned head band.
     split[distractor] = np.maximum(height[distractor] - DISTRACTOR_TOP, 0.0)
     upper[distractor] = DISTRACTOR_TOP_COLOR
-    # Robots: body colour under a dark sensor band.
-    robot_rows = n_seg + np.flatnonzero(is_robot)
-    split[robot_rows] = ROBOT_HEIGHT - ROBOT_TOP
-    upper[robot_rows] = ROBOT_TOP_COLOR
+    normal = np.stack([-seg_dir[:, 1], seg_dir[:, 0]], axis=1) / seg_length[:, None]
+    lambert = np.concatenate([_light_factor(normal), np.zeros(len(rounds))])
+    occluders = _Occluders(
+        seg_start=seg_start,
+        seg_dir=seg_dir,
+        seg_length=seg_length,
+        seg_is_wall=seg_is_wall,
+        circle_center=np.array([o.center for o in rounds], dtype=float).reshape(-1, 2),
+        circle_radius=np.array([o.radius for o in rounds], dtype=float),
+        height=height,
+        split=split,
+        upper=upper,
+        lower=lower,
+        lambert=lambert,
+    )
+    for array in vars(occluders).values():
+        array.flags.writeable = False
+    return occluders
 
+
+def _occluders(world: Any, robot_index: int, camera_xy: np.ndarray, reach: float) -> _Occluders:
+    """Static primitives within ``reach`` of the camera plus the other robots (cylinders)."""
+    static = _static_occluders(len(world.walls), _Identity([*world.walls, *world.obstacles]))
+    others = [r for k, r in enumerate(world.robots) if k != robot_index]
+    # Cull faces and circles entirely beyond reach.
+    rel = camera_xy - static.seg_start
+    t = np.clip((rel * static.seg_dir).sum(axis=1) / static.seg_length**2, 0.0, 1.0)
+    gap = rel - t[:, None] * static.seg_dir
+    seg_keep = np.hypot(gap[:, 0], gap[:, 1]) < reach
+    centre_gap = static.circle_center - camera_xy
+    circle_keep = np.hypot(centre_gap[:, 0], centre_gap[:, 1]) - static.circle_radius < reach
     keep = np.concatenate([seg_keep, circle_keep])
-    normal = (
-        np.stack([-seg_dir[:, 1], seg_dir[:, 0]], axis=1) / np.maximum(seg_length, 1e-12)[:, None]
-    )
+    robot_center = np.array([r.pose[:2] for r in others], dtype=float).reshape(-1, 2)
+    n_robots = len(others)
+    robot_color = np.array([r.color for r in others], dtype=float).reshape(-1, 3)
     return _Occluders(
-        seg_start=seg_start[seg_keep],
-        seg_dir=seg_dir[seg_keep],
-        seg_normal=normal[seg_keep],
-        seg_length=seg_length[seg_keep],
-        seg_panels=is_wall[seg_keep],
-        circle_center=circle_center[circle_keep],
-        circle_radius=circle_radius[circle_keep],
-        height=height[keep],
-        split=split[keep],
-        upper=upper[keep],
-        lower=lower[keep],
+        seg_start=static.seg_start[seg_keep],
+        seg_dir=static.seg_dir[seg_keep],
+        seg_length=static.seg_length[seg_keep],
+        seg_is_wall=static.seg_is_wall[seg_keep],
+        circle_center=np.concatenate([static.circle_center[circle_keep], robot_center]),
+        circle_radius=np.concatenate(
+            [static.circle_radius[circle_keep], [r.radius for r in others]]
+        ),
+        height=np.concatenate([static.height[keep], np.full(n_robots, ROBOT_HEIGHT)]),
+        split=np.concatenate([static.split[keep], np.full(n_robots, ROBOT_HEIGHT - ROBOT_TOP)]),
+        upper=np.concatenate([static.upper[keep], np.tile(ROBOT_TOP_COLOR, (n_robots, 1))]),
+        lower=np.concatenate([static.lower[keep], robot_color]),
+        lambert=np.concatenate([static.lambert[keep], np.zeros(n_robots)]),
     )
 
 
-@dataclass
+@dataclass(frozen=True)
 class _Background:
     """The background of one frame in the level camera."""
 
     image: np.ndarray  # (Hl, Wl) uint32 packed RGBA
-    depth: np.ndarray  # (L, Wl) depth of the L peeled layers per column (inf = none)
-    top_row: np.ndarray  # (L, Wl) int first row each layer covers (its top edge)
+    depth: np.ndarray  # (L, Wl) depth of the L peeled layers per column, near to far (inf: none)
+    top_row: np.ndarray  # (L, Wl) int32 first image row each layer covers (its top edge)
+
+
+@functools.lru_cache(maxsize=64)
+def _run_values(width: int, palette_size: int, layers: int) -> np.ndarray:
+    """(W, 3L + 1) colour-table index of each run down a column (gaps 0), see _render_background.
+
+    Runs go top to bottom, that is far to near: for layer L-1 .. 0 a gap, the upper band and
+    the lower band, then the last gap. Band b of layer k in column u has index
+    ``palette_size + (2k + b) * W + u``.
+    """
+    values = np.zeros((width, 3 * layers + 1), dtype=np.intp)
+    columns = np.arange(width, dtype=np.intp)
+    for k in range(layers):
+        run = 3 * (layers - 1 - k)
+        values[:, run + 1] = palette_size + 2 * k * width + columns
+        values[:, run + 2] = palette_size + (2 * k + 1) * width + columns
+    values.flags.writeable = False
+    return values
 
 
 def _render_background(
@@ -355,154 +388,156 @@ def _render_background(
     camera_xy: np.ndarray,
     yaw: float,
 ) -> _Background:
+    """Ray-cast every column against the occluders and paint spans, floor and backdrop."""
     width, height, focal = tables.level_width, tables.level_height, tables.focal
-    cam_h = config.mount_height
-    forward = np.array([math.cos(yaw), math.sin(yaw)])
-    right = np.array([math.sin(yaw), -math.cos(yaw)])
-    # Column ray directions with unit forward component: a hit at parameter s has depth s.
-    ray = forward[None, :] + tables.column_x[:, None] * right[None, :]  # (W, 2)
-    n_seg = len(occ.seg_start)
-
-    # Rays against segments: camera + s * ray = start + t * dir.
-    rel = occ.seg_start - camera_xy  # (S, 2)
-    denom = ray[:, None, 0] * occ.seg_dir[None, :, 1] - ray[:, None, 1] * occ.seg_dir[None, :, 0]
+    cam_h, cy = config.mount_height, tables.level_cy
+    fx, fy = math.cos(yaw), math.sin(yaw)  # forward
+    rx, ry = fy, -fx  # right
+    # Column rays r(u) = forward + x(u) * right (unit forward component, so the ray parameter
+    # of a hit is its camera depth). With 2D cross products a x b = ax * by - ay * bx, a ray
+    # meets segment start + t * dir at s = (rel x dir) / (r x dir), t = (rel x r) / (r x dir),
+    # and r x dir = forward x dir + x(u) * (right x dir): outer products of per-face scalars.
+    x = tables.column_x[:, None]
+    rel_x = occ.seg_start[:, 0] - camera_xy[0]
+    rel_y = occ.seg_start[:, 1] - camera_xy[1]
+    dir_x, dir_y = occ.seg_dir[:, 0], occ.seg_dir[:, 1]
     with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / denom
-        s_seg = (
-            rel[None, :, 0] * occ.seg_dir[None, :, 1] - rel[None, :, 1] * occ.seg_dir[None, :, 0]
-        ) * inv
-        t_seg = (rel[None, :, 0] * ray[:, None, 1] - rel[None, :, 1] * ray[:, None, 0]) * inv
-    s_seg[~((t_seg >= 0.0) & (t_seg <= 1.0))] = np.inf
-    # Rays against circles: |camera + s * ray - centre|^2 = r^2, nearer root.
-    oc = camera_xy - occ.circle_center  # (C, 2)
-    a = (ray * ray).sum(axis=1)[:, None]  # (W, 1)
-    b = ray @ oc.T  # (W, C) half of the linear coefficient
-    c = (oc * oc).sum(axis=1)[None, :] - occ.circle_radius[None, :] ** 2
-    disc = b * b - a * c
-    with np.errstate(invalid="ignore"):
+        inv = 1.0 / ((fx * dir_y - fy * dir_x) + x * (rx * dir_y - ry * dir_x))  # (W, S)
+        s_seg = (rel_x * dir_y - rel_y * dir_x) * inv
+        t_seg = ((rel_x * fy - rel_y * fx) + x * (rel_x * ry - rel_y * rx)) * inv
+        # Circles: |camera + s * r - centre|^2 = radius^2, the nearer root.
+        oc_x = camera_xy[0] - occ.circle_center[:, 0]
+        oc_y = camera_xy[1] - occ.circle_center[:, 1]
+        a = 1.0 + x * x  # |r|^2 (forward and right are orthonormal)
+        b = (fx * oc_x + fy * oc_y) + x * (rx * oc_x + ry * oc_y)  # half the linear term
+        disc = b * b - a * (oc_x * oc_x + oc_y * oc_y - occ.circle_radius**2)
         s_circ = (-b - np.sqrt(disc)) / a
-    s_circ[~(disc >= 0.0)] = np.inf
-    depth_all = np.concatenate([s_seg, s_circ], axis=1)  # (W, M)
-    depth_all[~((depth_all > NEAR_CLIP) & (depth_all < config.range_max))] = np.inf
+    on_face = (t_seg >= 0.0) & (t_seg <= 1.0)
+    depth_all = np.concatenate([np.where(on_face, s_seg, np.inf), s_circ], axis=1)  # (W, M)
+    depth_all[~((depth_all > NEAR_CLIP) & (depth_all < config.range_max))] = np.inf  # NaN too
 
-    columns = np.arange(width)
-    horizon = np.full(width, float(height))  # running minimum of the tops of nearer layers
-    layer_index, layer_depth, layer_top, layer_bottom, layer_visible_bottom = [], [], [], [], []
+    layers = 0
     if depth_all.shape[1]:
-        for _ in range(MAX_LAYERS):
-            index = depth_all.argmin(axis=1)
-            depth = depth_all[columns, index]
-            hit = np.isfinite(depth)
-            if not hit.any():
-                break
-            depth_all[columns, index] = np.inf
-            safe = np.where(hit, depth, 1.0)
-            top = np.where(
-                hit, tables.level_cy - focal * (occ.height[index] - cam_h) / safe, height
-            )
-            bottom = np.where(hit, tables.level_cy + focal * cam_h / safe, height)
-            layer_index.append(index)
-            layer_depth.append(np.where(hit, depth, np.inf))
-            layer_top.append(top)
-            layer_bottom.append(bottom)
-            layer_visible_bottom.append(np.minimum(bottom, horizon))
-            horizon = np.minimum(horizon, top)
-            if not (horizon > 0.0).any():
-                break
-    n_layers = len(layer_index)
-
-    # Floor and backdrop: checker tiles in map coordinates, one palette entry per row and tone.
-    image_index = np.empty((height, width), dtype=np.int32)
-    first = tables.floor_first_row
-    image_index[:first] = tables.background_base[:first]
-    tile_x = (forward[0] + tables.column_x * right[0]).astype(np.float32)
-    tile_y = (forward[1] + tables.column_x * right[1]).astype(np.float32)
-    depth_rows = tables.floor_depth_over_tile
-    # The offset keeps coordinates positive so that truncation is floor (valid within 4 km).
-    offset = 8192.0
-    gx = depth_rows * tile_x[None, :]
-    gx += np.float32(camera_xy[0] / FLOOR_TILE + offset)
-    gy = depth_rows * tile_y[None, :]
-    gy += np.float32(camera_xy[1] / FLOOR_TILE + offset)
-    parity = (gx.astype(np.int32) + gy.astype(np.int32)) & 1
-    parity += tables.background_base[first:]
-    image_index[first:] = parity
-
-    if n_layers:
-        index = np.stack(layer_index)  # (L, W)
-        depth = np.stack(layer_depth)
-        top = np.stack(layer_top)
-        bottom_visible = np.stack(layer_visible_bottom)
-        hit = np.isfinite(depth)
+        # Peel the hits near to far. A layer shows only above the lowest top edge of the nearer
+        # layers (the running horizon); layers hidden in every column are dropped.
+        order = np.argsort(depth_all, axis=1)[:, :MAX_LAYERS]
+        depth = np.take_along_axis(depth_all, order, axis=1).T  # (L, W)
+        index = order.T
+        hit = depth < np.inf
         safe = np.where(hit, depth, 1.0)
-        split_row = tables.level_cy - focal * (occ.split[index] - cam_h) / safe
-        # Integer spans: row r is covered by [y0, y1) when ceil(y0) <= r < ceil(y1).
-        row_top = np.clip(np.ceil(top), 0, height).astype(np.int32)
-        row_end = np.clip(np.ceil(bottom_visible), 0, height).astype(np.int32)
-        row_end = np.maximum(row_end, row_top)
-        row_split = np.clip(np.ceil(split_row), row_top, row_end).astype(np.int32)
-        # Colours of each layer's two bands, shaded by the face orientation to the key light,
-        # the wall panels and the distance.
-        hit_x = camera_xy[0] + safe * ray[None, :, 0]
-        hit_y = camera_xy[1] + safe * ray[None, :, 1]
-        is_seg = index < n_seg
-        seg_index = np.minimum(index, max(n_seg - 1, 0))
-        circ_index = np.clip(index - n_seg, 0, max(len(occ.circle_center) - 1, 0))
-        if n_seg:
-            normal_x = occ.seg_normal[seg_index, 0]
-            normal_y = occ.seg_normal[seg_index, 1]
-            along = (hit_x - occ.seg_start[seg_index, 0]) * occ.seg_dir[seg_index, 0] + (
-                hit_y - occ.seg_start[seg_index, 1]
-            ) * occ.seg_dir[seg_index, 1]
-            along /= occ.seg_length[seg_index]
-            panel = along / WALL_PANEL
-            seam = (panel - np.floor(panel)) < (WALL_SEAM / WALL_PANEL)
-            panel_shade = 1.0 - 0.03 * ((np.floor(panel).astype(np.int64) * 7) % 3)
-            texture = np.where(
-                is_seg & occ.seg_panels[seg_index], np.where(seam, 0.8, panel_shade), 1.0
-            )
-        else:
-            normal_x = normal_y = np.zeros_like(safe)
-            texture = np.ones_like(safe)
-        if len(occ.circle_center):
-            cn_x = (hit_x - occ.circle_center[circ_index, 0]) / occ.circle_radius[circ_index]
-            cn_y = (hit_y - occ.circle_center[circ_index, 1]) / occ.circle_radius[circ_index]
-            normal_x = np.where(is_seg, normal_x, cn_x)
-            normal_y = np.where(is_seg, normal_y, cn_y)
-        lambert = np.abs(normal_x * LIGHT_DIRECTION[0] + normal_y * LIGHT_DIRECTION[1])
-        shade = (0.55 + 0.45 * lambert) * texture
-        shade *= 1.0 - FOG * np.clip(safe / config.range_max, 0.0, 1.0)
-        shade *= config.lighting
-        colors = np.empty((n_layers, 2, width), dtype=np.uint32)
-        colors[:, 0] = _pack(occ.upper[index] * shade[..., None])
-        colors[:, 1] = _pack(occ.lower[index] * shade[..., None])
-        # Band ids: 0 = background, 2k+1 = upper band of layer k, 2k+2 = lower band.
-        band_ids = 2 * np.arange(n_layers, dtype=np.int32)[:, None] + 1
-        diff = np.zeros((height + 1) * width, dtype=np.int32)
-        flat_columns = np.broadcast_to(columns, (n_layers, width))
-        np.add.at(
-            diff,
-            (row_top * width + flat_columns).ravel(),
-            np.broadcast_to(band_ids, row_top.shape).ravel(),
-        )
-        np.add.at(diff, (row_split * width + flat_columns).ravel(), 1)
-        np.add.at(
-            diff,
-            (row_end * width + flat_columns).ravel(),
-            -np.broadcast_to(band_ids + 1, row_top.shape).ravel(),
-        )
-        bands = np.cumsum(diff.reshape(height + 1, width)[:height], axis=0)
-        palette_size = len(tables.background_palette)
-        table = np.concatenate([tables.background_palette, colors.reshape(-1)])
-        layered = bands > 0
-        image_index[layered] = (palette_size - width + bands * width + columns[None, :])[layered]
-        image = table[image_index]
-        layer_top_rows = np.where(hit, row_top, height)
-    else:
-        image = tables.background_palette[image_index]
+        inv_depth = focal / safe
+        top = np.where(hit, cy - (occ.height[index] - cam_h) * inv_depth, height)
+        row_top = np.clip(np.ceil(top), 0, height).astype(np.intp)
+        row_end = np.clip(np.ceil(np.where(hit, cy + cam_h * inv_depth, height)), 0, height)
+        row_end = row_end.astype(np.intp)
+        np.minimum(row_end[1:], np.minimum.accumulate(row_top, axis=0)[:-1], out=row_end[1:])
+        shown = row_end > row_top
+        shown_any = np.flatnonzero(shown.any(axis=1))
+        layers = int(shown_any[-1]) + 1 if len(shown_any) else 0
+
+    # Floor and backdrop, transposed (W, H): checker tiles in map coordinates, one palette
+    # entry per row and tone (index 2 * row + tone). The offset keeps tile coordinates
+    # positive so that truncation is floor (valid within 4 km of the origin).
+    first = tables.floor_first_row
+    background = np.empty((width, height), dtype=np.intp)
+    background[:, :first] = tables.background_base[:first]
+    offset = 8192.0
+    ray_x = (fx + tables.column_x * rx).astype(np.float32)
+    ray_y = (fy + tables.column_x * ry).astype(np.float32)
+    gx = np.multiply.outer(ray_x, tables.floor_depth_over_tile)
+    gx += np.float32(camera_xy[0] / FLOOR_TILE + offset)
+    gy = np.multiply.outer(ray_y, tables.floor_depth_over_tile)
+    gy += np.float32(camera_xy[1] / FLOOR_TILE + offset)
+    parity = gx.astype(np.intp)
+    parity += gy.astype(np.intp)
+    parity &= 1
+    np.add(parity, tables.background_base[first:], out=background[:, first:])
+
+    if not layers:
+        image_t = np.take(tables.background_palette, background)
         depth = np.full((0, width), np.inf)
-        layer_top_rows = np.zeros((0, width), dtype=np.int32)
-    return _Background(image=image, depth=depth, top_row=layer_top_rows)
+        row_top = np.zeros((0, width), dtype=np.intp)
+    else:
+        depth, index, safe = depth[:layers], index[:layers], safe[:layers]
+        row_top, row_end, shown = row_top[:layers], row_end[:layers], shown[:layers]
+        if len(rel_x):
+            nearest_face = np.minimum(index, len(rel_x) - 1)
+            along = np.take_along_axis(t_seg, nearest_face.T, axis=1).T
+        else:
+            along = np.zeros_like(safe)
+        colors = _layer_colors(config, occ, index, safe, along, camera_xy, fx, fy, x[:, 0])
+        table = np.concatenate([tables.background_palette, colors.reshape(-1)])
+        # Runs down each column, top to bottom = far to near (see _run_values). Hidden layers
+        # get empty runs at the cursor, the end of the farther shown layers.
+        stop = np.where(shown, row_end, 0)
+        cursor = np.zeros_like(stop)
+        if layers > 1:
+            cursor[:-1] = np.maximum.accumulate(stop[::-1], axis=0)[::-1][1:]
+        start = np.where(shown, row_top, cursor)
+        np.maximum(stop, cursor, out=stop)
+        split = cy - (occ.split[index] - cam_h) * (focal / safe)
+        split = np.clip(np.ceil(split), start, stop).astype(np.intp)
+        lengths = np.empty((width, 3 * layers + 1), dtype=np.intp)
+        runs = lengths[:, :-1].reshape(width, layers, 3)
+        runs[:, :, 0] = (start - cursor).T[:, ::-1]
+        runs[:, :, 1] = (split - start).T[:, ::-1]
+        runs[:, :, 2] = (stop - split).T[:, ::-1]
+        lengths[:, -1] = height - stop[0]
+        values = _run_values(width, len(tables.background_palette), layers)
+        spans = np.repeat(values.ravel(), lengths.ravel()).reshape(width, height)
+        # Band indices exceed every background index, so the maximum keeps spans over floor.
+        np.maximum(spans, background, out=spans)
+        image_t = np.take(table, spans)
+        row_top = np.where(depth < np.inf, row_top, height)
+    image = cv2.transpose(image_t.view(np.uint8).reshape(width, height, 4))
+    return _Background(
+        image=image.view(np.uint32).reshape(height, width), depth=depth, top_row=row_top
+    )
+
+
+def _layer_colors(
+    config: CameraConfig,
+    occ: _Occluders,
+    index: np.ndarray,
+    depth: np.ndarray,
+    along: np.ndarray,
+    camera_xy: np.ndarray,
+    fx: float,
+    fy: float,
+    column_x: np.ndarray,
+) -> np.ndarray:
+    """(L, 2, W) packed colours of the upper and lower band of each layer in each column.
+
+    ``along`` is the hit's fraction along its face (segments). Shading: the key light on the
+    face (flat faces per face, cylinders per hit), wall panel seams and slightly different
+    panels, distance fog and the global lighting factor.
+    """
+    n_seg = occ.n_segments
+    shade = occ.lambert[index]
+    on_circle = index >= n_seg
+    if on_circle.any():
+        # Cylinder normal (hit - centre) / radius, hit = camera + depth * (forward + x * right).
+        circle = np.clip(index - n_seg, 0, len(occ.circle_radius) - 1)
+        ray_x = fx + column_x * fy
+        ray_y = fy - column_x * fx
+        normal_x = camera_xy[0] + depth * ray_x - occ.circle_center[circle, 0]
+        normal_y = camera_xy[1] + depth * ray_y - occ.circle_center[circle, 1]
+        light = np.abs(normal_x * LIGHT_DIRECTION[0] + normal_y * LIGHT_DIRECTION[1])
+        shade = np.where(on_circle, light / occ.circle_radius[circle], shade)
+    shade = 0.55 + 0.45 * shade
+    if n_seg:
+        on_wall = occ.seg_is_wall[np.minimum(index, n_seg - 1)] & ~on_circle
+        if on_wall.any():
+            panel = along * occ.seg_length[np.minimum(index, n_seg - 1)] / WALL_PANEL
+            panel_index = np.floor(panel)
+            # Seams between panels, and panels a few percent apart in brightness.
+            texture = np.where(
+                panel - panel_index < WALL_SEAM / WALL_PANEL, 0.8, 1.0 - 0.03 * (panel_index % 3)
+            )
+            shade *= np.where(on_wall, texture, 1.0)
+    shade *= (1.0 - FOG * np.minimum(depth / config.range_max, 1.0)) * config.lighting
+    bands = np.stack([occ.upper[index], occ.lower[index]], axis=1)  # (L, 2, W, 3)
+    return _pack(bands * shade[:, None, :, None])
 
 
 # Key points of a figure, in the order _figure_points returns them.
@@ -629,94 +664,80 @@ def _figure_points(people: list[Any], camera_xy: np.ndarray) -> dict[str, np.nda
 
 
 def _draw_figure(
-    u: np.ndarray,
-    v: np.ndarray,
+    points: list[list[int]],
     part_depth: np.ndarray,
     px_per_m: float,
     stature: float,
     head_half_width: float,
     facing: float,
-    origin: tuple[int, int],
     shape: tuple[int, int],
 ) -> np.ndarray:
-    """Paint one figure's part ids into a (h, w) uint8 buffer whose top-left pixel is ``origin``.
+    """Paint one figure's part ids into a new (h, w) uint8 buffer.
 
-    ``u``, ``v``: (21,) key point pixel coordinates in the level image; ``part_depth``: (21,)
-    their depths, used to draw far limbs before the torso and near limbs after it.
+    ``points``: the 21 key points in buffer pixels, fixed point with ``_SHIFT`` fraction bits;
+    ``part_depth``: (21,) their camera depths, to draw the far limbs before the torso and the
+    near ones after it.
     """
     buffer = np.zeros(shape, dtype=np.uint8)
-    pts = np.empty((21, 2), dtype=np.int32)
-    pts[:, 0] = np.rint((u - origin[0]) * _SCALE)
-    pts[:, 1] = np.rint((v - origin[1]) * _SCALE)
-    line = cv2.LINE_8
-
-    def thickness(name: str) -> int:
-        return max(1, round(LIMB_THICKNESS[name] * stature * px_per_m))
-
-    def limb(a: int, b: int, part: int, width: int) -> None:
-        cv2.line(buffer, tuple(pts[a]), tuple(pts[b]), part, width, line, _SHIFT)
-
-    leg_w, arm_w = thickness("leg"), thickness("arm")
-    shoe_w = max(1, round(0.6 * leg_w))
-
-    def leg(hip: int, foot: int, toe: int) -> None:
-        limb(hip, foot, PART_TROUSERS, leg_w)
-        limb(foot, toe, PART_SHOES, shoe_w)
-
-    def arm(joint: int, elbow: int, hand: int) -> None:
-        limb(joint, elbow, PART_SHIRT, arm_w)
-        limb(elbow, hand, PART_SKIN, max(1, round(0.8 * arm_w)))
-
-    def torso() -> None:
-        cv2.fillConvexPoly(
-            buffer, pts[[_WAIST_L, _WAIST_R, _CROTCH_R, _CROTCH_L]], PART_TROUSERS, line, _SHIFT
-        )
-        cv2.fillConvexPoly(
-            buffer, pts[[_SHIRT_TL, _SHIRT_TR, _WAIST_R, _WAIST_L]], PART_SHIRT, line, _SHIFT
-        )
-
+    line, shift = cv2.LINE_8, _SHIFT
+    leg_w = max(1, round(LIMB_THICKNESS["leg"] * stature * px_per_m))
+    arm_w = max(1, round(LIMB_THICKNESS["arm"] * stature * px_per_m))
+    neck_w = max(1, round(LIMB_THICKNESS["neck"] * stature * px_per_m))
+    shoe_w, forearm_w = max(1, round(0.6 * leg_w)), max(1, round(0.8 * arm_w))
+    # (depth, first joint, second joint, end, part of the first segment, of the second)
+    limbs = sorted(
+        [
+            (part_depth[_HIP_L], _HIP_L, _FOOT_L, _TOE_L, True),
+            (part_depth[_HIP_R], _HIP_R, _FOOT_R, _TOE_R, True),
+            (part_depth[_SHOULDER_L], _SHOULDER_L, _ELBOW_L, _HAND_L, False),
+            (part_depth[_SHOULDER_R], _SHOULDER_R, _ELBOW_R, _HAND_R, False),
+        ],
+        reverse=True,
+    )
     centre = part_depth[_NECK_LOW]
-    limbs = [
-        (part_depth[_HIP_L], lambda: leg(_HIP_L, _FOOT_L, _TOE_L)),
-        (part_depth[_HIP_R], lambda: leg(_HIP_R, _FOOT_R, _TOE_R)),
-        (part_depth[_SHOULDER_L], lambda: arm(_SHOULDER_L, _ELBOW_L, _HAND_L)),
-        (part_depth[_SHOULDER_R], lambda: arm(_SHOULDER_R, _ELBOW_R, _HAND_R)),
-    ]
-    limbs.sort(key=lambda item: -item[0])
-    for depth, draw in limbs:
+
+    def draw_limb(a: int, b: int, c: int, is_leg: bool) -> None:
+        if is_leg:
+            cv2.line(buffer, points[a], points[b], PART_TROUSERS, leg_w, line, shift)
+            cv2.line(buffer, points[b], points[c], PART_SHOES, shoe_w, line, shift)
+        else:
+            cv2.line(buffer, points[a], points[b], PART_SHIRT, arm_w, line, shift)
+            cv2.line(buffer, points[b], points[c], PART_SKIN, forearm_w, line, shift)
+
+    for depth, a, b, c, is_leg in limbs:
         if depth > centre:
-            draw()
-    torso()
-    for depth, draw in limbs:
+            draw_limb(a, b, c, is_leg)
+    polygon = np.array(points, dtype=np.int32)
+    cv2.fillConvexPoly(
+        buffer, polygon[[_WAIST_L, _WAIST_R, _CROTCH_R, _CROTCH_L]], PART_TROUSERS, line, shift
+    )
+    cv2.fillConvexPoly(
+        buffer, polygon[[_SHIRT_TL, _SHIRT_TR, _WAIST_R, _WAIST_L]], PART_SHIRT, line, shift
+    )
+    for depth, a, b, c, is_leg in limbs:
         if depth <= centre:
-            draw()
-    limb(_NECK_LOW, _NECK_HIGH, PART_SKIN, thickness("neck"))
+            draw_limb(a, b, c, is_leg)
+    cv2.line(buffer, points[_NECK_LOW], points[_NECK_HIGH], PART_SKIN, neck_w, line, shift)
     axes = (
         max(1, round(head_half_width * px_per_m * _SCALE)),
         max(1, round(HEAD_HALF_HEIGHT * stature * px_per_m * _SCALE)),
     )
-    head = tuple(pts[_HEAD])
+    head = points[_HEAD]
     if facing > -0.3:
         # Face towards the camera (or in profile): skin, with hair on the upper half.
-        cv2.ellipse(buffer, head, axes, 0.0, 0.0, 360.0, PART_SKIN, -1, line, _SHIFT)
-        cv2.ellipse(buffer, head, axes, 0.0, 180.0, 360.0, PART_HAIR, -1, line, _SHIFT)
+        cv2.ellipse(buffer, head, axes, 0.0, 0.0, 360.0, PART_SKIN, -1, line, shift)
+        cv2.ellipse(buffer, head, axes, 0.0, 180.0, 360.0, PART_HAIR, -1, line, shift)
     else:
-        cv2.ellipse(buffer, head, axes, 0.0, 0.0, 360.0, PART_HAIR, -1, line, _SHIFT)
+        cv2.ellipse(buffer, head, axes, 0.0, 0.0, 360.0, PART_HAIR, -1, line, shift)
     return buffer
 
 
-def _box(mask: np.ndarray, origin: tuple[int, int]) -> tuple[float, float, float, float] | None:
-    """Pixel-edge box (x_min, y_min, x_max, y_max), max exclusive, of a mask; None if empty."""
-    cols = np.flatnonzero(mask.any(axis=0))
-    if not len(cols):
+def _box(mask: np.ndarray, origin: tuple[int, int]) -> tuple[int, int, int, int] | None:
+    """Pixel-edge box (x_min, y_min, x_max, y_max), max exclusive, of a bool mask, or None."""
+    x, y, w, h = cv2.boundingRect(mask.view(np.uint8))
+    if w == 0:
         return None
-    rows = np.flatnonzero(mask.any(axis=1))
-    return (
-        origin[0] + cols[0],
-        origin[1] + rows[0],
-        origin[0] + cols[-1] + 1,
-        origin[1] + rows[-1] + 1,
-    )
+    return (origin[0] + x, origin[1] + y, origin[0] + x + w, origin[1] + y + h)
 
 
 def render(
@@ -754,7 +775,7 @@ def render(
     pose = np.asarray(robots[robot_index].pose, dtype=float)
     camera_xy = pose[:2].copy()
     yaw = float(pose[2])
-    focal, level_w, level_h = tables.focal, tables.level_width, tables.level_height
+    level_w, level_h = tables.level_width, tables.level_height
     occ = _occluders(world, robot_index, camera_xy, config.range_max)
     background = _render_background(tables, config, occ, camera_xy, yaw)
     image = background.image
@@ -762,72 +783,9 @@ def render(
 
     people = list(world.people)
     table = np.zeros(len(people), dtype=GT_PERSON_DTYPE)
-    figures: list[tuple[int, tuple[int, int], np.ndarray]] = []  # (row, origin, amodal buffer)
+    figures: list[tuple[int, tuple[int, int], np.ndarray]] = []  # (row, origin, part buffer)
     if people:
-        figure = _figure_points(people, camera_xy)
-        forward = np.array([math.cos(yaw), math.sin(yaw)])
-        right = np.array([math.sin(yaw), -math.cos(yaw)])
-        points = figure["points"]
-        rel = points[:, :, :2] - camera_xy
-        depth = rel @ forward  # (N, 21) level-camera depth of every key point
-        lateral = rel @ right
-        safe = np.maximum(depth, NEAR_CLIP)
-        u_all = tables.level_cx + focal * lateral / safe
-        v_all = tables.level_cy + focal * (config.mount_height - points[:, :, 2]) / safe
-        centre_rel = np.array([p.position for p in people], dtype=float).reshape(-1, 2) - camera_xy
-        centre_depth = centre_rel @ forward
-        centre_lateral = centre_rel @ right
-        table["person_id"] = [p.id for p in people]
-        table["distance"] = figure["distance"]
-        table["bearing"] = np.arctan2(-centre_lateral, centre_depth)
-        table["map_x"] = centre_rel[:, 0] + camera_xy[0]
-        table["map_y"] = centre_rel[:, 1] + camera_xy[1]
-        in_range = (depth.min(axis=1) > NEAR_CLIP) & (centre_depth < config.range_max)
-        for row in np.argsort(-centre_depth, kind="stable"):
-            if not in_range[row]:
-                continue
-            z = float(centre_depth[row])
-            px_per_m = focal / z
-            stature = float(figure["stature"][row])
-            margin = 0.5 * LIMB_THICKNESS["leg"] * stature * px_per_m + 2.0
-            head_margin = HEAD_HALF_HEIGHT * stature * px_per_m + 2.0
-            u, v = u_all[row], v_all[row]
-            u0 = max(
-                0, math.floor(u.min() - max(margin, figure["head_half_width"][row] * px_per_m + 2))
-            )
-            u1 = min(
-                level_w,
-                math.ceil(u.max() + max(margin, figure["head_half_width"][row] * px_per_m + 2))
-                + 1,
-            )
-            v0 = max(0, math.floor(v.min() - head_margin))
-            v1 = min(level_h, math.ceil(v.max() + margin) + 1)
-            if u0 >= u1 or v0 >= v1:
-                continue
-            buffer = _draw_figure(
-                u,
-                v,
-                depth[row],
-                px_per_m,
-                stature,
-                float(figure["head_half_width"][row]),
-                float(figure["facing"][row]),
-                (u0, v0),
-                (v1 - v0, u1 - u0),
-            )
-            amodal = buffer > 0
-            if not amodal.any():
-                continue
-            visible = amodal
-            if len(background.depth):
-                nearer = background.depth[:, u0:u1] < z
-                cover = np.where(nearer, background.top_row[:, u0:u1], level_h).min(axis=0)
-                visible = amodal & (np.arange(v0, v1)[:, None] < cover[None, :])
-            person = people[row]
-            lut = _person_palette(person, z, config)
-            np.copyto(image[v0:v1, u0:u1], lut[buffer], where=visible)
-            labels[v0:v1, u0:u1][visible] = person.id + 1
-            figures.append((int(row), (u0, v0), amodal))
+        figures = _draw_people(people, tables, config, camera_xy, yaw, background, labels, table)
 
     rgb = cv2.cvtColor(image.view(np.uint8).reshape(level_h, level_w, 4), cv2.COLOR_RGBA2RGB)
     height, width = config.height, config.width
@@ -840,22 +798,23 @@ def render(
         map1, map2 = tables.remap
         rgb = cv2.remap(rgb, map1, map2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         labels = cv2.remap(labels, map1, map2, cv2.INTER_NEAREST)
-    for row, (u0, v0), amodal in figures:
+    for row, (u0, v0), buffer in figures:
         person_id = int(table["person_id"][row])
         label = person_id + 1
         if tables.remap is None:
-            h, w = amodal.shape
+            h, w = buffer.shape
+            amodal = buffer != 0
             amodal_masks[person_id][v0 : v0 + h, u0 : u0 + w] = amodal
             visible_roi = labels[v0 : v0 + h, u0 : u0 + w] == label
             visible_masks[person_id][v0 : v0 + h, u0 : u0 + w] = visible_roi
             amodal_box = _box(amodal, (u0, v0))
             visible_box = _box(visible_roi, (u0, v0))
-            amodal_count = int(amodal.sum())
-            visible_count = int(visible_roi.sum())
+            amodal_count = cv2.countNonZero(buffer)
+            visible_count = cv2.countNonZero(visible_roi.view(np.uint8))
         else:
             level_mask = np.zeros((level_h, level_w), dtype=np.uint8)
-            h, w = amodal.shape
-            level_mask[v0 : v0 + h, u0 : u0 + w] = amodal
+            h, w = buffer.shape
+            level_mask[v0 : v0 + h, u0 : u0 + w] = buffer != 0
             amodal_full = cv2.remap(level_mask, map1, map2, cv2.INTER_NEAREST).astype(bool)
             visible_full = labels == label
             amodal_masks[person_id] = amodal_full
@@ -894,11 +853,90 @@ def render(
     )
 
 
-def _person_palette(person: Any, depth: float, config: CameraConfig) -> np.ndarray:
-    """(6,) uint32 packed colours indexed by part id (0 unused), lit and fogged for ``depth``."""
-    look = person.appearance
-    colors = np.array(
-        [(0, 0, 0), look.trousers, look.shirt, look.skin, look.hair, SHOE_COLOR], dtype=float
+def _draw_people(
+    people: list[Any],
+    tables: _Tables,
+    config: CameraConfig,
+    camera_xy: np.ndarray,
+    yaw: float,
+    background: _Background,
+    labels: np.ndarray,
+    table: np.ndarray,
+) -> list[tuple[int, tuple[int, int], np.ndarray]]:
+    """Draw the figures far to near into ``background.image`` and ``labels`` (level camera).
+
+    Fills the position columns of ``table`` and returns, for each figure with pixels in the
+    image, its row in ``people``, the top-left pixel of its box and its part-id buffer (the
+    amodal figure).
+    """
+    focal, level_w, level_h = tables.focal, tables.level_width, tables.level_height
+    figure = _figure_points(people, camera_xy)
+    fx, fy = math.cos(yaw), math.sin(yaw)
+    points = figure["points"]
+    rel_x = points[:, :, 0] - camera_xy[0]
+    rel_y = points[:, :, 1] - camera_xy[1]
+    depth = rel_x * fx + rel_y * fy  # (N, 21) camera depth of every key point
+    px_per_m_points = focal / np.maximum(depth, NEAR_CLIP)
+    u_all = tables.level_cx + (rel_x * fy - rel_y * fx) * px_per_m_points
+    v_all = tables.level_cy + (config.mount_height - points[:, :, 2]) * px_per_m_points
+    centre = np.array([p.position for p in people], dtype=float).reshape(-1, 2)
+    centre_depth = (centre[:, 0] - camera_xy[0]) * fx + (centre[:, 1] - camera_xy[1]) * fy
+    centre_lateral = (centre[:, 0] - camera_xy[0]) * fy - (centre[:, 1] - camera_xy[1]) * fx
+    table["person_id"] = [p.id for p in people]
+    table["distance"] = figure["distance"]
+    table["bearing"] = np.arctan2(-centre_lateral, centre_depth)
+    table["map_x"] = centre[:, 0]
+    table["map_y"] = centre[:, 1]
+    # Figure boxes in the level image: key points plus limb and head half-widths.
+    stature = figure["stature"]
+    px_per_m = focal / np.maximum(centre_depth, NEAR_CLIP)
+    side = np.maximum(0.5 * LIMB_THICKNESS["leg"] * stature, figure["head_half_width"])
+    side = side * px_per_m + 2.0
+    u0 = np.maximum(np.floor(u_all.min(axis=1) - side), 0).astype(int)
+    u1 = np.minimum(np.ceil(u_all.max(axis=1) + side) + 1, level_w).astype(int)
+    v0 = np.maximum(np.floor(v_all.min(axis=1) - HEAD_HALF_HEIGHT * stature * px_per_m - 2), 0)
+    v0 = v0.astype(int)
+    v1 = np.minimum(np.ceil(v_all.max(axis=1) + side) + 1, level_h).astype(int)
+    drawn = (
+        (depth.min(axis=1) > NEAR_CLIP) & (centre_depth < config.range_max) & (u0 < u1) & (v0 < v1)
     )
-    shade = (1.0 - FOG * min(depth / config.range_max, 1.0)) * config.lighting
-    return _pack(colors * shade)
+    fixed = np.rint(np.stack([u_all, v_all], axis=-1) * _SCALE).astype(np.int64)  # (N, 21, 2)
+    palettes = _person_palettes(people, centre_depth, config)
+    rows = tables.rows_column
+    figures = []
+    for row in np.argsort(-centre_depth, kind="stable").tolist():
+        if not drawn[row]:
+            continue
+        x0, x1, y0, y1 = int(u0[row]), int(u1[row]), int(v0[row]), int(v1[row])
+        buffer = _draw_figure(
+            (fixed[row] - (x0 << _SHIFT, y0 << _SHIFT)).tolist(),
+            depth[row],
+            float(px_per_m[row]),
+            float(stature[row]),
+            float(figure["head_half_width"][row]),
+            float(figure["facing"][row]),
+            (y1 - y0, x1 - x0),
+        )
+        visible = buffer != 0
+        if len(background.depth):
+            # Rows at or below the top edge of any nearer background layer are hidden.
+            nearer = background.depth[:, x0:x1] < centre_depth[row]
+            cover = np.where(nearer, background.top_row[:, x0:x1], level_h).min(axis=0)
+            visible &= rows[y0:y1] < cover
+        np.copyto(background.image[y0:y1, x0:x1], palettes[row][buffer], where=visible)
+        np.copyto(labels[y0:y1, x0:x1], people[row].id + 1, where=visible)
+        figures.append((row, (x0, y0), buffer))
+    return figures
+
+
+def _person_palettes(people: list[Any], depth: np.ndarray, config: CameraConfig) -> np.ndarray:
+    """(N, 6) uint32 packed colours indexed by part id (0 unused), lit and fogged by depth."""
+    colors = np.array(
+        [
+            [(0, 0, 0), look.trousers, look.shirt, look.skin, look.hair, SHOE_COLOR]
+            for look in (p.appearance for p in people)
+        ],
+        dtype=float,
+    )
+    shade = (1.0 - FOG * np.clip(depth / config.range_max, 0.0, 1.0)) * config.lighting
+    return _pack(colors * shade[:, None, None])
