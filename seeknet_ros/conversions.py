@@ -127,6 +127,9 @@ def image_to_array(msg: Image) -> np.ndarray:
 
     Rows padded beyond ``width * channels * bytes`` (``step`` larger than needed) are cropped by
     a strided view; ``mono16`` follows ``is_bigendian`` and comes back in native byte order.
+    The result is a read-through view of ``msg.data`` that is not C-contiguous for padded rows
+    and for ``bgr8`` (negative channel stride): pass it through ``np.ascontiguousarray`` before
+    handing it to OpenCV, and copy it before changing it.
 
     Args:
         msg: an image with encoding ``rgb8``, ``bgr8``, ``mono8`` or ``mono16``.
