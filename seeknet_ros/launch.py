@@ -165,7 +165,8 @@ def resolve_executable(executable: str, base_dir: Path) -> str | None:
     if "/" in executable:
         path = Path(executable)
         path = path if path.is_absolute() else base_dir / path
-        return str(path.resolve()) if os.access(path, os.X_OK) and path.is_file() else None
+        # absolute(), not resolve(): a venv python is a symlink that must stay the venv one
+        return str(path.absolute()) if os.access(path, os.X_OK) and path.is_file() else None
     search = os.pathsep.join([str(_venv_bin()), os.environ.get("PATH", "")])
     return shutil.which(executable, path=search)
 
