@@ -5,11 +5,13 @@ their place and are obstacles to the walkers. Each walker's acceleration is the 
 of Helbing & Molnar (1995), "Social force model for pedestrian dynamics", Phys. Rev. E 51:
 
     a_i = (v0_i * e_i - v_i) / tau                                  (drive toward the waypoint)
-        + sum_j  A * exp((r_i + r_j - d*_ij) / B) * n*_ij * w(phi_ij)  (people and robots)
-        + sum_k  A_o * exp((r_i - d_ik) / B_o) * n_ik                (walls and obstacles)
+        + sum_j  A_j * exp((r_i + r_j - d*_ij) / B_j) * n*_ij * w(phi_ij)  (discs)
+        + sum_k  A_o * exp((r_i - d_ik) / B_o) * n_ik                (walls, box edges)
 
-where d*_ij and n*_ij are the distance and direction between i and j at their predicted time
-of closest approach (Zanlungo, Ikeda & Kanda 2011, see the code), and the anisotropy
+where the discs j are other people and robots (A, B = agent_strength, agent_range) and round
+obstacles (A_o, B_o = obstacle_strength, obstacle_range), d*_ij and n*_ij are the distance and
+direction between i and j at their predicted time of closest approach (Zanlungo, Ikeda &
+Kanda 2011, see the code), and the anisotropy
 ``w(phi) = lambda + (1 - lambda) * (1 + cos phi) / 2`` of Helbing et al. (2000), "Simulating
 dynamical features of escape panic", Nature 407, makes what is ahead matter more than what is
 behind. Every pair of walkers pushes both ways (reciprocal); robots push people but people do
@@ -23,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from sim_bridge.config import CrowdConfig
-from sim_bridge.geometry import point_segment_vectors
+from sim_bridge.geometry import as_complex
 
 
 def social_force_step(
@@ -69,70 +71,65 @@ def social_force_step(
     if n_people == 0 or not walking.any():
         return positions.copy(), np.zeros_like(velocities)
     cutoff = config.interaction_cutoff
+    # 2D vectors as complex numbers x + iy: one numpy call per vector operation.
+    p = as_complex(positions)
+    v = as_complex(velocities)
 
-    to_target = targets - positions
-    target_dist = np.maximum(np.hypot(to_target[:, 0], to_target[:, 1]), 1e-9)
-    desired = to_target * (preferred_speeds / target_dist)[:, None]
-    accel = (desired - velocities) / config.relaxation_time
-
+    # Drive: relax toward the preferred velocity, pointing at the waypoint.
+    to_target = as_complex(targets) - p
+    target_dist = np.abs(to_target) + 1e-9
+    accel = (to_target * (preferred_speeds / target_dist) - v) / config.relaxation_time
     # Heading used for the anisotropy: the walking velocity, else the way to the waypoint.
-    speed = np.hypot(velocities[:, 0], velocities[:, 1])
-    heading = np.where(
-        (speed > 1e-3)[:, None],
-        velocities / np.maximum(speed, 1e-9)[:, None],
-        to_target / target_dist[:, None],
-    )
+    speed = np.abs(v) + 1e-9
+    heading = np.where(speed > 1e-3, v / speed, to_target / target_dist)
 
-    # People and robots as discs pushing each walker, evaluated at the predicted time of
-    # closest approach (Zanlungo, Ikeda & Kanda 2011, "Social force model with explicit
-    # collision prediction", EPL 93): two people walking head on push each other sideways
-    # long before contact instead of stopping nose to nose.
-    agents = np.concatenate([positions, robot_positions])
-    agent_vel = np.concatenate([velocities, robot_velocities])
-    agent_radii = np.concatenate([radii, robot_radii])
-    rel = positions[:, None, :] - agents[None, :, :]  # (P, P + R, 2), from the other to me
-    rel_vel = velocities[:, None, :] - agent_vel[None, :, :]
-    closing_sq = np.maximum((rel_vel**2).sum(axis=2), 1e-9)
-    t_star = np.clip(-(rel * rel_vel).sum(axis=2) / closing_sq, 0.0, config.prediction_horizon)
-    predicted = rel + rel_vel * t_star[..., None]
-    # Ties (exactly head on) break to each walker's right: a tiny offset along -perp(u).
-    predicted[..., 0] += 1e-3 * rel_vel[..., 1] / np.sqrt(closing_sq)
-    predicted[..., 1] -= 1e-3 * rel_vel[..., 0] / np.sqrt(closing_sq)
-    dist = np.maximum(np.hypot(predicted[..., 0], predicted[..., 1]), 1e-9)
-    normal = predicted / dist[..., None]
-    now_dist = np.hypot(rel[..., 0], rel[..., 1])
-    magnitude = config.agent_strength * np.exp(
-        (radii[:, None] + agent_radii[None, :] - dist) / config.agent_range
-    )
-    cos_phi = -(rel * heading[:, None, :]).sum(axis=2) / np.maximum(now_dist, 1e-9)
+    # Discs pushing each walker: people, robots (moving) and round obstacles (still), each
+    # evaluated at the predicted time of closest approach (Zanlungo, Ikeda & Kanda 2011,
+    # "Social force model with explicit collision prediction", EPL 93): two people walking
+    # head on push each other sideways long before contact instead of stopping nose to nose.
+    n_moving = n_people + len(robot_positions)
+    n_discs = n_moving + len(circle_radii)
+    others = np.concatenate([p, as_complex(robot_positions), as_complex(circle_centers)])
+    other_v = np.zeros(n_discs, dtype=complex)
+    other_v[:n_people] = v
+    other_v[n_people:n_moving] = as_complex(robot_velocities)
+    disc_radii = np.concatenate([radii, robot_radii, circle_radii])
+    strength = np.full(n_discs, config.agent_strength)
+    strength[n_moving:] = config.obstacle_strength
+    inv_range = np.full(n_discs, 1.0 / config.agent_range)
+    inv_range[n_moving:] = 1.0 / config.obstacle_range
+
+    rel = p[:, None] - others  # (P, D), from the other to me
+    rel_v = v[:, None] - other_v
+    closing = rel_v.real**2 + rel_v.imag**2 + 1e-9
+    t_star = -(rel * np.conj(rel_v)).real / closing
+    np.clip(t_star, 0.0, config.prediction_horizon, out=t_star)
+    # Ties (exactly head on) break to each walker's right: a tiny offset along -i * u.
+    predicted = rel + rel_v * (t_star - 1e-3j / np.sqrt(closing))
+    predicted_dist = np.abs(predicted) + 1e-9
+    now_dist = np.abs(rel) + 1e-9
+    magnitude = strength * np.exp((radii[:, None] + disc_radii - predicted_dist) * inv_range)
+    cos_phi = -(rel * np.conj(heading)[:, None]).real / now_dist  # 1 when the other is ahead
     magnitude *= config.anisotropy + (1.0 - config.anisotropy) * 0.5 * (1.0 + cos_phi)
-    magnitude[now_dist > cutoff] = 0.0
+    magnitude[now_dist - disc_radii > cutoff] = 0.0
     magnitude[np.arange(n_people), np.arange(n_people)] = 0.0  # no self-force
-    accel += (magnitude[..., None] * normal).sum(axis=1)
+    accel += (predicted * (magnitude / predicted_dist)).sum(axis=1)
 
-    # Walls, obstacle edges and round obstacles.
+    # Walls and obstacle edges: repulsion from the nearest point of each segment.
     if len(seg_start):
-        offset, seg_dist = point_segment_vectors(positions, seg_start, seg_end)
-        seg_dist = np.maximum(seg_dist, 1e-9)
-        push = config.obstacle_strength * np.exp(
-            (radii[:, None] - seg_dist) / config.obstacle_range
-        )
-        push[seg_dist > cutoff] = 0.0
-        accel += ((push / seg_dist)[..., None] * offset).sum(axis=1)
-    if len(circle_centers):
-        rel_c = positions[:, None, :] - circle_centers[None, :, :]
-        centre_dist = np.maximum(np.hypot(rel_c[..., 0], rel_c[..., 1]), 1e-9)
-        surface_dist = centre_dist - circle_radii[None, :]
-        push = config.obstacle_strength * np.exp(
-            (radii[:, None] - surface_dist) / config.obstacle_range
-        )
-        push[surface_dist > cutoff] = 0.0
-        accel += ((push / centre_dist)[..., None] * rel_c).sum(axis=1)
+        start = as_complex(seg_start)
+        edge = as_complex(seg_end) - start
+        to_point = p[:, None] - start  # (P, S)
+        u = (to_point * np.conj(edge)).real / np.maximum(np.abs(edge) ** 2, 1e-12)
+        np.clip(u, 0.0, 1.0, out=u)
+        away = to_point - u * edge
+        dist = np.abs(away) + 1e-9
+        push = config.obstacle_strength * np.exp((radii[:, None] - dist) / config.obstacle_range)
+        push[dist > cutoff] = 0.0
+        accel += (away * (push / dist)).sum(axis=1)
 
-    new_velocities = velocities + accel * dt
-    new_speed = np.hypot(new_velocities[:, 0], new_velocities[:, 1])
-    cap = config.max_speed_factor * preferred_speeds
-    scale = np.minimum(1.0, cap / np.maximum(new_speed, 1e-9))
-    new_velocities *= scale[:, None]
-    new_velocities[~walking] = 0.0
+    new_v = v + accel * dt
+    scale = np.minimum(1.0, config.max_speed_factor * preferred_speeds / (np.abs(new_v) + 1e-9))
+    new_v *= scale * walking
+    new_velocities = new_v.view(np.float64).reshape(-1, 2)
     return positions + new_velocities * dt, new_velocities

@@ -76,29 +76,36 @@ class StaticGeometry:
         )
 
 
+def as_complex(points: np.ndarray) -> np.ndarray:
+    """(K, 2) float points as (K,) complex ``x + iy`` (a view when already float64, C order)."""
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+    return points.view(np.complex128)[:, 0]
+
+
 def ray_segment_hits(
     rel_start: np.ndarray, directions: np.ndarray, edges: np.ndarray
 ) -> np.ndarray:
     """Distance along rays to segments, one ray per segment (elementwise).
 
+    Points and vectors are complex numbers ``x + iy``; the 2D cross product is
+    ``cross(a, b) = Im(conj(a) * b)``.
+
     Args:
-        rel_start: (K, 2) segment start minus ray origin, metres.
-        directions: (K, 2) unit ray directions.
-        edges: (K, 2) segment end minus segment start.
+        rel_start: (K,) complex segment start minus ray origin, metres.
+        directions: (K,) complex unit ray directions.
+        edges: (K,) complex segment end minus segment start.
 
     Returns:
         (K,) distances in metres; inf where the ray does not cross its segment ahead of the
         origin. A ray parallel to its segment misses (grazing contact has zero measure).
     """
-    # Solve origin + t * d = start + u * edge with 2D cross products (x1*y2 - y1*x2).
-    dx, dy = directions[:, 0], directions[:, 1]
-    ex, ey = edges[:, 0], edges[:, 1]
-    wx, wy = rel_start[:, 0], rel_start[:, 1]
-    denom = dx * ey - dy * ex
+    # Solve origin + t * d = start + u * edge: t = cross(w, e) / cross(d, e),
+    # u = cross(w, d) / cross(d, e) with w = start - origin.
+    conj_w = np.conj(rel_start)
     with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / denom
-        t = (wx * ey - wy * ex) * inv
-        u = (wx * dy - wy * dx) * inv
+        inv = 1.0 / (np.conj(directions) * edges).imag
+        t = (conj_w * edges).imag * inv
+        u = (conj_w * directions).imag * inv
     t[~((u >= 0.0) & (u <= 1.0) & (t > 0.0))] = np.inf  # NaN (parallel) compares False
     return t
 
@@ -112,15 +119,16 @@ def ray_circle_hits(
     sees out of it).
 
     Args:
-        rel_center: (K, 2) circle centre minus ray origin, metres.
-        directions: (K, 2) unit ray directions.
+        rel_center: (K,) complex circle centre minus ray origin, metres.
+        directions: (K,) complex unit ray directions.
         radii: (K,) circle radii, metres.
 
     Returns:
         (K,) distances in metres; inf where the ray does not enter its circle ahead of it.
     """
-    along = directions[:, 0] * rel_center[:, 0] + directions[:, 1] * rel_center[:, 1]
-    half_chord_sq = radii**2 - (rel_center[:, 0] ** 2 + rel_center[:, 1] ** 2 - along**2)
+    local = rel_center * np.conj(directions)  # the centre in the ray's frame (x along the ray)
+    along = local.real
+    half_chord_sq = radii * radii - local.imag * local.imag
     t = along - np.sqrt(np.maximum(half_chord_sq, 0.0))
     t[~((half_chord_sq >= 0.0) & (t >= 0.0))] = np.inf
     return t

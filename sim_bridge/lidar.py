@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from sim_bridge.config import LidarConfig
-from sim_bridge.geometry import ray_circle_hits, ray_segment_hits
+from sim_bridge.geometry import as_complex, ray_circle_hits, ray_segment_hits
 
 
 def scan_angles(config: LidarConfig) -> tuple[float, float, float]:
@@ -39,115 +39,109 @@ def beam_offsets(config: LidarConfig) -> np.ndarray:
     return angle_min + increment * np.arange(config.beams)
 
 
-def cast(
-    origins: np.ndarray,
-    headings: np.ndarray,
-    config: LidarConfig,
-    seg_start: np.ndarray,
-    seg_end: np.ndarray,
-    circle_centers: np.ndarray,
-    circle_radii: np.ndarray,
-    circle_exclude: np.ndarray | None = None,
-) -> np.ndarray:
-    """Noise-free ranges of every beam of every sensor.
+class LidarCaster:
+    """Casts every beam of every sensor against segments and circles in one numpy pass.
 
     Each segment or circle subtends an angular interval seen from a sensor; only the beams
     inside that interval are tested against it (exactly, with ``geometry.ray_*_hits``), and the
-    nearest hit per beam is kept. The work is proportional to (primitives + beams x depth
-    complexity) rather than beams x primitives, all in flat numpy arrays. Segments farther than
-    ``range_max`` are culled first when there are many (occupancy-map worlds).
-
-    Args:
-        origins: (R, 2) sensor positions, metres.
-        headings: (R,) sensor headings, radians.
-        config: beams, field of view and range_max of the sensor.
-        seg_start: (S, 2) segment starts; seg_end: (S, 2) segment ends.
-        circle_centers: (C, 2) circle centres; circle_radii: (C,) radii.
-        circle_exclude: optional (R, C) bool, circles a sensor ignores (its own robot).
-
-    Returns:
-        (R, B) float64 ranges in [0, range_max].
+    nearest hit per beam is kept. The work is proportional to primitives + beams x depth
+    complexity rather than beams x primitives. Geometry is handled as complex numbers
+    ``x + iy`` in each sensor's frame (multiplying by ``exp(-i heading)``), so a rotation, a
+    difference or a bearing is one numpy call. Segments farther than ``range_max`` are culled
+    first when there are many (occupancy-map worlds).
     """
-    n_sensors, beams = len(origins), config.beams
-    angle_min, _, increment = scan_angles(config)
-    angles = headings[:, None] + beam_offsets(config)[None, :]
-    directions = np.stack([np.cos(angles), np.sin(angles)], axis=-1).reshape(-1, 2)
-    if len(seg_start) > 64:
-        seg_start, seg_end = _segments_within(origins, seg_start, seg_end, config.range_max)
-    n_seg = len(seg_start)
-    # Angular interval of each segment: the shorter arc between the bearings of its ends.
-    ends = np.concatenate([seg_start, seg_end])[None, :, :] - origins[:, None, :]  # (R, 2S, 2)
-    bearings = np.arctan2(ends[..., 1], ends[..., 0]) - headings[:, None]
-    sweep = _wrap(bearings[:, n_seg:] - bearings[:, :n_seg])
-    seg_low = bearings[:, :n_seg] + np.minimum(sweep, 0.0)
-    # Angular interval of each circle: centre bearing +- asin(radius / distance).
-    rel_c = circle_centers[None, :, :] - origins[:, None, :]  # (R, C, 2)
-    dist = np.hypot(rel_c[..., 0], rel_c[..., 1])
-    half = np.arcsin(np.minimum(circle_radii[None, :] / np.maximum(dist, 1e-12), 1.0))
-    circ_width = 2.0 * half
-    blind = dist <= circle_radii[None, :]  # inside it: the sensor sees out of it
-    if circle_exclude is not None:
-        blind |= circle_exclude
-    circ_width[blind] = -1.0
-    circ_low = np.arctan2(rel_c[..., 1], rel_c[..., 0]) - headings[:, None] - half
 
-    first_s, count_s = _beam_spans(seg_low, np.abs(sweep), angle_min, increment, beams)
-    first_c, count_c = _beam_spans(circ_low, circ_width, angle_min, increment, beams)
-    counts = np.concatenate([count_s, count_c])
-    owner = np.repeat(np.arange(len(counts)), counts)
-    beam = np.concatenate([first_s, first_c])[owner] + (
-        np.arange(len(owner)) - np.repeat(np.cumsum(counts) - counts, counts)
-    )
-    n_seg_pairs = int(count_s.sum())
-    # Owners are laid out (sensor, shift, primitive) within each block; see _beam_spans.
-    sensor_s, prim_s = np.divmod(owner[:n_seg_pairs], 2 * n_seg)
-    prim_s %= max(n_seg, 1)
-    sensor_c, prim_c = np.divmod(owner[n_seg_pairs:] - len(count_s), 2 * len(circle_radii))
-    prim_c %= max(len(circle_radii), 1)
-    flat = np.concatenate([sensor_s, sensor_c]) * beams + beam
-    hits = np.empty(len(flat))
-    hits[:n_seg_pairs] = ray_segment_hits(
-        ends[sensor_s, prim_s], directions[flat[:n_seg_pairs]], (seg_end - seg_start)[prim_s]
-    )
-    hits[n_seg_pairs:] = ray_circle_hits(
-        rel_c[sensor_c, prim_c], directions[flat[n_seg_pairs:]], circle_radii[prim_c]
-    )
-    ranges = np.full(n_sensors * beams, float(config.range_max))
-    np.minimum.at(ranges, flat, hits)
-    return ranges.reshape(n_sensors, beams)
+    def __init__(self, config: LidarConfig) -> None:
+        self.config = config
+        self.angle_min, _, increment = scan_angles(config)
+        self.offsets = beam_offsets(config)
+        self._units = np.exp(1j * self.offsets)  # (B,) beam directions in the sensor frame
+        self._inv_step = 1.0 / increment if increment > 0.0 else 1.0
+
+    def cast(
+        self,
+        origins: np.ndarray,
+        headings: np.ndarray,
+        seg_start: np.ndarray,
+        seg_end: np.ndarray,
+        circle_centers: np.ndarray,
+        circle_radii: np.ndarray,
+        circle_exclude: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Noise-free ranges.
+
+        Args:
+            origins: (R, 2) sensor positions, metres.
+            headings: (R,) sensor headings, radians.
+            seg_start: (S, 2) segment starts; seg_end: (S, 2) segment ends.
+            circle_centers: (C, 2) circle centres; circle_radii: (C,) radii.
+            circle_exclude: optional (R, C) bool, circles a sensor ignores (its own robot).
+
+        Returns:
+            (R, B) float64 ranges in [0, range_max].
+        """
+        config = self.config
+        beams = config.beams
+        n_sensors = len(origins)
+        if len(seg_start) > 64:
+            seg_start, seg_end = _segments_within(origins, seg_start, seg_end, config.range_max)
+        n_seg, n_circ = len(seg_start), len(circle_radii)
+        origin = as_complex(origins)[:, None]
+        to_sensor = np.exp(-1j * np.asarray(headings, dtype=float))[:, None]
+        # Segments in each sensor's frame: the shorter arc between the bearings of the ends.
+        rel_a = (as_complex(seg_start)[None, :] - origin) * to_sensor  # (R, S)
+        edge = (as_complex(seg_end)[None, :] - origin) * to_sensor - rel_a
+        bearing_a = np.angle(rel_a)
+        sweep = _wrap(np.angle(rel_a + edge) - bearing_a)
+        seg_low = bearing_a + np.minimum(sweep, 0.0)
+        # Circles: centre bearing +- asin(radius / distance); a sensor inside one sees out.
+        rel_c = (as_complex(circle_centers)[None, :] - origin) * to_sensor  # (R, C)
+        dist = np.abs(rel_c)
+        with np.errstate(divide="ignore"):
+            half = np.arcsin(np.minimum(circle_radii / dist, 1.0))
+        circ_width = 2.0 * half
+        blind = dist <= circle_radii
+        if circle_exclude is not None:
+            blind |= circle_exclude
+        circ_width[blind] = -1.0
+        circ_low = np.angle(rel_c) - half
+
+        # Beam spans of all intervals, laid out [segments, segments - 2 pi, circles,
+        # circles - 2 pi]: an interval running past +pi continues at -pi.
+        low = _wrap(np.concatenate([seg_low.ravel(), circ_low.ravel()]))
+        n_seg_int = n_sensors * n_seg
+        seg_part, circ_part = low[:n_seg_int], low[n_seg_int:]
+        low = np.concatenate(
+            [seg_part, seg_part - 2.0 * np.pi, circ_part, circ_part - 2.0 * np.pi]
+        )
+        seg_w, circ_w = np.abs(sweep).ravel(), circ_width.ravel()
+        width = np.concatenate([seg_w, seg_w, circ_w, circ_w])
+        start = (low - self.angle_min) * self._inv_step
+        first = np.maximum(np.ceil(start - 1e-9), 0.0).astype(np.int64)
+        last = np.minimum(np.floor(start + width * self._inv_step + 1e-9), beams - 1.0)
+        count = np.maximum(last.astype(np.int64) - first + 1, 0)
+        count[width < 0.0] = 0
+        owner = np.repeat(np.arange(len(count)), count)
+        beam = first[owner] + np.arange(len(owner)) - (np.cumsum(count) - count)[owner]
+        n_seg_pairs = int(count[: 2 * n_seg_int].sum())
+
+        ranges = np.full(n_sensors * beams, float(config.range_max))
+        if n_seg_pairs:
+            k = owner[:n_seg_pairs] % n_seg_int  # index into the (R, S) arrays
+            b = beam[:n_seg_pairs]
+            hits = ray_segment_hits(rel_a.ravel()[k], self._units[b], edge.ravel()[k])
+            np.minimum.at(ranges, (k // n_seg) * beams + b, hits)
+        if len(owner) > n_seg_pairs:
+            k = (owner[n_seg_pairs:] - 2 * n_seg_int) % (n_sensors * n_circ)
+            b = beam[n_seg_pairs:]
+            hits = ray_circle_hits(rel_c.ravel()[k], self._units[b], circle_radii[k % n_circ])
+            np.minimum.at(ranges, (k // n_circ) * beams + b, hits)
+        return ranges.reshape(n_sensors, beams)
 
 
 def _wrap(angles: np.ndarray) -> np.ndarray:
     """Angles wrapped to [-pi, pi)."""
     return np.mod(angles + np.pi, 2.0 * np.pi) - np.pi
-
-
-def _beam_spans(
-    low: np.ndarray, width: np.ndarray, angle_min: float, increment: float, beams: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """First beam index and beam count of every angular interval [low, low + width].
-
-    An interval that runs past +pi continues at -pi, so each interval is tried as is and
-    shifted by -2 pi; the two pieces never overlap.
-
-    Args:
-        low: (R, M) interval starts relative to each sensor heading, radians (any range).
-        width: (R, M) interval widths in [0, pi]; negative means no interval.
-        angle_min, increment: the beam layout (``scan_angles``).
-        beams: number of beams.
-
-    Returns:
-        ``(first, count)``, flat (R * 2 * M,) int arrays laid out (sensor, shift, interval).
-    """
-    low = _wrap(low)[:, None, :] + np.array([0.0, -2.0 * np.pi])[None, :, None]  # (R, 2, M)
-    high = low + width[:, None, :]
-    step = increment if increment > 0.0 else 1.0
-    eps = 1e-9
-    first = np.maximum(np.ceil((low - angle_min - eps) / step), 0.0).astype(np.int64).ravel()
-    last = np.minimum(np.floor((high - angle_min + eps) / step), beams - 1.0)
-    count = np.maximum(last.astype(np.int64).ravel() - first + 1, 0)
-    count[np.repeat(width[:, None, :] < 0.0, 2, axis=1).ravel()] = 0
-    return first, count
 
 
 def _segments_within(

@@ -31,7 +31,7 @@ from sim_bridge.entities import (
     Wall,
     WorldSpec,
 )
-from sim_bridge.geometry import KIND_WALL, StaticGeometry, point_segment_vectors
+from sim_bridge.geometry import KIND_WALL, StaticGeometry
 
 # One gait cycle (two steps) per ~1.4 m: typical adult step length ~0.7 m.
 _STRIDE_LENGTH = 1.4
@@ -65,6 +65,7 @@ class World:
         """Build a world whose episodes come from ``make_spec(seed)``; see ``from_spec``."""
         self.config = config if config is not None else SimConfig()
         self._make_spec = make_spec
+        self._lidar = lidar.LidarCaster(self.config.lidar)
         self.rng = np.random.default_rng(seed)
         self.reset(seed)
 
@@ -145,7 +146,7 @@ class World:
         self._robot_radii = np.array([r.radius for r in robots], dtype=float)
         self._person_radii = np.array([p.radius for p in people], dtype=float)
         self._walking = np.array([p.behaviour == "walking" for p in people], dtype=bool)
-        self._walkers = [p for p in people if p.behaviour == "walking"]
+        self._walker_indices = np.flatnonzero(self._walking).tolist()
         self._pref_speed = np.array([p.preferred_speed for p in people], dtype=float)
         self._targets = np.array(
             [
@@ -156,7 +157,13 @@ class World:
         ).reshape(-1, 2)
         n_static = len(self.static.circle_radius)
         n_people, n_robots = len(people), len(robots)
-        # LiDAR circles: round obstacles, then people, then robots; a robot ignores its own disc.
+        # Discs (LiDAR and collisions): round obstacles, then people, then robots; a robot
+        # ignores its own disc.
+        self._disc_radii = np.concatenate(
+            [self.static.circle_radius, self._person_radii, self._robot_radii]
+        )
+        self._seg_edge = self.static.seg_end - self.static.seg_start
+        self._seg_inv_len_sq = 1.0 / np.maximum((self._seg_edge**2).sum(axis=1), 1e-12)
         self._exclude = np.zeros((n_robots, n_static + n_people + n_robots), dtype=bool)
         self._exclude[np.arange(n_robots), n_static + n_people + np.arange(n_robots)] = True
 
@@ -237,7 +244,7 @@ class World:
         return commands
 
     def _step_people(self, robot_poses: np.ndarray, robot_speeds: np.ndarray, dt: float) -> None:
-        if not self._walkers:
+        if not self._walker_indices:
             return
         people = self.people
         positions = np.array([p.position for p in people], dtype=float)
@@ -262,20 +269,45 @@ class World:
             dt,
         )
         speeds = np.hypot(new_vel[:, 0], new_vel[:, 1])
+        headings = np.arctan2(new_vel[:, 1], new_vel[:, 0]).tolist()
+        turning = (speeds > 0.05).tolist()  # below this a walker keeps facing the same way
+        phase_step = (2.0 * np.pi * dt / _STRIDE_LENGTH * speeds).tolist()
         reached = np.hypot(*(new_pos - self._targets).T) < self.config.crowd.waypoint_tolerance
-        for i, person in enumerate(people):
-            if not self._walking[i]:
-                continue
+        for i in self._walker_indices:
+            person = people[i]
             person.position = new_pos[i]
             person.velocity = new_vel[i]
-            if speeds[i] > 0.05:
-                person.heading = float(np.arctan2(new_vel[i, 1], new_vel[i, 0]))
-            person.walk_phase = float(
-                (person.walk_phase + 2.0 * np.pi * speeds[i] * dt / _STRIDE_LENGTH) % (2.0 * np.pi)
-            )
+            if turning[i]:
+                person.heading = headings[i]
+            person.walk_phase = (person.walk_phase + phase_step[i]) % (2.0 * np.pi)
             if reached[i]:
                 person.next_waypoint = (person.next_waypoint + 1) % len(person.waypoints)
                 self._targets[i] = person.waypoints[person.next_waypoint]
+
+    def _clearances(
+        self, xy: np.ndarray, people_xy: np.ndarray, robots_xy: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Signed clearances (metres, negative = overlap) of robot discs centred at ``xy``.
+
+        Returns:
+            (N, S) to the static segments and (N, C + P + R) to the discs: round obstacles,
+            then people, then robots at ``robots_xy`` (a robot's own disc reads inf).
+        """
+        radii = self._robot_radii[:, None]
+        x, y = xy[:, 0:1], xy[:, 1:2]
+        static = self.static
+        wx = x - static.seg_start[:, 0]
+        wy = y - static.seg_start[:, 1]
+        u = (wx * self._seg_edge[:, 0] + wy * self._seg_edge[:, 1]) * self._seg_inv_len_sq
+        np.clip(u, 0.0, 1.0, out=u)
+        dx = wx - u * self._seg_edge[:, 0]
+        dy = wy - u * self._seg_edge[:, 1]
+        to_segments = np.sqrt(dx * dx + dy * dy) - radii
+        cx = np.concatenate([static.circle_center[:, 0], people_xy[:, 0], robots_xy[:, 0]])
+        cy = np.concatenate([static.circle_center[:, 1], people_xy[:, 1], robots_xy[:, 1]])
+        to_discs = np.sqrt((x - cx) ** 2 + (y - cy) ** 2) - self._disc_radii - radii
+        to_discs[self._exclude] = np.inf
+        return to_segments, to_discs
 
     def _collisions(
         self, old_xy: np.ndarray, new_xy: np.ndarray
@@ -288,53 +320,34 @@ class World:
         n = len(self.robots)
         if n == 0:
             return [], np.zeros(0, dtype=bool)
-        both = np.concatenate([old_xy, new_xy])  # (2N, 2)
-        radii = np.concatenate([self._robot_radii, self._robot_radii])
-        static = self.static
         people_xy = np.array([p.position for p in self.people], dtype=float).reshape(-1, 2)
-        # Signed clearances (metres, negative = overlap) of each robot to each thing.
-        clear_seg = np.empty((2 * n, 0))
-        if len(static.seg_start):
-            clear_seg = point_segment_vectors(both, static.seg_start, static.seg_end)[1]
-            clear_seg = clear_seg - radii[:, None]
-        clear_circ = (
-            np.hypot(*(both[:, None, :] - static.circle_center[None]).transpose(2, 0, 1))
-            - static.circle_radius[None, :]
-            - radii[:, None]
-        )
-        clear_people = (
-            np.hypot(*(both[:, None, :] - people_xy[None]).transpose(2, 0, 1))
-            - self._person_radii[None, :]
-            - radii[:, None]
-        )
-        clear_robots = (
-            np.hypot(*(both[:, None, :] - new_xy[None]).transpose(2, 0, 1))
-            - self._robot_radii[None, :]
-            - radii[:, None]
-        )
-        clear_robots[np.arange(2 * n), np.tile(np.arange(n), 2)] = np.inf
-        parts = [clear_seg, clear_circ, clear_people, clear_robots]
-        worst = np.min([p.min(axis=1) if p.shape[1] else np.full(2 * n, np.inf) for p in parts], 0)
-        old_worst, new_worst = worst[:n], worst[n:]
-        revert = (new_worst < 0.0) & (new_worst < old_worst)
+        new_seg, new_disc = self._clearances(new_xy, people_xy, new_xy)
+        new_worst = np.minimum(new_seg.min(axis=1, initial=np.inf), new_disc.min(axis=1))
+        touching = new_worst < 0.0
+        if not touching.any():
+            return [], touching
+        old_seg, old_disc = self._clearances(old_xy, people_xy, new_xy)
+        old_worst = np.minimum(old_seg.min(axis=1, initial=np.inf), old_disc.min(axis=1))
+        revert = touching & (new_worst < old_worst)
+        static = self.static
+        n_circles, n_people = len(static.circle_radius), len(self.people)
         events: list[tuple[int, str, int, tuple[float, float]]] = []
-        if not (new_worst < 0.0).any():
-            return events, revert
-        for i in np.flatnonzero(new_worst < 0.0):
+        for i in np.flatnonzero(touching):
             robot = self.robots[i]
             position = (float(new_xy[i, 0]), float(new_xy[i, 1]))
-            row = n + i
-            for k in np.flatnonzero(clear_seg[row] < 0.0) if clear_seg.shape[1] else []:
+            for k in np.flatnonzero(new_seg[i] < 0.0):
                 kind = "wall" if static.segment_kind[k] == KIND_WALL else "obstacle"
                 event = (robot.id, kind, int(static.segment_owner[k]), position)
-                if event not in events:  # an obstacle has 4 edges; report it once
+                if event not in events:  # a box has 4 edges; report it once
                     events.append(event)
-            for k in np.flatnonzero(clear_circ[row] < 0.0):
-                events.append((robot.id, "obstacle", int(static.circle_owner[k]), position))
-            for k in np.flatnonzero(clear_people[row] < 0.0):
-                events.append((robot.id, "person", self.people[k].id, position))
-            for k in np.flatnonzero(clear_robots[row] < 0.0):
-                events.append((robot.id, "robot", self.robots[k].id, position))
+            for k in np.flatnonzero(new_disc[i] < 0.0):
+                if k < n_circles:
+                    events.append((robot.id, "obstacle", int(static.circle_owner[k]), position))
+                elif k < n_circles + n_people:
+                    events.append((robot.id, "person", self.people[k - n_circles].id, position))
+                else:
+                    other = self.robots[k - n_circles - n_people]
+                    events.append((robot.id, "robot", other.id, position))
         return events, revert
 
     # ------------------------------------------------------------------ sensors
@@ -353,15 +366,13 @@ class World:
         static = self.static
         people_xy = np.array([p.position for p in self.people], dtype=float).reshape(-1, 2)
         centers = np.concatenate([static.circle_center, people_xy, poses[:, :2]])
-        radii = np.concatenate([static.circle_radius, self._person_radii, self._robot_radii])
-        ranges = lidar.cast(
+        ranges = self._lidar.cast(
             poses[:, :2],
             poses[:, 2],
-            cfg,
             static.seg_start,
             static.seg_end,
             centers,
-            radii,
+            self._disc_radii,
             self._exclude,
         )
         scans = lidar.corrupt(ranges, cfg, self.rng)

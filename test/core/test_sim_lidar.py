@@ -8,7 +8,7 @@ import pytest
 from sim_bridge import lidar
 from sim_bridge.config import LidarConfig, SimConfig
 from sim_bridge.entities import Obstacle, Person, Robot, Wall, WorldSpec
-from sim_bridge.geometry import ray_circle_hits, ray_segment_hits
+from sim_bridge.geometry import as_complex, ray_circle_hits, ray_segment_hits
 from sim_bridge.world import World
 
 
@@ -107,15 +107,17 @@ def test_interval_caster_equals_brute_force(fov):
         seg_end = seg_start + rng.uniform(-3, 3, (25, 2))
         centers = rng.uniform(-5, 5, (8, 2))
         radii = rng.uniform(0.1, 0.8, 8)
-        fast = lidar.cast(origins, headings, config, seg_start, seg_end, centers, radii)
+        fast = lidar.LidarCaster(config).cast(
+            origins, headings, seg_start, seg_end, centers, radii
+        )
         slow = np.empty_like(fast)
         offsets = lidar.beam_offsets(config)
         for r in range(2):
             for b, offset in enumerate(offsets):
-                d = np.array([math.cos(headings[r] + offset), math.sin(headings[r] + offset)])
+                d = np.full(25, np.exp(1j * (headings[r] + offset)))
                 t_seg = ray_segment_hits(
-                    seg_start - origins[r], np.tile(d, (25, 1)), seg_end - seg_start
+                    as_complex(seg_start - origins[r]), d, as_complex(seg_end - seg_start)
                 )
-                t_circ = ray_circle_hits(centers - origins[r], np.tile(d, (8, 1)), radii)
+                t_circ = ray_circle_hits(as_complex(centers - origins[r]), d[:8], radii)
                 slow[r, b] = min(t_seg.min(), t_circ.min(), config.range_max)
         np.testing.assert_allclose(fast, slow, rtol=1e-12, atol=1e-12)
