@@ -72,9 +72,9 @@ def missing_nodes() -> list[str]:
 
 
 def demo_description(
-    robots: int, scenario: int, seed: int, bag: Path, skip: list[str]
+    robots: int, scenario: int, seed: int, bag: Path | None, skip: list[str]
 ) -> tuple[LaunchDescription, Path]:
-    """The launch description of the demo: the sim launch file, minus ``skip``, plus a recorder."""
+    """The sim launch file for ``robots``, minus ``skip``, plus a recorder into ``bag``."""
     name = "sim_single.yaml" if robots == 1 else "sim_multi.yaml"
     if robots not in (1, 2):
         raise UserError(f"--robots must be 1 or 2 (the launch files), got {robots}")
@@ -86,13 +86,15 @@ def demo_description(
         if entry.executable == "seeknet_sim":
             entry = replace(entry, params={**entry.params, "scenario": scenario, "seed": seed})
         nodes.append(entry)
-    recorder = NodeEntry(
-        name="record",
-        executable="seeknet_record",
-        arguments=("-o", str(bag), "--all", "--exclude", RECORD_EXCLUDE),
-        use_sim_time=True,
-    )
-    return replace(description, nodes=(*nodes, recorder)), base_dir
+    if bag is not None:
+        recorder = NodeEntry(
+            name="record",
+            executable="seeknet_record",
+            arguments=("-o", str(bag), "--all", "--exclude", RECORD_EXCLUDE),
+            use_sim_time=True,
+        )
+        nodes.append(recorder)
+    return replace(description, nodes=tuple(nodes)), base_dir
 
 
 # ---------------------------------------------------------------- after the run: the bag
