@@ -76,7 +76,7 @@ class TrackerConfig:
     low_iou_gate: float = help_field(
         0.5, "smallest box IoU to match a low-confidence detection (ByteTrack: 0.5)"
     )
-    min_hits: int = help_field(3, "consecutive matched frames before a track is confirmed")
+    min_hits: int = help_field(2, "matched frames in a row before a track is confirmed")
     max_lost_time: float = help_field(
         4.0, "seconds a confirmed track is kept unseen (hidden) before it is removed"
     )
@@ -208,11 +208,43 @@ class _Track:
     tracked_last_frame: bool = True
 
 
-def _track_boxes(tracks: list) -> np.ndarray:
-    """``(T, 4)`` boxes ``(x_min, y_min, x_max, y_max)`` of tracks' Kalman means."""
+def _track_boxes(tracks: list, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """``(T, 4)`` boxes ``(x_min, y_min, x_max, y_max)`` of tracks' Kalman means.
+
+    With ``shape = (H, W)`` the boxes are clipped to the image, like the detections.
+    """
     if not tracks:
         return np.zeros((0, 4))
-    return cxcywh_to_xyxy(np.stack([t.mean[:4] for t in tracks]))
+    boxes = cxcywh_to_xyxy(np.stack([t.mean[:4] for t in tracks]))
+    if shape is not None:
+        boxes = np.clip(boxes, 0.0, [shape[1], shape[0], shape[1], shape[0]])
+    return boxes
+
+
+def censor_at_border(
+    measured: np.ndarray, predicted: np.ndarray, shape: tuple[int, int], margin: float = 0.5
+) -> np.ndarray:
+    """Measured boxes with each edge that the image border cut replaced by the prediction's.
+
+    A person partly out of view is detected with a box clipped at the border: that edge says
+    only "at least this far". Keeping the predicted edge there (when it lies farther out) stops
+    a clipped box from shrinking the track's amodal extent.
+
+    Args:
+        measured: ``(N, 4)`` detection boxes, pixels.
+        predicted: ``(N, 4)`` unclipped predicted boxes of the matched tracks, pixels.
+        shape: ``(H, W)`` of the image.
+        margin: pixels from the border within which an edge counts as cut.
+    """
+    out = np.asarray(measured, dtype=np.float64).copy()
+    height, width = shape
+    left, top = out[:, 0] <= margin, out[:, 1] <= margin
+    right, bottom = out[:, 2] >= width - margin, out[:, 3] >= height - margin
+    out[left, 0] = np.minimum(out[left, 0], predicted[left, 0])
+    out[top, 1] = np.minimum(out[top, 1], predicted[top, 1])
+    out[right, 2] = np.maximum(out[right, 2], predicted[right, 2])
+    out[bottom, 3] = np.maximum(out[bottom, 3], predicted[bottom, 3])
+    return out
 
 
 def _check_detections(detections: np.ndarray) -> np.ndarray:
@@ -301,6 +333,7 @@ class Tracker:
         self._tracks: list[_Track] = []
         self._next_id = 1
         self._previous_odometry: tuple[float, float, float] | None = None
+        self._shape = (self.config.image_height, self.config.image_width)
         self.frame_count = 0
 
     def confidence_history(self, track_id: int) -> np.ndarray:
@@ -346,6 +379,7 @@ class Tracker:
         scores = detections["score"].astype(np.float64)
         indices = detections["index"].astype(np.int64)
         shape = self._check_images(labels, amodal_masks, image, indices)
+        self._shape = shape
         self.frame_count += 1
 
         self._predict(odometry, shape)
@@ -385,7 +419,7 @@ class Tracker:
         # Stage 2: weak detections to confirmed tracks seen in the previous frame, box IoU only.
         remaining = [pool[a] for a in left_tracks if pool[a].tracked_last_frame]
         if remaining and len(low):
-            iou = iou_matrix(_track_boxes(remaining), boxes[low])
+            iou = iou_matrix(_track_boxes(remaining, self._shape), boxes[low])
             cost = np.where(iou >= config.low_iou_gate, 1.0 - iou, INFEASIBLE)
             matches, _, _ = assign(cost)
             matched += [(remaining[a], low[b]) for a, b in matches]
@@ -483,7 +517,7 @@ class Tracker:
         config = self.config
         if not tracks or not len(rows):
             return np.zeros((len(tracks), len(rows)))
-        predicted = _track_boxes(tracks)
+        predicted = _track_boxes(tracks, self._shape)
         det_boxes = boxes[rows]
         if config.motion_cost == "iou":
             iou = iou_matrix(predicted, det_boxes)
@@ -557,10 +591,11 @@ class Tracker:
         config = self.config
         tracks = [t for t, _ in matched]
         rows = np.array([r for _, r in matched])
+        measured = censor_at_border(boxes[rows], _track_boxes(tracks), self._shape)
         mean, cov = self._kalman.update(
             np.stack([t.mean for t in tracks]),
             np.stack([t.cov for t in tracks]),
-            xyxy_to_cxcywh(boxes[rows]),
+            xyxy_to_cxcywh(measured),
         )
         for track, row, m, c in zip(tracks, rows, mean, cov, strict=True):
             track.mean, track.cov = m, c

@@ -99,20 +99,21 @@ def test_hidden_longer_than_max_lost_time_gets_a_new_id():
 
 def test_false_positive_never_confirms_and_never_labels_pixels():
     tracker = Tracker()
+    ghost_frames = (4, 6, 8)  # a flickering false positive, never two frames in a row
     for f in range(12):
         boxes = [person_box(80 + 2 * f, 60)]
         colours = [RED]
-        if f in (4, 5):  # a two-frame false positive
+        if f in ghost_frames:
             boxes.append(person_box(250, 80, 80))
             colours.append(GREEN)
         frame = render_people(boxes, np.array(colours), np.arange(len(boxes)) + 3.0)
         out = tracker.update(frame.detections, frame.labels, None, frame.image)
-        ghost = out.tracks[out.tracks["track_id"] == 2]
-        if f in (4, 5):
-            assert ghost["state"][0] == TRACK_TENTATIVE
-            assert not np.any(out.labels == 2)
-        if f >= 6:
-            assert len(ghost) == 0  # a tentative track is removed at its first miss
+        ghosts = out.tracks[out.tracks["track_id"] != 1]
+        if f in ghost_frames:
+            assert len(ghosts) == 1 and ghosts["state"][0] == TRACK_TENTATIVE
+            assert np.all(out.labels[frame.labels == 2] == 0)
+        else:
+            assert len(ghosts) == 0  # a tentative track is removed at its first miss
     assert set(out.tracks["track_id"]) == {1}
     assert out.tracks["state"][0] == TRACK_CONFIRMED
     person_pixels = frame.labels == 1

@@ -1,0 +1,136 @@
+"""seeknet eval-tracking: MOTChallenge files, simulator detectors and the command line."""
+
+import json
+
+import numpy as np
+import pytest
+
+from seeknet_core.errors import UserError
+from seeknet_core.tracking.evaluate import (
+    DetectionNoiseConfig,
+    evaluate_mot,
+    evaluate_simulator,
+    noisy_detections,
+    read_mot,
+)
+from seeknet_core.tracking.tracker import TrackerConfig, censor_at_border
+from seeknet_ros.cli import main
+
+
+def write_mot(tmp_path, frames=20):
+    """Two walking people; det.txt = the gt boxes at confidence 0.9; a static person ignored."""
+    gt, det = [], []
+    for f in range(1, frames + 1):
+        for person, (x, y) in enumerate(((20 + 3 * f, 40), (200 - 3 * f, 50))):
+            gt.append(f"{f},{person + 1},{x},{y},30,90,1,1,1.0")
+            det.append(f"{f},-1,{x},{y},30,90,0.9,-1,-1,-1")
+        gt.append(f"{f},9,280,30,20,60,1,7,1.0")  # class 7: static person, not evaluated
+        det.append(f"{f},-1,280,30,20,60,0.9,-1,-1,-1")
+    (tmp_path / "gt.txt").write_text("\n".join(gt) + "\n")
+    (tmp_path / "det.txt").write_text("\n".join(det) + "\n")
+    (tmp_path / "res.txt").write_text(
+        "\n".join(r.replace(",1,1,1.0", ",1,-1,-1,-1") for r in gt if ",7," not in r)
+    )
+    return tmp_path
+
+
+def test_mot_detections_tracked_and_scored(tmp_path):
+    write_mot(tmp_path)
+    results = evaluate_mot(
+        tmp_path / "gt.txt", tmp_path / "det.txt", None, ["seeknet", "sort"], TrackerConfig()
+    )
+    ours = next(iter(results["seeknet"].values()))
+    # min_hits = 2: both people are reported from the second frame on, 38 of 40 boxes.
+    assert ours["mota"] == pytest.approx(38 / 40)
+    assert ours["false_positives"] == 0 and ours["id_switches"] == 0  # ignored person: no FP
+    # SORT reports every track during its first min_hits frames.
+    assert results["sort"]["overall"]["mota"] == pytest.approx(1.0)
+    scored = evaluate_mot(tmp_path / "gt.txt", None, tmp_path / "res.txt", [], TrackerConfig())
+    assert scored["res"]["overall"]["idf1"] == pytest.approx(1.0)
+
+
+def test_bad_mot_files_are_user_errors(tmp_path):
+    with pytest.raises(UserError, match="no such file"):
+        read_mot(tmp_path / "missing.txt")
+    (tmp_path / "bad.txt").write_text("1,2,three\n")
+    with pytest.raises(UserError, match="numbers"):
+        read_mot(tmp_path / "bad.txt")
+    (tmp_path / "short.txt").write_text("1,2,3\n")
+    with pytest.raises(UserError, match="columns"):
+        read_mot(tmp_path / "short.txt")
+    write_mot(tmp_path)
+    (tmp_path / "det.txt").write_text("1,-1,0,0,10,10,35.2\n")
+    with pytest.raises(UserError, match=r"\[0, 1\]"):
+        evaluate_mot(tmp_path / "gt.txt", tmp_path / "det.txt", None, ["seeknet"], TrackerConfig())
+
+
+def test_command_line_writes_json_and_fails_cleanly(tmp_path, capsys):
+    write_mot(tmp_path)
+    out = tmp_path / "metrics.json"
+    code = main(
+        [
+            "eval-tracking",
+            "mot",
+            "--gt",
+            str(tmp_path / "gt.txt"),
+            "--det",
+            str(tmp_path / "det.txt"),
+            "--out",
+            str(out),
+        ]
+    )
+    assert code == 0
+    saved = json.loads(out.read_text())
+    assert set(saved["results"]) == {"seeknet", "sort"}
+    assert "seeknet" in capsys.readouterr().out
+    assert main(["eval-tracking", "mot", "--gt", str(tmp_path / "nope.txt"), "--det", "x"]) == 2
+
+
+class _Frame:
+    """The fields of a sim_bridge CameraFrame that the detectors read."""
+
+    def __init__(self):
+        from seeknet_core.records import GT_PERSON_DTYPE
+
+        self.instance_labels = np.zeros((60, 80), np.uint16)
+        self.instance_labels[10:50, 10:20] = 1  # person 0
+        self.instance_labels[10:50, 40:52] = 3  # person 2 (person 1 hidden)
+        self.people = np.zeros(3, GT_PERSON_DTYPE)
+        self.people["person_id"] = [0, 1, 2]
+        self.people["x_min"], self.people["x_max"] = [10, 25, 40], [20, 35, 52]
+        self.people["y_min"], self.people["y_max"] = 10, 50
+        self.people["visible_fraction"] = [1.0, 0.0, 1.0]
+        self.amodal_masks = {i: self.instance_labels == i + 1 for i in range(3)}
+        self.rgb = np.zeros((60, 80, 3), np.uint8)
+
+
+def test_noisy_detector_misses_and_false_positives():
+    frame = _Frame()
+    rng = np.random.default_rng(0)
+    exact = noisy_detections(frame, DetectionNoiseConfig(0.0, 0.0, 0.0, 0.0, 0.0), rng)
+    assert len(exact.detections) == 2  # the hidden person is never detected
+    np.testing.assert_allclose(exact.detections["x_min"], [10, 40])
+    assert np.all(exact.labels[frame.instance_labels == 3] == 2)
+    none = noisy_detections(frame, DetectionNoiseConfig(1.0, 0.0, 0.0, 0.0, 0.0), rng)
+    assert len(none.detections) == 0
+    ghosts = noisy_detections(frame, DetectionNoiseConfig(1.0, 0.0, 0.0, 0.0, 5.0), rng)
+    assert len(ghosts.detections) > 0 and np.all(ghosts.detections["score"] <= 0.75)
+    assert np.all(ghosts.labels[frame.instance_labels > 0] == 0)  # painted on background only
+    assert ghosts.amodal_masks.shape[0] == len(ghosts.detections)
+
+
+def test_short_simulator_sequence_with_ground_truth_detections():
+    results = evaluate_simulator(
+        [5], [0], 12, ["gt"], ["seeknet", "sort"], TrackerConfig(), DetectionNoiseConfig(), 0.1
+    )
+    ours = results["gt"]["seeknet"]["overall"]
+    assert ours["frames"] == 12 and ours["gt_objects"] > 0
+    assert ours["mota"] > 0.5 and ours["id_switches"] == 0
+
+
+def test_censor_at_border_keeps_the_predicted_extent():
+    measured = np.array([[300.0, 50.0, 320.0, 150.0], [100.0, 50.0, 130.0, 150.0]])
+    predicted = np.array([[295.0, 48.0, 340.0, 152.0], [98.0, 48.0, 132.0, 152.0]])
+    out = censor_at_border(measured, predicted, (240, 320))
+    np.testing.assert_allclose(out[0], [300.0, 50.0, 340.0, 150.0])  # only the cut edge
+    np.testing.assert_allclose(out[1], measured[1])  # inside the image: unchanged
