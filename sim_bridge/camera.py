@@ -127,15 +127,22 @@ class _Tables:
     rows_column: np.ndarray  # (Hl, 1) int row numbers
     floor_first_row: int  # first level row whose centre looks below the horizon
     floor_depth_over_tile: np.ndarray  # (Hl - floor_first_row,) float32 floor depth / FLOOR_TILE
-    background_palette: np.ndarray  # (2 * Hl,) uint32 packed RGBA: 2 tones per row
-    background_base: np.ndarray  # (Hl,) int32 index of each row's first tone
+    backdrop: np.ndarray  # (floor_first_row,) uint32 packed backdrop colour of each row
+    floor_dark: np.ndarray  # (Hl - floor_first_row,) uint32 packed darker floor tone per row
+    floor_step: np.ndarray  # (Hl - floor_first_row,) uint32 lighter tone minus darker tone
     remap: tuple[np.ndarray, np.ndarray] | None  # fixed-point maps level -> output, or None
 
 
-def _pack(rgb: np.ndarray) -> np.ndarray:
-    """(..., 3) float RGB in 0-255 -> (...) uint32 little-endian RGBA with alpha 255."""
+# Packed colours are uint32 little-endian RGBA. The alpha byte is not shown; it orders layers:
+# solid things carry 0xFF and floor/backdrop 0xFE, so a maximum keeps a solid pixel over floor.
+ALPHA_SOLID, ALPHA_BACKGROUND = 0xFF, 0xFE
+SHADE_LEVELS = 64  # brightness steps of the precomputed shaded colours of walls and obstacles
+
+
+def _pack(rgb: np.ndarray, alpha: int = ALPHA_SOLID) -> np.ndarray:
+    """(..., 3) float RGB in 0-255 -> (...) uint32 packed RGBA."""
     c = np.clip(rgb + 0.5, 0.0, 255.0).astype(np.uint32)
-    return c[..., 0] | (c[..., 1] << 8) | (c[..., 2] << 16) | np.uint32(0xFF000000)
+    return c[..., 0] | (c[..., 1] << 8) | (c[..., 2] << 16) | np.uint32(alpha << 24)
 
 
 @functools.lru_cache(maxsize=8)
@@ -181,15 +188,12 @@ def _tables(config: CameraConfig) -> _Tables:
     contrast = np.clip((tile_px - 1.5) / 3.0, 0.0, 1.0)[:, None]
     fog = (1.0 - FOG * np.clip(floor_depth / config.range_max, 0.0, 1.0))[:, None]
     mean = tones.mean(axis=0)
-    tone_a = (mean + contrast * (tones[0] - mean)) * fog * config.lighting
-    tone_b = (mean + contrast * (tones[1] - mean)) * fog * config.lighting
-    backdrop_rows = floor_first_row
+    # Rounded per channel first, so light - dark is a per-channel difference >= 0 and
+    # dark + parity * step (parity 0 or 1) is exact packed arithmetic.
+    light = np.clip(np.rint((mean + contrast * (tones[0] - mean)) * fog * config.lighting), 0, 255)
+    dark = np.clip(np.rint((mean + contrast * (tones[1] - mean)) * fog * config.lighting), 0, 255)
     backdrop = np.asarray(BACKDROP, dtype=float) * config.lighting
-    shade = np.linspace(1.0, 0.85, max(backdrop_rows, 1))[:backdrop_rows, None]
-    palette = np.empty((level_h, 2, 3))
-    palette[:backdrop_rows] = (backdrop * shade)[:, None, :]
-    palette[backdrop_rows:, 0] = tone_a
-    palette[backdrop_rows:, 1] = tone_b
+    backdrop_shade = np.linspace(1.0, 0.85, max(floor_first_row, 1))[:floor_first_row, None]
     tables = _Tables(
         focal=focal,
         K=K,
@@ -201,8 +205,9 @@ def _tables(config: CameraConfig) -> _Tables:
         rows_column=np.arange(level_h)[:, None],
         floor_first_row=floor_first_row,
         floor_depth_over_tile=(floor_depth / FLOOR_TILE).astype(np.float32),
-        background_palette=_pack(palette).reshape(-1),
-        background_base=2 * np.arange(level_h, dtype=np.int32),
+        backdrop=_pack(backdrop * backdrop_shade, ALPHA_BACKGROUND),
+        floor_dark=_pack(dark, ALPHA_BACKGROUND),
+        floor_step=_pack(light, 0) - _pack(dark, 0),
         remap=remap,
     )
     for array in (
@@ -210,7 +215,9 @@ def _tables(config: CameraConfig) -> _Tables:
         column_x,
         tables.rows_column,
         tables.floor_depth_over_tile,
-        tables.background_palette,
+        tables.backdrop,
+        tables.floor_dark,
+        tables.floor_step,
     ):
         array.flags.writeable = False
     return tables
@@ -245,8 +252,8 @@ class _Identity:
 class _Occluders:
     """Background primitives: segments (walls, box faces) then circles (round obstacles, robots).
 
-    Per-primitive rows of ``height``, ``split``, ``upper``, ``lower`` and ``lambert`` run over
-    segments first, then circles.
+    Per-primitive rows of ``height``, ``split``, ``shaded`` and ``lambert`` run over segments
+    first, then circles.
     """
 
     seg_start: np.ndarray  # (S, 2) metres
@@ -257,8 +264,7 @@ class _Occluders:
     circle_radius: np.ndarray  # (C,) metres
     height: np.ndarray  # (S + C,) top height, metres
     split: np.ndarray  # (S + C,) height where the upper colour band starts, metres
-    upper: np.ndarray  # (S + C, 3) float RGB above ``split``
-    lower: np.ndarray  # (S + C, 3) float RGB below ``split``
+    shaded: np.ndarray  # (S + C, 2 * SHADE_LEVELS) packed colours above, then below ``split``
     lambert: np.ndarray  # (S + C,) |face normal . light| of flat faces (circles: per hit)
 
     @property
@@ -270,8 +276,14 @@ def _light_factor(normal: np.ndarray) -> np.ndarray:
     return np.abs(normal[..., 0] * LIGHT_DIRECTION[0] + normal[..., 1] * LIGHT_DIRECTION[1])
 
 
+def _shaded(upper: np.ndarray, lower: np.ndarray, lighting: float) -> np.ndarray:
+    """(M, 2 * SHADE_LEVELS) packed colours of (M, 3) upper and lower bands at every shade."""
+    level = np.linspace(0.0, lighting, SHADE_LEVELS)[None, :, None]
+    return np.concatenate([_pack(upper[:, None] * level), _pack(lower[:, None] * level)], axis=1)
+
+
 @functools.lru_cache(maxsize=16)
-def _static_occluders(n_walls: int, key: _Identity) -> _Occluders:
+def _static_occluders(n_walls: int, key: _Identity, lighting: float) -> _Occluders:
     """Flatten walls (one face each) and obstacles (4 faces, or a circle) into arrays."""
     walls, obstacles = key.items[:n_walls], key.items[n_walls:]
     boxes = [o for o in obstacles if o.shape != "round"]
@@ -313,8 +325,7 @@ def _static_occluders(n_walls: int, key: _Identity) -> _Occluders:
         circle_radius=np.array([o.radius for o in rounds], dtype=float),
         height=height,
         split=split,
-        upper=upper,
-        lower=lower,
+        shaded=_shaded(upper, lower, lighting),
         lambert=lambert,
     )
     for array in vars(occluders).values():
@@ -322,9 +333,14 @@ def _static_occluders(n_walls: int, key: _Identity) -> _Occluders:
     return occluders
 
 
-def _occluders(world: Any, robot_index: int, camera_xy: np.ndarray, reach: float) -> _Occluders:
-    """Static primitives within ``reach`` of the camera plus the other robots (cylinders)."""
-    static = _static_occluders(len(world.walls), _Identity([*world.walls, *world.obstacles]))
+def _occluders(
+    world: Any, robot_index: int, camera_xy: np.ndarray, config: CameraConfig
+) -> _Occluders:
+    """Static primitives within range of the camera plus the other robots (cylinders)."""
+    reach = config.range_max
+    static = _static_occluders(
+        len(world.walls), _Identity([*world.walls, *world.obstacles]), config.lighting
+    )
     others = [r for k, r in enumerate(world.robots) if k != robot_index]
     # Cull faces and circles entirely beyond reach.
     rel = camera_xy - static.seg_start
@@ -348,8 +364,12 @@ def _occluders(world: Any, robot_index: int, camera_xy: np.ndarray, reach: float
         ),
         height=np.concatenate([static.height[keep], np.full(n_robots, ROBOT_HEIGHT)]),
         split=np.concatenate([static.split[keep], np.full(n_robots, ROBOT_HEIGHT - ROBOT_TOP)]),
-        upper=np.concatenate([static.upper[keep], np.tile(ROBOT_TOP_COLOR, (n_robots, 1))]),
-        lower=np.concatenate([static.lower[keep], robot_color]),
+        shaded=np.concatenate(
+            [
+                static.shaded[keep],
+                _shaded(np.tile(ROBOT_TOP_COLOR, (n_robots, 1)), robot_color, config.lighting),
+            ]
+        ),
         lambert=np.concatenate([static.lambert[keep], np.zeros(n_robots)]),
     )
 
@@ -361,24 +381,6 @@ class _Background:
     image: np.ndarray  # (Hl, Wl) uint32 packed RGBA
     depth: np.ndarray  # (L, Wl) depth of the L peeled layers per column, near to far (inf: none)
     top_row: np.ndarray  # (L, Wl) int32 first image row each layer covers (its top edge)
-
-
-@functools.lru_cache(maxsize=64)
-def _run_values(width: int, palette_size: int, layers: int) -> np.ndarray:
-    """(W, 3L + 1) colour-table index of each run down a column (gaps 0), see _render_background.
-
-    Runs go top to bottom, that is far to near: for layer L-1 .. 0 a gap, the upper band and
-    the lower band, then the last gap. Band b of layer k in column u has index
-    ``palette_size + (2k + b) * W + u``.
-    """
-    values = np.zeros((width, 3 * layers + 1), dtype=np.intp)
-    columns = np.arange(width, dtype=np.intp)
-    for k in range(layers):
-        run = 3 * (layers - 1 - k)
-        values[:, run + 1] = palette_size + 2 * k * width + columns
-        values[:, run + 2] = palette_size + (2 * k + 1) * width + columns
-    values.flags.writeable = False
-    return values
 
 
 def _render_background(
@@ -435,26 +437,25 @@ def _render_background(
         shown_any = np.flatnonzero(shown.any(axis=1))
         layers = int(shown_any[-1]) + 1 if len(shown_any) else 0
 
-    # Floor and backdrop, transposed (W, H): checker tiles in map coordinates, one palette
-    # entry per row and tone (index 2 * row + tone). The offset keeps tile coordinates
-    # positive so that truncation is floor (valid within 4 km of the origin).
+    # Floor and backdrop, transposed (W, H): checker tiles in map coordinates. The offset keeps
+    # tile coordinates positive so that truncation is floor (valid within 4 km of the origin).
     first = tables.floor_first_row
-    background = np.empty((width, height), dtype=np.intp)
-    background[:, :first] = tables.background_base[:first]
+    image_t = np.empty((width, height), dtype=np.uint32)
+    image_t[:, :first] = tables.backdrop
     offset = 8192.0
     ray_x = (fx + tables.column_x * rx).astype(np.float32)
     ray_y = (fy + tables.column_x * ry).astype(np.float32)
-    gx = np.multiply.outer(ray_x, tables.floor_depth_over_tile)
-    gx += np.float32(camera_xy[0] / FLOOR_TILE + offset)
-    gy = np.multiply.outer(ray_y, tables.floor_depth_over_tile)
-    gy += np.float32(camera_xy[1] / FLOOR_TILE + offset)
-    parity = gx.astype(np.intp)
-    parity += gy.astype(np.intp)
+    tile = np.multiply.outer(ray_x, tables.floor_depth_over_tile)
+    tile += np.float32(camera_xy[0] / FLOOR_TILE + offset)
+    parity = tile.astype(np.uint32)
+    np.multiply.outer(ray_y, tables.floor_depth_over_tile, out=tile)
+    tile += np.float32(camera_xy[1] / FLOOR_TILE + offset)
+    parity ^= tile.astype(np.uint32)
     parity &= 1
-    np.add(parity, tables.background_base[first:], out=background[:, first:])
+    parity *= tables.floor_step
+    np.add(parity, tables.floor_dark, out=image_t[:, first:])
 
     if not layers:
-        image_t = np.take(tables.background_palette, background)
         depth = np.full((0, width), np.inf)
         row_top = np.zeros((0, width), dtype=np.intp)
     else:
@@ -465,10 +466,10 @@ def _render_background(
             along = np.take_along_axis(t_seg, nearest_face.T, axis=1).T
         else:
             along = np.zeros_like(safe)
-        colors = _layer_colors(config, occ, index, safe, along, camera_xy, fx, fy, x[:, 0])
-        table = np.concatenate([tables.background_palette, colors.reshape(-1)])
-        # Runs down each column, top to bottom = far to near (see _run_values). Hidden layers
-        # get empty runs at the cursor, the end of the farther shown layers.
+        upper, lower = _layer_colors(config, occ, index, safe, along, camera_xy, fx, fy, x[:, 0])
+        # Runs down each column, top to bottom = far to near: for layers L-1 .. 0 a gap (0),
+        # the upper band and the lower band, then the last gap. Hidden layers get empty runs
+        # at the cursor, the end of the farther shown layers.
         stop = np.where(shown, row_end, 0)
         cursor = np.zeros_like(stop)
         if layers > 1:
@@ -483,11 +484,13 @@ def _render_background(
         runs[:, :, 1] = (split - start).T[:, ::-1]
         runs[:, :, 2] = (stop - split).T[:, ::-1]
         lengths[:, -1] = height - stop[0]
-        values = _run_values(width, len(tables.background_palette), layers)
+        values = np.zeros((width, 3 * layers + 1), dtype=np.uint32)
+        colors = values[:, :-1].reshape(width, layers, 3)
+        colors[:, :, 1] = upper.T[:, ::-1]
+        colors[:, :, 2] = lower.T[:, ::-1]
         spans = np.repeat(values.ravel(), lengths.ravel()).reshape(width, height)
-        # Band indices exceed every background index, so the maximum keeps spans over floor.
-        np.maximum(spans, background, out=spans)
-        image_t = np.take(table, spans)
+        # Solid colours have the larger alpha byte: the maximum keeps them over the floor.
+        np.maximum(image_t, spans, out=image_t)
         row_top = np.where(depth < np.inf, row_top, height)
     image = cv2.transpose(image_t.view(np.uint8).reshape(width, height, 4))
     return _Background(
@@ -505,12 +508,12 @@ def _layer_colors(
     fx: float,
     fy: float,
     column_x: np.ndarray,
-) -> np.ndarray:
-    """(L, 2, W) packed colours of the upper and lower band of each layer in each column.
+) -> tuple[np.ndarray, np.ndarray]:
+    """(L, W) packed colours of the upper and of the lower band of each layer in each column.
 
     ``along`` is the hit's fraction along its face (segments). Shading: the key light on the
     face (flat faces per face, cylinders per hit), wall panel seams and slightly different
-    panels, distance fog and the global lighting factor.
+    panels, and distance fog, quantised to the precomputed ``SHADE_LEVELS``.
     """
     n_seg = occ.n_segments
     shade = occ.lambert[index]
@@ -518,26 +521,28 @@ def _layer_colors(
     if on_circle.any():
         # Cylinder normal (hit - centre) / radius, hit = camera + depth * (forward + x * right).
         circle = np.clip(index - n_seg, 0, len(occ.circle_radius) - 1)
-        ray_x = fx + column_x * fy
-        ray_y = fy - column_x * fx
-        normal_x = camera_xy[0] + depth * ray_x - occ.circle_center[circle, 0]
-        normal_y = camera_xy[1] + depth * ray_y - occ.circle_center[circle, 1]
+        normal_x = camera_xy[0] + depth * (fx + column_x * fy) - occ.circle_center[circle, 0]
+        normal_y = camera_xy[1] + depth * (fy - column_x * fx) - occ.circle_center[circle, 1]
         light = np.abs(normal_x * LIGHT_DIRECTION[0] + normal_y * LIGHT_DIRECTION[1])
         shade = np.where(on_circle, light / occ.circle_radius[circle], shade)
     shade = 0.55 + 0.45 * shade
     if n_seg:
-        on_wall = occ.seg_is_wall[np.minimum(index, n_seg - 1)] & ~on_circle
+        face = np.minimum(index, n_seg - 1)
+        on_wall = occ.seg_is_wall[face] & ~on_circle
         if on_wall.any():
-            panel = along * occ.seg_length[np.minimum(index, n_seg - 1)] / WALL_PANEL
+            panel = along * occ.seg_length[face] * (1.0 / WALL_PANEL)
             panel_index = np.floor(panel)
             # Seams between panels, and panels a few percent apart in brightness.
             texture = np.where(
                 panel - panel_index < WALL_SEAM / WALL_PANEL, 0.8, 1.0 - 0.03 * (panel_index % 3)
             )
             shade *= np.where(on_wall, texture, 1.0)
-    shade *= (1.0 - FOG * np.minimum(depth / config.range_max, 1.0)) * config.lighting
-    bands = np.stack([occ.upper[index], occ.lower[index]], axis=1)  # (L, 2, W, 3)
-    return _pack(bands * shade[:, None, :, None])
+    shade *= 1.0 - FOG * np.minimum(depth * (1.0 / config.range_max), 1.0)
+    # Columns without a hit carry a placeholder depth: clip their (unused) level into range.
+    level = np.clip(shade * (SHADE_LEVELS - 1) + 0.5, 0, SHADE_LEVELS - 1).astype(np.intp)
+    flat = occ.shaded.reshape(-1)
+    cell = index * (2 * SHADE_LEVELS) + level
+    return flat[cell], flat[cell + SHADE_LEVELS]
 
 
 # Key points of a figure, in the order _figure_points returns them.
@@ -776,7 +781,7 @@ def render(
     camera_xy = pose[:2].copy()
     yaw = float(pose[2])
     level_w, level_h = tables.level_width, tables.level_height
-    occ = _occluders(world, robot_index, camera_xy, config.range_max)
+    occ = _occluders(world, robot_index, camera_xy, config)
     background = _render_background(tables, config, occ, camera_xy, yaw)
     image = background.image
     labels = np.zeros((level_h, level_w), dtype=np.uint16)
