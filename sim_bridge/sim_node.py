@@ -42,7 +42,7 @@ import sys
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import rclpy
@@ -57,6 +57,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image, LaserScan, PointCloud2
+from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
 from seeknet_core.config import ConfigError, help_field
@@ -271,7 +272,12 @@ class SimNode(Node):
             exist (each is warned about once).
     """
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, **kwargs: Any) -> None:
+        """Declare and read the parameters, build the world; ``kwargs`` go to ``Node``.
+
+        Raises:
+            ConfigError, UserError: invalid parameters, scenario or world file.
+        """
         super().__init__("seeknet_sim", **kwargs)
         try:
             self._setup()
@@ -390,6 +396,7 @@ class SimNode(Node):
     # ------------------------------------------------------------------ callbacks
 
     def on_cmd_vel(self, index: int, msg: Twist) -> None:
+        """Keep robot ``index``'s command (drop a non-finite one); in lock-step maybe step."""
         try:
             action = conversions.twist_to_action(msg)
         except ValueError as exc:
@@ -514,7 +521,7 @@ class SimNode(Node):
                     )
                 )
 
-    def _publish_camera(self, index: int, io: _RobotIO, header) -> None:
+    def _publish_camera(self, index: int, io: _RobotIO, header: Header) -> None:
         frame = self.world.camera(index)
         height, width = frame.instance_labels.shape
         io.image.publish(conversions.array_to_image(frame.rgb, header, "rgb8"))
