@@ -20,7 +20,7 @@ import yaml
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, LaserScan, PointCloud2
 from std_srvs.srv import Trigger
@@ -63,7 +63,9 @@ class Probe:
         self.scans: list[list[LaserScan]] = [[] for _ in range(robots)]
         self.collisions: list[list[PointCloud2]] = [[] for _ in range(robots)]
         self.cmd = []
-        reliable = QoSProfile(depth=100)
+        # Deep queues so that a loaded machine delays messages but never drops them.
+        reliable = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL)
+        best_effort = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.node.create_subscription(
             Clock,
             "/clock",
@@ -77,7 +79,7 @@ class Probe:
                 Odometry, f"{ns}/ground_truth/odom", self.gt_odom[i].append, reliable
             )
             self.node.create_subscription(
-                LaserScan, f"{ns}/scan", self.scans[i].append, qos_profile_sensor_data
+                LaserScan, f"{ns}/scan", self.scans[i].append, best_effort
             )
             self.node.create_subscription(
                 PointCloud2, f"{ns}/collisions", self.collisions[i].append, reliable
