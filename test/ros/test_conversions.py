@@ -227,6 +227,7 @@ def test_table_round_trip(header, rng, dtype):
     assert [f.name for f in msg.fields] == list(dtype.names)
     decoded = cv.table_to_records(msg, dtype)
     np.testing.assert_array_equal(decoded, records)
+    assert np.shares_memory(decoded, np.frombuffer(msg.data, np.uint8))  # zero-copy
 
 
 def test_table_datatypes_follow_records():
