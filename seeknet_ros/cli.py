@@ -22,6 +22,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "bag": ("seeknet_ros.bag", "inspect (info) or recover (repair) a bag"),
     "replay": ("seeknet_ros.replay", "publish a bag's messages with their timing"),
     "demo": ("seeknet_ros.demo", "run the simulator and every node, record, summarise"),
+    "perceive": ("seeknet_ros.perceive", "run segmentation and tracking over a bag, offline"),
     "make-perception-data": ("seeknet_core.perception.datasets.synthetic", "render person data"),
     "compute-priors": ("seeknet_core.perception.priors", "k-means prior boxes of a dataset"),
     "train-perception": ("seeknet_core.perception.train", "train the amodal person segmenter"),

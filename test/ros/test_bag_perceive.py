@@ -1,0 +1,151 @@
+"""``seeknet perceive`` on a bag written here: originals kept, perception topics added.
+
+The segmentation outputs must equal the node's processing function on the same image, and the
+tracks must equal a ``Tracker`` fed the same frames directly: the in-process tracking node run
+in lock-step neither drops nor reorders a frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import Image, PointCloud2
+
+from seeknet_core.errors import UserError
+from seeknet_core.perception.inference import Segmenter, save_checkpoint
+from seeknet_core.perception.model import Box2PixNet, NetworkConfig, SegmenterConfig
+from seeknet_core.records import DETECTION_DTYPE, TRACK_DTYPE
+from seeknet_core.tracking import Tracker, TrackerConfig
+from seeknet_ros.bag import Bag
+from seeknet_ros.conversions import image_to_array, image_to_labels, table_to_records
+from seeknet_ros.perceive import camera_namespaces, perceive
+from seeknet_ros.record import SplitBagWriter
+
+FRAMES = 6
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    """A small untrained network that calls every pixel a person (so there are detections)."""
+    import torch
+
+    torch.manual_seed(0)
+    priors = np.array([[6, 14], [12, 30], [20, 50]] * 7, np.float32)
+    net = Box2PixNet(NetworkConfig(width_multiplier=0.25, decoder_channels=8), priors)
+    with torch.no_grad():
+        net.amodal_template.fill_(1.0)
+        net.pixel_head[1].bias.copy_(torch.tensor([0.0, 0.5, 0.0, 0.0]))
+    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
+    save_checkpoint(path, net.eval(), {
+        "network": {"width_multiplier": 0.25, "decoder_channels": 8, "num_priors": 21,
+                    "offset_scale": 32.0},
+        "input_size": [128, 96], "priors": priors.tolist(), "training": {}, "metrics": {},
+    })  # fmt: skip
+    return path
+
+
+def _image(i: int) -> Image:
+    rng = np.random.default_rng(i)
+    pixels = rng.integers(0, 256, (96, 128, 3), np.uint8)
+    pixels[20:80, 40 + 3 * i : 70 + 3 * i] = (200, 60, 60)  # a block that moves right
+    msg = Image(height=96, width=128, encoding="rgb8", step=384, data=pixels.tobytes())
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 50, i * 100_000_000
+    msg.header.frame_id = "robot_0/camera_optical"
+    return msg
+
+
+def _input_bag(path):
+    writer = SplitBagWriter(path, 0, 0)
+    writer.add_topic("/robot_0/camera/image_raw", "sensor_msgs/msg/Image", [])
+    writer.add_topic("/robot_0/odom", "nav_msgs/msg/Odometry", [])
+    writer.add_topic("/robot_0/seeknet/tracks", "sensor_msgs/msg/PointCloud2", [])  # replaced
+    for i in range(FRAMES):
+        t = 1_000_000_000 + i * 100_000_000
+        odom = Odometry()
+        odom.header.stamp.sec, odom.header.stamp.nanosec = 50, i * 100_000_000
+        odom.pose.pose.position.x = 0.05 * i
+        odom.pose.pose.orientation.w = 1.0
+        writer.write("/robot_0/odom", t - 1, serialize_message(odom))
+        writer.write("/robot_0/camera/image_raw", t, serialize_message(_image(i)))
+        writer.write("/robot_0/seeknet/tracks", t + 1, serialize_message(PointCloud2()))
+    writer.close()
+
+
+def _params(tmp_path, checkpoint):
+    seg = tmp_path / "seg.yaml"
+    seg.write_text(
+        "/**/seeknet_segmentation:\n  ros__parameters:\n"
+        f"    checkpoint: {checkpoint}\n    score_threshold: 0.0\n    backend: torch\n"
+    )
+    track = tmp_path / "track.yaml"
+    track.write_text("/**/seeknet_tracking:\n  ros__parameters:\n    queue_size: 5\n")
+    return seg, track
+
+
+@pytest.mark.timeout(120)
+def test_perceive_adds_the_live_nodes_outputs(tmp_path, checkpoint):
+    _input_bag(tmp_path / "in")
+    seg, track = _params(tmp_path, checkpoint)
+    stats = perceive(tmp_path / "in", tmp_path / "out", (), seg, track)
+    assert stats.frames == FRAMES and stats.frames_without_tracks == 0
+    with Bag(tmp_path / "out") as bag:
+        counts = {t: s.count for t, s in bag.topics.items()}
+        out = {}
+        for m in bag.messages():
+            out.setdefault(m.topic, []).append(m)
+    assert counts["/robot_0/camera/image_raw"] == FRAMES == counts["/robot_0/odom"]
+    for rel in ("instances", "amodal_masks", "detections", "tracks", "track_labels",
+                "track_markers"):  # fmt: skip
+        assert counts[f"/robot_0/seeknet/{rel}"] == FRAMES, rel
+    # Timestamps: each output carries its source image's bag time and header stamp.
+    image_times = [m.timestamp for m in out["/robot_0/camera/image_raw"]]
+    assert [m.timestamp for m in out["/robot_0/seeknet/tracks"]] == image_times
+    # Segmentation equals the node's function; tracks equal a Tracker fed the same frames.
+    segmenter = Segmenter(SegmenterConfig(checkpoint=str(checkpoint), score_threshold=0.0,
+                                          backend="torch"))  # fmt: skip
+    tracker = Tracker(TrackerConfig())
+    total_detections = 0
+    for k, message in enumerate(out["/robot_0/camera/image_raw"]):
+        image = deserialize_message(message.data, Image)
+        result = segmenter(image_to_array(image))
+        detections = table_to_records(
+            deserialize_message(out["/robot_0/seeknet/detections"][k].data, PointCloud2),
+            DETECTION_DTYPE,
+        )
+        np.testing.assert_array_equal(detections, result.detections)
+        labels = image_to_labels(
+            deserialize_message(out["/robot_0/seeknet/instances"][k].data, Image)
+        )
+        np.testing.assert_array_equal(labels, result.instance_labels)
+        total_detections += len(detections)
+        expected = tracker.update(
+            result.detections, result.instance_labels, None, image_to_array(image),
+            (0.05 * k, 0.0, 0.0),
+        )  # fmt: skip
+        tracks_msg = deserialize_message(out["/robot_0/seeknet/tracks"][k].data, PointCloud2)
+        assert tracks_msg.header.stamp == image.header.stamp
+        np.testing.assert_array_equal(table_to_records(tracks_msg, TRACK_DTYPE), expected.tracks)
+    assert total_detections > 0  # the comparison compared something
+
+
+def test_camera_namespaces():
+    class S:
+        def __init__(self, t):
+            self.msgtype = t
+
+    topics = {
+        "/robot_0/camera/image_raw": S("sensor_msgs/msg/Image"),
+        "/camera/image_raw": S("sensor_msgs/msg/Image"),
+        "/robot_0/ground_truth/instances": S("sensor_msgs/msg/Image"),
+        "/robot_0/odom": S("nav_msgs/msg/Odometry"),
+    }
+    assert camera_namespaces(topics) == {
+        "/robot_0/camera/image_raw": "/robot_0",
+        "/camera/image_raw": "",
+    }
+    with pytest.raises(UserError, match="not a sensor_msgs/msg/Image"):
+        camera_namespaces(topics, ["/robot_0/odom"])
+    with pytest.raises(UserError, match="no sensor_msgs/msg/Image topic"):
+        camera_namespaces({"/robot_0/odom": S("nav_msgs/msg/Odometry")})
