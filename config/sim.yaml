@@ -7,7 +7,7 @@
 seeknet_sim:
   ros__parameters:
     scenario: 1  # scenario family 1..6 (5 and 6 are the held-out test families)
-    seed: 0  # episode seed used at start and by every reset; -1 = a new seed each reset
+    seed: 0  # episode seed used at start and by every reset; -1 = a fresh random seed each time
     robots: 1  # number of robots, in namespaces robot_0/ .. robot_{N-1}/
     mode: realtime  # realtime (wall-clock timer) or lockstep (step when every cmd_vel arrived)
     real_time_factor: 1.0  # sim seconds per wall second; 0.0 = as fast as possible

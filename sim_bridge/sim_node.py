@@ -93,7 +93,7 @@ class SimNodeConfig:
 
     scenario: int = help_field(1, "scenario family 1..6 (5 and 6 are the held-out test families)")
     seed: int = help_field(
-        0, "episode seed used at start and by every reset; -1 = draw a new seed each reset"
+        0, "episode seed used at start and by every reset; -1 = a fresh random seed each time"
     )
     robots: int = help_field(1, "number of robots, in namespaces robot_0/ .. robot_{N-1}/")
     world_file: str = help_field(
