@@ -28,6 +28,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "train-perception": ("seeknet_core.perception.train", "train the amodal person segmenter"),
     "eval-perception": ("seeknet_core.perception.evaluate", "perception metrics (+ HOG)"),
     "eval-tracking": ("seeknet_core.tracking.evaluate", "MOTA/IDF1/HOTA on sim or MOT data"),
+    "eval": ("seeknet_core.evaluation.cli", "Tables I and II on held-out families, with CIs"),
+    "screening": ("seeknet_core.screening.cli", "multi-robot screening: % screened over time"),
 }
 
 
