@@ -302,9 +302,14 @@ def test_collisions_are_published(start, executor, spin):
             break
     assert spin(executor, lambda: len(probe.collisions[0]) > 0)
     records = conversions.table_to_records(probe.collisions[0][0], COLLISION_DTYPE)
-    assert len(records) >= 1 and np.all(records["robot_id"] == sim.world.robots[0].id)
-    assert COLLISION_KINDS[records[0]["kind"]] in COLLISION_KINDS
+    robot = sim.world.robots[0]
+    assert len(records) >= 1 and np.all(records["robot_id"] == robot.id)
+    assert np.all(records["kind"] < len(COLLISION_KINDS))
     assert probe.collisions[0][0].header.frame_id == "map"
+    # The robot stays where it was and stops; the contact is where it tried to go, one step on.
+    contact = np.array([records[0]["x"], records[0]["y"]], dtype=float)
+    assert np.hypot(*(contact - robot.pose[:2])) == pytest.approx(0.2, abs=1e-5)
+    assert np.all(robot.velocity == 0.0)
 
 
 def test_camera_and_ground_truth_share_the_image_stamp(start, executor, spin, ros_context):
