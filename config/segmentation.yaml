@@ -1,0 +1,17 @@
+# Parameters of the segmentation node (any namespace, e.g. robot_0/):
+#   seeknet_segmentation --ros-args --params-file config/segmentation.yaml
+# Every field is a field of seeknet_ros.segmentation_node.SegmentationNodeConfig, i.e. of
+# seeknet_core.perception.model.SegmenterConfig plus autostart (docs/perception.md explains
+# each). Floating-point parameters need a decimal point ("1.0", not "1").
+/**/seeknet_segmentation:
+  ros__parameters:
+    checkpoint: ""  # .pt file (its .json card beside it); "" = packaged default; never downloads
+    input_width: 0  # network input, pixels, multiple of 32; 0 = the checkpoint's (256)
+    input_height: 0  # 0 = the checkpoint's (192); any image size is letterboxed into it
+    score_threshold: 0.5  # person confidence of a detection, [0, 1]
+    nms_threshold: 0.45  # IoU above which a lower-scoring box is suppressed
+    min_mask_pixels: 4  # detections with fewer visible pixels (network resolution) are dropped
+    max_detections: 32
+    backend: onnx  # onnx (onnxruntime, faster on CPU) or torch
+    threads: 1  # CPU threads for inference
+    autostart: true  # configure + activate on start (no lifecycle manager in this install)

@@ -1,0 +1,179 @@
+"""Box2Pix instance assembly (Uhrig et al. 2018, section 3.3) with amodal boxes and masks.
+
+1. Decoded prior boxes above the score threshold go through non-maximum suppression.
+2. Every person pixel (semantic argmax) votes for a centre: its own position plus its predicted
+   offset. It joins the detection whose amodal box centre is nearest to that vote, distances
+   measured in units of each box's width and height so that large and small people compete
+   fairly, provided the pixel lies inside that box grown by ``BOX_MARGIN``; otherwise it is left
+   as background. The pixels of a detection are its visible mask.
+3. The amodal mask of a detection is its visible mask united with the amodal shape prior (the
+   mean training amodal mask in box-normalised coordinates, stored with the checkpoint) placed
+   in its amodal box; masks of different people may overlap.
+4. Detections with fewer than ``min_mask_pixels`` visible pixels are dropped; the rest are
+   numbered 0..N-1 in descending score, and the label image carries index + 1.
+
+The confidence of a detection is its classification score (focal-loss sigmoid). The visible
+fraction estimate is visible mask area / amodal mask area.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from seeknet_core.records import DETECTION_DTYPE
+
+BOX_MARGIN = 0.1  # fraction of box width/height a pixel may lie outside its box and still join
+
+
+def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Pairwise IoU ``(N, M)`` of ``(N, 4)`` and ``(M, 4)`` boxes (x_min, y_min, x_max, y_max)."""
+    a = np.asarray(a, np.float64).reshape(-1, 4)
+    b = np.asarray(b, np.float64).reshape(-1, 4)
+    x0 = np.maximum(a[:, None, 0], b[None, :, 0])
+    y0 = np.maximum(a[:, None, 1], b[None, :, 1])
+    x1 = np.minimum(a[:, None, 2], b[None, :, 2])
+    y1 = np.minimum(a[:, None, 3], b[None, :, 3])
+    inter = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)
+    area_a = np.clip(a[:, 2] - a[:, 0], 0, None) * np.clip(a[:, 3] - a[:, 1], 0, None)
+    area_b = np.clip(b[:, 2] - b[:, 0], 0, None) * np.clip(b[:, 3] - b[:, 1], 0, None)
+    union = area_a[:, None] + area_b[None, :] - inter
+    return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+
+
+def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max_keep: int) -> np.ndarray:
+    """Greedy non-maximum suppression.
+
+    Args:
+        boxes: ``(N, 4)`` boxes.
+        scores: ``(N,)`` scores.
+        iou_threshold: a box overlapping a kept, higher-scoring box by more than this is dropped.
+        max_keep: keep at most this many.
+
+    Returns:
+        ``(K,)`` int64 indices of the kept boxes, in descending score.
+    """
+    order = np.argsort(-np.asarray(scores), kind="stable")
+    keep: list[int] = []
+    while len(order) and len(keep) < max_keep:
+        i = int(order[0])
+        keep.append(i)
+        if len(order) == 1:
+            break
+        overlap = box_iou(boxes[i : i + 1], boxes[order[1:]])[0]
+        order = order[1:][overlap <= iou_threshold]
+    return np.asarray(keep, dtype=np.int64)
+
+
+def assign_pixels(foreground: np.ndarray, offsets: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Box2Pix pixel-to-instance assignment (step 2 of the module docstring).
+
+    Args:
+        foreground: ``(H, W)`` bool person pixels.
+        offsets: ``(2, H, W)`` float (dx, dy) from each pixel centre to its amodal box centre,
+            pixels.
+        boxes: ``(K, 4)`` detection boxes in the same pixel frame.
+
+    Returns:
+        ``(H, W)`` int32 label image: detection index + 1, 0 for background.
+    """
+    h, w = foreground.shape
+    labels = np.zeros((h, w), np.int32)
+    if len(boxes) == 0:
+        return labels
+    ys, xs = np.nonzero(foreground)
+    if len(ys) == 0:
+        return labels
+    px = xs.astype(np.float32) + 0.5
+    py = ys.astype(np.float32) + 0.5
+    vote_x = px + offsets[0, ys, xs]
+    vote_y = py + offsets[1, ys, xs]
+    boxes = np.asarray(boxes, np.float32)
+    bw = np.maximum(boxes[:, 2] - boxes[:, 0], 1.0)
+    bh = np.maximum(boxes[:, 3] - boxes[:, 1], 1.0)
+    cx = 0.5 * (boxes[:, 0] + boxes[:, 2])
+    cy = 0.5 * (boxes[:, 1] + boxes[:, 3])
+    dist = ((vote_x[:, None] - cx) / bw) ** 2 + ((vote_y[:, None] - cy) / bh) ** 2
+    nearest = np.argmin(dist, axis=1)
+    mx, my = BOX_MARGIN * bw[nearest], BOX_MARGIN * bh[nearest]
+    inside = (
+        (px >= boxes[nearest, 0] - mx)
+        & (px <= boxes[nearest, 2] + mx)
+        & (py >= boxes[nearest, 1] - my)
+        & (py <= boxes[nearest, 3] + my)
+    )
+    labels[ys[inside], xs[inside]] = nearest[inside] + 1
+    return labels
+
+
+def amodal_masks(
+    boxes: np.ndarray, template: np.ndarray, visible_labels: np.ndarray
+) -> np.ndarray:
+    """Amodal masks: visible mask of each detection united with the shape prior in its box.
+
+    Args:
+        boxes: ``(K, 4)`` amodal boxes, pixels of the label image.
+        template: ``(th, tw)`` float in [0, 1], mean amodal mask in box-normalised coordinates.
+        visible_labels: ``(H, W)`` detection index + 1 per visible pixel.
+
+    Returns:
+        ``(K, H, W)`` bool, clipped to the image; overlaps between people allowed.
+    """
+    h, w = visible_labels.shape
+    out = np.zeros((len(boxes), h, w), bool)
+    for k, box in enumerate(np.asarray(boxes, np.float64)):
+        x0, y0 = int(np.floor(box[0])), int(np.floor(box[1]))
+        x1, y1 = int(np.ceil(box[2])), int(np.ceil(box[3]))
+        if x1 - x0 >= 1 and y1 - y0 >= 1:
+            shape = cv2.resize(template, (x1 - x0, y1 - y0), interpolation=cv2.INTER_LINEAR) > 0.5
+            cx0, cy0, cx1, cy1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
+            if cx1 > cx0 and cy1 > cy0:
+                out[k, cy0:cy1, cx0:cx1] = shape[cy0 - y0 : cy1 - y0, cx0 - x0 : cx1 - x0]
+        out[k] |= visible_labels == k + 1
+    return out
+
+
+def select_detections(
+    boxes: np.ndarray,
+    scores: np.ndarray,
+    score_threshold: float,
+    nms_threshold: float,
+    max_detections: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Boxes above the score threshold after NMS: ``(K, 4)`` boxes and ``(K,)`` scores."""
+    candidates = np.flatnonzero(scores >= score_threshold)
+    keep = candidates[nms(boxes[candidates], scores[candidates], nms_threshold, max_detections)]
+    return boxes[keep], scores[keep]
+
+
+def drop_small(labels: np.ndarray, min_pixels: int, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Remove instances with fewer than ``min_pixels`` pixels and renumber the rest 1..K'.
+
+    Returns:
+        the relabelled image (same dtype) and ``(K',)`` int64 indices of the kept instances.
+    """
+    sizes = np.bincount(labels.ravel(), minlength=count + 1)[1 : count + 1]
+    kept = np.flatnonzero(sizes >= max(min_pixels, 1))
+    lut = np.zeros(count + 1, labels.dtype)
+    lut[kept + 1] = np.arange(1, len(kept) + 1)
+    return lut[labels], kept
+
+
+def make_detections(
+    boxes: np.ndarray, scores: np.ndarray, visible_labels: np.ndarray, amodal: np.ndarray
+) -> np.ndarray:
+    """The ``DETECTION_DTYPE`` table of ``K`` detections (boxes in source pixels).
+
+    ``visible_fraction`` = visible pixels / amodal pixels, in [0, 1].
+    """
+    k = len(boxes)
+    table = np.zeros(k, DETECTION_DTYPE)
+    if k == 0:
+        return table
+    visible = np.bincount(visible_labels.ravel(), minlength=k + 1)[1 : k + 1]
+    area = amodal.reshape(k, -1).sum(axis=1)
+    table["x_min"], table["y_min"], table["x_max"], table["y_max"] = np.asarray(boxes).T
+    table["score"] = scores
+    table["visible_fraction"] = np.clip(visible / np.maximum(area, 1), 0.0, 1.0)
+    table["index"] = np.arange(k)
+    return table

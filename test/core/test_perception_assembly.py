@@ -1,0 +1,168 @@
+"""Box2Pix instance assembly on constructed inputs, NMS, letterboxing, and the metrics."""
+
+import numpy as np
+import pytest
+
+from seeknet_core.perception.assembly import (
+    amodal_masks,
+    assign_pixels,
+    box_iou,
+    drop_small,
+    make_detections,
+    nms,
+)
+from seeknet_core.perception.datasets.common import Sample
+from seeknet_core.perception.evaluate import (
+    MetricAccumulator,
+    average_precision,
+    greedy_match,
+)
+from seeknet_core.perception.inference import SegmentationResult
+from seeknet_core.perception.preprocess import Letterbox
+from seeknet_core.records import DETECTION_DTYPE, GT_PERSON_DTYPE
+
+
+def test_box_iou_and_nms():
+    boxes = np.array([[0, 0, 10, 10], [1, 1, 11, 11], [20, 20, 30, 30], [0, 0, 10, 10.5]], float)
+    assert box_iou(boxes[:1], boxes[1:2])[0, 0] == pytest.approx(81 / 119)
+    assert box_iou(boxes[:1], boxes[2:3])[0, 0] == 0.0
+    scores = np.array([0.9, 0.8, 0.7, 0.95])
+    keep = nms(boxes, scores, 0.5, 10)
+    assert keep.tolist() == [3, 2]  # 0 and 1 overlap 3 by > 0.5
+    assert nms(boxes, scores, 0.5, 1).tolist() == [3]
+    assert nms(boxes, scores, 0.99, 10).tolist() == [3, 0, 1, 2]
+
+
+def _two_people():
+    """Two overlapping people; B stands behind A, whose pixels hide B's left half."""
+    h, w = 40, 60
+    boxes = np.array([[10, 5, 26, 37], [20, 3, 40, 39]], np.float32)  # A, B (amodal)
+    truth = np.zeros((h, w), np.int32)
+    truth[3:39, 20:40] = 2  # B's body
+    truth[5:37, 10:26] = 1  # A in front
+    offsets = np.zeros((2, h, w), np.float32)
+    ys, xs = np.nonzero(truth)
+    centres = np.stack([(boxes[:, 0] + boxes[:, 2]) / 2, (boxes[:, 1] + boxes[:, 3]) / 2], 1)
+    k = truth[ys, xs] - 1
+    offsets[0, ys, xs] = centres[k, 0] - (xs + 0.5)
+    offsets[1, ys, xs] = centres[k, 1] - (ys + 0.5)
+    return truth, offsets, boxes
+
+
+def test_assembly_recovers_instances_from_a_constructed_offset_field():
+    truth, offsets, boxes = _two_people()
+    labels = assign_pixels(truth > 0, offsets, boxes)
+    np.testing.assert_array_equal(labels, truth)
+    # Noisy offsets still assign to the nearest centre.
+    rng = np.random.default_rng(0)
+    noisy = offsets + rng.normal(0, 1.0, offsets.shape).astype(np.float32)
+    assert np.mean(assign_pixels(truth > 0, noisy, boxes) == truth) > 0.97
+    # A pixel outside every box (plus margin) stays background even if classified person.
+    fg = truth > 0
+    fg[0, 59] = True
+    assert assign_pixels(fg, offsets, boxes)[0, 59] == 0
+    # No boxes: nothing assigned.
+    assert assign_pixels(fg, offsets, np.zeros((0, 4))).max() == 0
+
+
+def test_amodal_masks_overlap_and_contain_visible_masks():
+    truth, _, boxes = _two_people()
+    template = np.ones((8, 4), np.float32)
+    masks = amodal_masks(boxes, template, truth)
+    assert masks.shape == (2, 40, 60)
+    # With a full template the amodal mask is the box; masks overlap where A hides B.
+    assert masks[1, 3:39, 20:40].all() and masks[1].sum() == 36 * 20
+    assert (masks[0] & masks[1]).sum() == 32 * 6
+    assert not np.any((truth == 2) & ~masks[1])
+    # An empty template leaves the visible mask only; a box leaving the image is clipped.
+    labels = np.zeros_like(truth)
+    labels[35:40, 55:60] = 1
+    masks = amodal_masks(np.array([[50, 30, 70, 50]], np.float32), np.zeros((8, 4)), labels)
+    np.testing.assert_array_equal(masks[0], labels == 1)
+    masks = amodal_masks(np.array([[50, 30, 70, 50]], np.float32), np.ones((8, 4)), labels)
+    assert masks[0].sum() == 10 * 10  # the part of the box inside the 60 x 40 image
+
+
+def test_drop_small_and_detection_table():
+    labels = np.zeros((10, 10), np.int32)
+    labels[0:5, 0:5] = 1
+    labels[9, 9] = 2
+    labels[6:9, 0:3] = 3
+    out, kept = drop_small(labels, 4, 3)
+    assert kept.tolist() == [0, 2]
+    assert out[9, 9] == 0 and out[7, 1] == 2 and out[0, 0] == 1
+    boxes = np.array([[0, 0, 5, 5], [0, 6, 3, 9]], np.float32)
+    amodal = np.zeros((2, 10, 10), bool)
+    amodal[0, 0:5, 0:5] = True
+    amodal[1, 4:9, 0:3] = True
+    table = make_detections(boxes, np.array([0.9, 0.6]), out, amodal)
+    assert table.dtype == DETECTION_DTYPE
+    assert table["index"].tolist() == [0, 1]
+    np.testing.assert_allclose(table["visible_fraction"], [1.0, 9 / 15], rtol=1e-6)
+
+
+def test_letterbox_round_trip():
+    lb = Letterbox.fit(500, 333, 256, 192)
+    assert lb.scale == pytest.approx(256 / 500)
+    assert (lb.inner_width, lb.pad_x) == (256, 0) and lb.pad_y == (192 - lb.inner_height) // 2
+    image = np.random.default_rng(0).integers(0, 255, (333, 500, 3), dtype=np.uint8)
+    out = lb.image(image)
+    assert out.shape == (192, 256, 3) and (out[0] == 128).all()
+    boxes = np.array([[10.0, 20.0, 300.0, 330.0]])
+    np.testing.assert_allclose(lb.boxes_to_source(lb.boxes_to_input(boxes)), boxes, rtol=1e-5)
+    labels = np.zeros((192, 256), np.uint16)
+    labels[lb.pad_y : lb.pad_y + 20, 0:10] = 3
+    back = lb.labels_to_source(labels)
+    assert back.shape == (333, 500) and back[0, 0] == 3 and back[-1, -1] == 0
+
+
+def _frame(h=40, w=60):
+    truth, _, boxes = _two_people()
+    amodal = np.zeros((2, h, w), bool)
+    for k, b in enumerate(boxes.astype(int)):
+        amodal[k, b[1] : b[3], b[0] : b[2]] = True
+    people = np.zeros(2, GT_PERSON_DTYPE)
+    people["person_id"] = [7, 9]
+    people["visible_fraction"] = [1.0, (truth == 2).sum() / amodal[1].sum()]
+    sample = Sample(
+        image=np.zeros((h, w, 3), np.uint8), boxes=boxes, instance_labels=truth.astype(np.uint16),
+        amodal_masks=amodal, visible_fraction=people["visible_fraction"],
+        ignore=np.zeros(2, bool),
+    )  # fmt: skip
+    return sample, people
+
+
+def test_metrics_perfect_and_empty_results():
+    sample, people = _frame()
+    perfect = SegmentationResult(
+        make_detections(sample.boxes, np.array([0.9, 0.4]), sample.instance_labels,
+                        sample.amodal_masks),
+        sample.instance_labels, sample.amodal_masks,
+    )  # fmt: skip
+    acc = MetricAccumulator(min_visible_pixels=1)
+    scored = np.concatenate([sample.boxes, [[0.9], [0.4]]], 1)
+    acc.add(perfect, sample, people, scored)
+    summary = acc.summary()
+    assert summary["acc_cls"] == 100.0 and summary["precision"] == 100.0
+    assert summary["visible_miou"] == 100.0 and summary["amodal_miou"] == 100.0
+    assert summary["ap50"] == 100.0
+    # B is 1 - 96/720 visible (> 0.6), A fully visible: both in the top bucket.
+    assert summary["people_gt_0.6"] == 2 and summary["confidence_gt_0.6"] == pytest.approx(0.65)
+    empty = SegmentationResult(np.zeros(0, DETECTION_DTYPE), np.zeros((40, 60), np.uint16),
+                               np.zeros((0, 40, 60), bool))  # fmt: skip
+    acc = MetricAccumulator(min_visible_pixels=1)
+    acc.add(empty, sample, people, np.zeros((0, 5), np.float32))
+    summary = acc.summary()
+    assert summary["acc_cls"] == 0.0 and summary["visible_miou"] == 0.0
+    assert summary["ap50"] == 0.0 and summary["precision"] is None
+
+
+def test_average_precision_and_matching():
+    # Two positives; ranked TP, FP, TP: precision 1 at recall 0.5, 2/3 at recall 1.
+    assert average_precision(np.array([0.9, 0.8, 0.7]), np.array([1, 0, 1], bool), 2) == (
+        pytest.approx(0.5 * 1.0 + 0.5 * 2 / 3)
+    )
+    det = np.array([[0, 0, 10, 10], [0, 0, 10, 10], [50, 50, 60, 60]], float)
+    gt = np.array([[0, 0, 10, 11]], float)
+    # The higher-scoring duplicate takes the person; the other is a false positive.
+    assert greedy_match(det, np.array([0.5, 0.9, 0.8]), gt, 0.5).tolist() == [-1, 0, -1]
