@@ -79,6 +79,17 @@ ARM_SWING = 0.30  # radians of shoulder swing, opposite to the legs
 PART_TROUSERS, PART_SHIRT, PART_SKIN, PART_HAIR, PART_SHOES = 1, 2, 3, 4, 5
 SHOE_COLOR = (30, 28, 28)
 _SHIFT = 4  # OpenCV sub-pixel bits for figure drawing
+GT_BOX_FIELDS = (  # ground-truth columns filled from the masks, in this order
+    "x_min",
+    "y_min",
+    "x_max",
+    "y_max",
+    "visible_x_min",
+    "visible_y_min",
+    "visible_x_max",
+    "visible_y_max",
+    "visible_fraction",
+)
 _SCALE = float(1 << _SHIFT)
 
 
@@ -464,6 +475,8 @@ def _render_background(
         if len(rel_x):
             nearest_face = np.minimum(index, len(rel_x) - 1)
             along = np.take_along_axis(t_seg, nearest_face.T, axis=1).T
+            # Columns that hit a circle or nothing read an unrelated t (possibly NaN): zero it.
+            along[~np.isfinite(along)] = 0.0
         else:
             along = np.zeros_like(safe)
         upper, lower = _layer_colors(config, occ, index, safe, along, camera_xy, fx, fy, x[:, 0])
@@ -575,101 +588,130 @@ FOOT_Z = 0.035  # ankle height, fraction of stature
 TOE_LENGTH = 0.07  # ankle to toe, fraction of stature
 
 
-def _figure_points(people: list[Any], camera_xy: np.ndarray) -> dict[str, np.ndarray]:
-    """3D key points and silhouette sizes of all figures at once (vectorised over people)."""
+def _templates() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Key-point offsets as (template, basis) rows: offset = sum_k scalar_k * row_k * basis_k.
+
+    Horizontal rows (``basis``: 0 = the way the person faces, 1 = their left, 2 = across the
+    line of sight) and vertical rows, each (21,) per key point; the scalars come from
+    ``_figure_points``.
+    """
+    horizontal = np.zeros((9, 21))
+    h = horizontal
+    h[0, [_SHIRT_TL, _SHIRT_TR]] = (1.0, -1.0)  # x chest half-width, across
+    h[1, [_WAIST_L, _CROTCH_L, _WAIST_R, _CROTCH_R]] = (1.0, 1.0, -1.0, -1.0)  # x hips, across
+    h[2, [_HIP_L, _FOOT_L, _TOE_L, _HIP_R, _FOOT_R, _TOE_R]] = (
+        1,
+        1,
+        1,
+        -1,
+        -1,
+        -1,
+    )  # x hip offset
+    h[3, [_SHOULDER_L, _ELBOW_L, _HAND_L, _SHOULDER_R, _ELBOW_R, _HAND_R]] = (1, 1, 1, -1, -1, -1)
+    reach = UPPER_ARM + FOREARM_HAND
+    h[4, [_ELBOW_L, _HAND_L, _ELBOW_R, _HAND_R]] = (UPPER_ARM, reach, -UPPER_ARM, -reach)  # lift
+    h[5, [_FOOT_L, _TOE_L, _FOOT_R, _TOE_R]] = (1.0, 1.0, -1.0, -1.0)  # x leg swing, forward
+    h[6, [_TOE_L, _TOE_R]] = TOE_LENGTH  # x stature, forward
+    h[7, [_ELBOW_L, _HAND_L, _ELBOW_R, _HAND_R]] = (-UPPER_ARM, -reach, UPPER_ARM, reach)  # swing
+    basis = np.array([2, 2, 1, 1, 1, 0, 0, 0, 0])  # row 8 unused (zero): keeps shapes fixed
+    vertical = np.zeros((3, 21))
+    v = vertical
+    v[0, [_SHIRT_TL, _SHIRT_TR]] = SHOULDER_Z  # x stature
+    v[0, [_WAIST_L, _WAIST_R]] = WAIST_Z
+    v[0, [_CROTCH_L, _CROTCH_R]] = CROTCH_Z
+    v[0, _NECK_LOW], v[0, _NECK_HIGH] = SHOULDER_Z - 0.02, CHIN_Z + 0.02
+    v[0, _HEAD] = CHIN_Z + HEAD_HALF_HEIGHT
+    v[0, [_HIP_L, _HIP_R, _FOOT_L, _FOOT_R, _TOE_L, _TOE_R]] = HIP_Z
+    v[0, [_SHOULDER_L, _SHOULDER_R, _ELBOW_L, _ELBOW_R, _HAND_L, _HAND_R]] = SHOULDER_Z - 0.025
+    v[1, [_FOOT_L, _FOOT_R, _TOE_L, _TOE_R]] = -1.0  # x leg length * cos(swing)
+    v[2, [_ELBOW_L, _ELBOW_R]] = -UPPER_ARM  # x stature * cos(lift) * cos(swing)
+    v[2, [_HAND_L, _HAND_R]] = -reach
+    for array in (horizontal, basis, vertical):
+        array.flags.writeable = False
+    return horizontal, basis, vertical
+
+
+_HORIZONTAL_TEMPLATE, _TEMPLATE_BASIS, _VERTICAL_TEMPLATE = _templates()
+
+
+def _figure_points(
+    people: list[Any], camera_xy: np.ndarray, fx: float, fy: float
+) -> dict[str, np.ndarray]:
+    """Key points of all figures in the level camera, vectorised over people.
+
+    Returns ``depth`` and ``lateral`` (N, 21) metres along the optical axis and to the right,
+    ``height`` (N, 21) metres above the floor, and per person the centre's ``centre_depth``,
+    ``centre_lateral``, ``distance``, ``stature``, ``head_half_width`` (metres) and ``facing``
+    (1 = faces the camera, -1 = back to it). (fx, fy) is the camera heading.
+    """
     n = len(people)
     position = np.array([p.position for p in people], dtype=float).reshape(n, 2)
+    looks = [p.appearance for p in people]
+    stature = np.array([a.height for a in looks], dtype=float)
+    shoulder = np.array([a.shoulder_width for a in looks], dtype=float)
+    arm_pose = np.array([a.arm_pose for a in looks], dtype=float)
     heading = np.array([p.heading for p in people], dtype=float)
-    stature = np.array([p.appearance.height for p in people], dtype=float)
-    shoulder = np.array([p.appearance.shoulder_width for p in people], dtype=float)
     phase = np.array([p.walk_phase for p in people], dtype=float)
-    arm_pose = np.array([p.appearance.arm_pose for p in people], dtype=float)
-    fwd = np.stack([np.cos(heading), np.sin(heading)], axis=1)  # (N, 2) the way they face
-    left = np.stack([-fwd[:, 1], fwd[:, 0]], axis=1)
-    rel = position - camera_xy
-    distance = np.hypot(rel[:, 0], rel[:, 1])
-    los = rel / np.maximum(distance, 1e-9)[:, None]
-    across = np.stack([los[:, 1], -los[:, 0]], axis=1)  # horizontal, perpendicular to the view
-    across_l = np.abs((across * left).sum(axis=1))
-    across_f = np.abs((across * fwd).sum(axis=1))
+    cos_h, sin_h = np.cos(heading), np.sin(heading)
+    rel_x, rel_y = position[:, 0] - camera_xy[0], position[:, 1] - camera_xy[1]
+    distance = np.hypot(rel_x, rel_y)
+    los_x, los_y = rel_x / np.maximum(distance, 1e-9), rel_y / np.maximum(distance, 1e-9)
+    # The three horizontal directions (facing, left, across the view) in camera depth and
+    # lateral (right) components; camera right is (fy, -fx).
+    along_axis = np.stack(
+        [cos_h * fx + sin_h * fy, -sin_h * fx + cos_h * fy, los_y * fx - los_x * fy], axis=1
+    )
+    to_right = np.stack(
+        [cos_h * fy - sin_h * fx, -sin_h * fy - cos_h * fx, los_y * fy + los_x * fx], axis=1
+    )
+    # Silhouette half-widths of elliptic cross-sections seen along the line of sight.
+    across_left = np.abs(-los_y * sin_h - los_x * cos_h)  # |across . left|
+    across_facing = np.abs(los_y * cos_h - los_x * sin_h)  # |across . facing|
 
     def silhouette(half_width: np.ndarray, half_depth: np.ndarray) -> np.ndarray:
-        # Half-width of an elliptic cross-section seen along ``los`` (its support function).
-        return np.hypot(half_width * across_l, half_depth * across_f)
+        return np.hypot(half_width * across_left, half_depth * across_facing)
 
-    chest = silhouette(0.5 * shoulder, CHEST_HALF_DEPTH * stature)
-    hips = silhouette(0.5 * HIP_WIDTH * stature, 0.8 * CHEST_HALF_DEPTH * stature)
-    head_half_width = silhouette(HEAD_HALF_WIDTH * stature, HEAD_HALF_DEPTH * stature)
-
-    points = np.zeros((n, 21, 3))
-    points[:, :, :2] = position[:, None, :]
-
-    def put(index: int, offset: np.ndarray, z: np.ndarray) -> None:
-        points[:, index, :2] += offset
-        points[:, index, 2] = z
-
-    zero = np.zeros((n, 2))
-    put(_SHIRT_TL, chest[:, None] * across, SHOULDER_Z * stature)
-    put(_SHIRT_TR, -chest[:, None] * across, SHOULDER_Z * stature)
-    put(_WAIST_R, -hips[:, None] * across, WAIST_Z * stature)
-    put(_WAIST_L, hips[:, None] * across, WAIST_Z * stature)
-    put(_CROTCH_R, -hips[:, None] * across, CROTCH_Z * stature)
-    put(_CROTCH_L, hips[:, None] * across, CROTCH_Z * stature)
-    put(_NECK_LOW, zero, (SHOULDER_Z - 0.02) * stature)
-    put(_NECK_HIGH, zero, (CHIN_Z + 0.02) * stature)
-    put(_HEAD, zero, (CHIN_Z + HEAD_HALF_HEIGHT) * stature)
     leg = (HIP_Z - FOOT_Z) * stature
-    swing = LEG_SWING * np.sin(phase)
-    hip_offset = 0.25 * HIP_WIDTH * stature
-    for hip, foot, toe, side, sign in (
-        (_HIP_L, _FOOT_L, _TOE_L, 1.0, 1.0),
-        (_HIP_R, _FOOT_R, _TOE_R, -1.0, -1.0),
-    ):
-        base = side * hip_offset[:, None] * left
-        put(hip, base, HIP_Z * stature)
-        angle = sign * swing
-        put(
-            foot,
-            base + (leg * np.sin(angle))[:, None] * fwd,
-            HIP_Z * stature - leg * np.cos(angle),
-        )
-        put(
-            toe,
-            base + (leg * np.sin(angle) + TOE_LENGTH * stature)[:, None] * fwd,
-            HIP_Z * stature - leg * np.cos(angle),
-        )
-    arm_offset = 0.5 * shoulder - 0.5 * LIMB_THICKNESS["arm"] * stature
-    shoulder_z = (SHOULDER_Z - 0.025) * stature
-    for joint, elbow, hand, side in (
-        (_SHOULDER_L, _ELBOW_L, _HAND_L, 1.0),
-        (_SHOULDER_R, _ELBOW_R, _HAND_R, -1.0),
-    ):
-        base = side * arm_offset[:, None] * left
-        put(joint, base, shoulder_z)
-        # Arm direction: down, swung fore/aft by the gait, lifted sideways by arm_pose.
-        fore = -side * ARM_SWING * np.sin(phase)
-        down = -np.cos(arm_pose) * np.cos(fore)
-        ahead = np.cos(arm_pose) * np.sin(fore)
-        out = np.sin(arm_pose)
-        direction_xy = ahead[:, None] * fwd + (side * out)[:, None] * left
-        put(
-            elbow,
-            base + (UPPER_ARM * stature)[:, None] * direction_xy,
-            shoulder_z + UPPER_ARM * stature * down,
-        )
-        reach = (UPPER_ARM + FOREARM_HAND) * stature
-        put(hand, base + reach[:, None] * direction_xy, shoulder_z + reach * down)
+    leg_swing = LEG_SWING * np.sin(phase)
+    arm_swing = ARM_SWING * np.sin(phase)
+    lift_cos = np.cos(arm_pose)
+    scalars = np.stack(
+        [
+            silhouette(0.5 * shoulder, CHEST_HALF_DEPTH * stature),
+            silhouette(0.5 * HIP_WIDTH * stature, 0.8 * CHEST_HALF_DEPTH * stature),
+            0.25 * HIP_WIDTH * stature,
+            0.5 * shoulder - 0.5 * LIMB_THICKNESS["arm"] * stature,
+            stature * np.sin(arm_pose),
+            leg * np.sin(leg_swing),
+            stature,
+            stature * lift_cos * np.sin(arm_swing),
+            np.zeros(n),
+        ],
+        axis=1,
+    )  # (N, 9)
+    basis = _TEMPLATE_BASIS
+    centre_depth = rel_x * fx + rel_y * fy
+    centre_lateral = rel_x * fy - rel_y * fx
+    depth = centre_depth[:, None] + (scalars * along_axis[:, basis]) @ _HORIZONTAL_TEMPLATE
+    lateral = centre_lateral[:, None] + (scalars * to_right[:, basis]) @ _HORIZONTAL_TEMPLATE
+    vertical = np.stack(
+        [stature, leg * np.cos(leg_swing), stature * lift_cos * np.cos(arm_swing)], axis=1
+    )
     return {
-        "points": points,
+        "depth": depth,
+        "lateral": lateral,
+        "height": vertical @ _VERTICAL_TEMPLATE,
+        "centre_depth": centre_depth,
+        "centre_lateral": centre_lateral,
         "distance": distance,
-        "head_half_width": head_half_width,
         "stature": stature,
-        "facing": -(fwd * los).sum(axis=1),  # 1 = faces the camera, -1 = back to it
+        "head_half_width": silhouette(HEAD_HALF_WIDTH * stature, HEAD_HALF_DEPTH * stature),
+        "facing": -(cos_h * los_x + sin_h * los_y),
     }
 
 
 def _draw_figure(
-    points: list[list[int]],
+    fixed: np.ndarray,
     part_depth: np.ndarray,
     px_per_m: float,
     stature: float,
@@ -679,11 +721,12 @@ def _draw_figure(
 ) -> np.ndarray:
     """Paint one figure's part ids into a new (h, w) uint8 buffer.
 
-    ``points``: the 21 key points in buffer pixels, fixed point with ``_SHIFT`` fraction bits;
+    ``fixed``: (21, 2) int32 key points in buffer pixels with ``_SHIFT`` fraction bits;
     ``part_depth``: (21,) their camera depths, to draw the far limbs before the torso and the
     near ones after it.
     """
     buffer = np.zeros(shape, dtype=np.uint8)
+    points = fixed.tolist()
     line, shift = cv2.LINE_8, _SHIFT
     leg_w = max(1, round(LIMB_THICKNESS["leg"] * stature * px_per_m))
     arm_w = max(1, round(LIMB_THICKNESS["arm"] * stature * px_per_m))
@@ -712,12 +755,11 @@ def _draw_figure(
     for depth, a, b, c, is_leg in limbs:
         if depth > centre:
             draw_limb(a, b, c, is_leg)
-    polygon = np.array(points, dtype=np.int32)
     cv2.fillConvexPoly(
-        buffer, polygon[[_WAIST_L, _WAIST_R, _CROTCH_R, _CROTCH_L]], PART_TROUSERS, line, shift
+        buffer, fixed[[_WAIST_L, _WAIST_R, _CROTCH_R, _CROTCH_L]], PART_TROUSERS, line, shift
     )
     cv2.fillConvexPoly(
-        buffer, polygon[[_SHIRT_TL, _SHIRT_TR, _WAIST_R, _WAIST_L]], PART_SHIRT, line, shift
+        buffer, fixed[[_SHIRT_TL, _SHIRT_TR, _WAIST_R, _WAIST_L]], PART_SHIRT, line, shift
     )
     for depth, a, b, c, is_leg in limbs:
         if depth <= centre:
@@ -735,14 +777,6 @@ def _draw_figure(
     else:
         cv2.ellipse(buffer, head, axes, 0.0, 0.0, 360.0, PART_HAIR, -1, line, shift)
     return buffer
-
-
-def _box(mask: np.ndarray, origin: tuple[int, int]) -> tuple[int, int, int, int] | None:
-    """Pixel-edge box (x_min, y_min, x_max, y_max), max exclusive, of a bool mask, or None."""
-    x, y, w, h = cv2.boundingRect(mask.view(np.uint8))
-    if w == 0:
-        return None
-    return (origin[0] + x, origin[1] + y, origin[0] + x + w, origin[1] + y + h)
 
 
 def render(
@@ -776,6 +810,9 @@ def render(
         )
     if config.noise_std > 0.0 and rng is None:
         raise UserError("camera.noise_std > 0 needs a numpy Generator: pass rng to render()")
+    ids = [person.id for person in world.people]
+    if len(set(ids)) != len(ids):
+        raise UserError(f"person ids must be unique (they key the masks), got {ids}")
     tables = _tables(config)
     pose = np.asarray(robots[robot_index].pose, dtype=float)
     camera_xy = pose[:2].copy()
@@ -794,52 +831,43 @@ def render(
 
     rgb = cv2.cvtColor(image.view(np.uint8).reshape(level_h, level_w, 4), cv2.COLOR_RGBA2RGB)
     height, width = config.height, config.width
-    visible_masks: dict[int, np.ndarray] = {}
-    amodal_masks: dict[int, np.ndarray] = {}
-    for person in people:
-        visible_masks[person.id] = np.zeros((height, width), dtype=bool)
-        amodal_masks[person.id] = np.zeros((height, width), dtype=bool)
     if tables.remap is not None:
         map1, map2 = tables.remap
         rgb = cv2.remap(rgb, map1, map2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         labels = cv2.remap(labels, map1, map2, cv2.INTER_NEAREST)
+    # One zeroed block for all masks: untouched pages stay shared zero pages.
+    masks = np.zeros((2, len(people), height, width), dtype=bool)
+    boxes = np.zeros((len(people), 9), dtype=np.float32)  # amodal, visible box; fraction
     for row, (u0, v0), buffer in figures:
-        person_id = int(table["person_id"][row])
-        label = person_id + 1
+        label = people[row].id + 1
+        h, w = buffer.shape
         if tables.remap is None:
-            h, w = buffer.shape
-            amodal = buffer != 0
-            amodal_masks[person_id][v0 : v0 + h, u0 : u0 + w] = amodal
-            visible_roi = labels[v0 : v0 + h, u0 : u0 + w] == label
-            visible_masks[person_id][v0 : v0 + h, u0 : u0 + w] = visible_roi
-            amodal_box = _box(amodal, (u0, v0))
-            visible_box = _box(visible_roi, (u0, v0))
-            amodal_count = cv2.countNonZero(buffer)
-            visible_count = cv2.countNonZero(visible_roi.view(np.uint8))
+            amodal = masks[1, row, v0 : v0 + h, u0 : u0 + w]
+            np.not_equal(buffer, 0, out=amodal)
+            visible = masks[0, row, v0 : v0 + h, u0 : u0 + w]
+            np.equal(labels[v0 : v0 + h, u0 : u0 + w], label, out=visible)
+            x0, y0 = u0, v0
         else:
             level_mask = np.zeros((level_h, level_w), dtype=np.uint8)
-            h, w = buffer.shape
             level_mask[v0 : v0 + h, u0 : u0 + w] = buffer != 0
-            amodal_full = cv2.remap(level_mask, map1, map2, cv2.INTER_NEAREST).astype(bool)
-            visible_full = labels == label
-            amodal_masks[person_id] = amodal_full
-            visible_masks[person_id] = visible_full
-            amodal_box = _box(amodal_full, (0, 0))
-            visible_box = _box(visible_full, (0, 0))
-            amodal_count = int(amodal_full.sum())
-            visible_count = int(visible_full.sum())
-        if amodal_box is None:
+            amodal, visible = masks[1, row], masks[0, row]
+            amodal[:] = cv2.remap(level_mask, map1, map2, cv2.INTER_NEAREST) != 0
+            np.equal(labels, label, out=visible)
+            x0 = y0 = 0
+        ax, ay, aw, ah = cv2.boundingRect(amodal.view(np.uint8))
+        if aw == 0:
             continue
-        record = table[row]
-        record["x_min"], record["y_min"], record["x_max"], record["y_max"] = amodal_box
-        if visible_box is not None:
-            (
-                record["visible_x_min"],
-                record["visible_y_min"],
-                record["visible_x_max"],
-                record["visible_y_max"],
-            ) = visible_box
-        record["visible_fraction"] = visible_count / amodal_count
+        boxes[row, :4] = (x0 + ax, y0 + ay, x0 + ax + aw, y0 + ay + ah)
+        vx, vy, vw, vh = cv2.boundingRect(visible.view(np.uint8))
+        if vw:
+            boxes[row, 4:8] = (x0 + vx, y0 + vy, x0 + vx + vw, y0 + vy + vh)
+        boxes[row, 8] = cv2.countNonZero(visible.view(np.uint8)) / cv2.countNonZero(
+            amodal.view(np.uint8)
+        )
+    for column, name in enumerate(GT_BOX_FIELDS):
+        table[name] = boxes[:, column]
+    visible_masks = {person.id: masks[0, k] for k, person in enumerate(people)}
+    amodal_masks = {person.id: masks[1, k] for k, person in enumerate(people)}
 
     if config.noise_std > 0.0:
         noise = rng.standard_normal(rgb.shape, dtype=np.float32)
@@ -875,23 +903,18 @@ def _draw_people(
     amodal figure).
     """
     focal, level_w, level_h = tables.focal, tables.level_width, tables.level_height
-    figure = _figure_points(people, camera_xy)
     fx, fy = math.cos(yaw), math.sin(yaw)
-    points = figure["points"]
-    rel_x = points[:, :, 0] - camera_xy[0]
-    rel_y = points[:, :, 1] - camera_xy[1]
-    depth = rel_x * fx + rel_y * fy  # (N, 21) camera depth of every key point
+    figure = _figure_points(people, camera_xy, fx, fy)
+    depth = figure["depth"]  # (N, 21) camera depth of every key point
     px_per_m_points = focal / np.maximum(depth, NEAR_CLIP)
-    u_all = tables.level_cx + (rel_x * fy - rel_y * fx) * px_per_m_points
-    v_all = tables.level_cy + (config.mount_height - points[:, :, 2]) * px_per_m_points
-    centre = np.array([p.position for p in people], dtype=float).reshape(-1, 2)
-    centre_depth = (centre[:, 0] - camera_xy[0]) * fx + (centre[:, 1] - camera_xy[1]) * fy
-    centre_lateral = (centre[:, 0] - camera_xy[0]) * fy - (centre[:, 1] - camera_xy[1]) * fx
+    u_all = tables.level_cx + figure["lateral"] * px_per_m_points
+    v_all = tables.level_cy + (config.mount_height - figure["height"]) * px_per_m_points
+    centre_depth, centre_lateral = figure["centre_depth"], figure["centre_lateral"]
     table["person_id"] = [p.id for p in people]
     table["distance"] = figure["distance"]
     table["bearing"] = np.arctan2(-centre_lateral, centre_depth)
-    table["map_x"] = centre[:, 0]
-    table["map_y"] = centre[:, 1]
+    table["map_x"] = [p.position[0] for p in people]
+    table["map_y"] = [p.position[1] for p in people]
     # Figure boxes in the level image: key points plus limb and head half-widths.
     stature = figure["stature"]
     px_per_m = focal / np.maximum(centre_depth, NEAR_CLIP)
@@ -905,16 +928,18 @@ def _draw_people(
     drawn = (
         (depth.min(axis=1) > NEAR_CLIP) & (centre_depth < config.range_max) & (u0 < u1) & (v0 < v1)
     )
-    fixed = np.rint(np.stack([u_all, v_all], axis=-1) * _SCALE).astype(np.int64)  # (N, 21, 2)
+    fixed = np.rint(np.stack([u_all, v_all], axis=-1) * _SCALE).astype(np.int32)  # (N, 21, 2)
+    # (N, 256, 1) int32 lookup tables part id -> packed colour, for cv2.LUT.
     palettes = _person_palettes(people, centre_depth, config)
     rows = tables.rows_column
+    nearest = background.depth[0] if len(background.depth) else None
     figures = []
     for row in np.argsort(-centre_depth, kind="stable").tolist():
         if not drawn[row]:
             continue
         x0, x1, y0, y1 = int(u0[row]), int(u1[row]), int(v0[row]), int(v1[row])
         buffer = _draw_figure(
-            (fixed[row] - (x0 << _SHIFT, y0 << _SHIFT)).tolist(),
+            fixed[row] - np.array([x0 << _SHIFT, y0 << _SHIFT], dtype=np.int32),
             depth[row],
             float(px_per_m[row]),
             float(stature[row]),
@@ -923,19 +948,23 @@ def _draw_people(
             (y1 - y0, x1 - x0),
         )
         visible = buffer != 0
-        if len(background.depth):
+        if nearest is not None and nearest[x0:x1].min() < centre_depth[row]:
             # Rows at or below the top edge of any nearer background layer are hidden.
             nearer = background.depth[:, x0:x1] < centre_depth[row]
             cover = np.where(nearer, background.top_row[:, x0:x1], level_h).min(axis=0)
             visible &= rows[y0:y1] < cover
-        np.copyto(background.image[y0:y1, x0:x1], palettes[row][buffer], where=visible)
+        colors = cv2.LUT(buffer, palettes[row]).view(np.uint32)
+        np.copyto(background.image[y0:y1, x0:x1], colors, where=visible)
         np.copyto(labels[y0:y1, x0:x1], people[row].id + 1, where=visible)
         figures.append((row, (x0, y0), buffer))
     return figures
 
 
 def _person_palettes(people: list[Any], depth: np.ndarray, config: CameraConfig) -> np.ndarray:
-    """(N, 6) uint32 packed colours indexed by part id (0 unused), lit and fogged by depth."""
+    """(N, 256, 1) int32 (packed colour bits) by part id (0 unused), lit and fogged by depth.
+
+    256 entries so that ``cv2.LUT`` maps a part-id buffer to colours in one call.
+    """
     colors = np.array(
         [
             [(0, 0, 0), look.trousers, look.shirt, look.skin, look.hair, SHOE_COLOR]
@@ -944,4 +973,6 @@ def _person_palettes(people: list[Any], depth: np.ndarray, config: CameraConfig)
         dtype=float,
     )
     shade = (1.0 - FOG * np.clip(depth / config.range_max, 0.0, 1.0)) * config.lighting
-    return _pack(colors * shade[:, None, None])
+    palettes = np.zeros((len(people), 256, 1), dtype=np.uint32)
+    palettes[:, : colors.shape[1], 0] = _pack(colors * shade[:, None, None])
+    return palettes.view(np.int32)
