@@ -20,15 +20,27 @@ STATE_DIM, MEASUREMENT_DIM = 8, 4
 def xyxy_to_cxcywh(boxes: np.ndarray) -> np.ndarray:
     """``(N, 4)`` boxes ``(x_min, y_min, x_max, y_max)`` to ``(cx, cy, w, h)``, pixels."""
     boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
-    wh = boxes[:, 2:] - boxes[:, :2]
-    return np.concatenate([boxes[:, :2] + 0.5 * wh, wh], axis=1)
+    out = np.empty_like(boxes)
+    out[:, 2:] = boxes[:, 2:] - boxes[:, :2]
+    out[:, :2] = boxes[:, :2] + 0.5 * out[:, 2:]
+    return out
 
 
 def cxcywh_to_xyxy(boxes: np.ndarray) -> np.ndarray:
     """``(N, 4)`` boxes ``(cx, cy, w, h)`` to ``(x_min, y_min, x_max, y_max)``, pixels."""
     boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    out = np.empty_like(boxes)
     half = 0.5 * boxes[:, 2:]
-    return np.concatenate([boxes[:, :2] - half, boxes[:, :2] + half], axis=1)
+    out[:, :2] = boxes[:, :2] - half
+    out[:, 2:] = boxes[:, :2] + half
+    return out
+
+
+def _motion_matrix(dt: float) -> np.ndarray:
+    """The ``(8, 8)`` constant-velocity transition over ``dt`` frames."""
+    motion = np.eye(STATE_DIM)
+    motion[np.arange(4), np.arange(4, 8)] = dt
+    return motion
 
 
 @dataclass(frozen=True)
@@ -78,8 +90,7 @@ class ConstantVelocityKalman:
         """Propagate ``(N, 8)`` means and ``(N, 8, 8)`` covariances by ``dt`` frames."""
         if len(mean) == 0:
             return mean.copy(), cov.copy()
-        motion = np.eye(STATE_DIM)
-        motion[:4, 4:] = dt * np.eye(4)
+        motion = _motion_matrix(dt)
         size = self._sizes(mean[:, 2:4])
         std = np.concatenate(
             [self.std_weight_position * size, self.std_weight_velocity * size], axis=1

@@ -1,0 +1,116 @@
+"""Tracker speed: full updates per second with 20 and with 50 people, on one core.
+
+Prints one JSON line:
+
+- ``updates_per_s_20`` / ``updates_per_s_50``: ``Tracker.update`` calls per second with every
+  cue on (box, visible-mask overlap, HSV appearance; label image and RGB frame 320 x 240, the
+  simulator's camera) for 20 / 50 people walking across the image, occluding one another;
+- ``updates_per_s_20_boxes_only`` / ``..._50_boxes_only``: the same tracker on boxes alone;
+- ``sort_updates_per_s_20`` / ``sort_updates_per_s_50``: the IoU-only SORT baseline;
+- ``association_ms_50``: mean milliseconds of one frame's cost matrices and Hungarian
+  assignment at 50 people (the stage-1 fused cost and its ``linear_sum_assignment``).
+
+The frames are rendered before timing (``seeknet_core.tracking.synthetic``); each figure is the
+best of ``--repeats`` passes over ``--frames`` frames, so a busy machine slows it less.
+
+    .venv/bin/python bench/tracking_speed.py [--frames 200] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+# One core: no BLAS or OpenCV worker threads.
+for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_name] = "1"
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from seeknet_core.tracking import SortTracker, Tracker  # noqa: E402
+from seeknet_core.tracking.association import assign  # noqa: E402
+from seeknet_core.tracking.synthetic import render_people  # noqa: E402
+
+
+def make_frames(people: int, frames: int, rng: np.random.Generator) -> list:
+    """People walking left and right (bouncing at the borders) at depths 4-14 m."""
+    depth = rng.uniform(4.0, 14.0, people)
+    height = 400.0 / depth
+    width = 0.36 * height
+    start = rng.uniform(20.0, 300.0, people)
+    speed = rng.normal(0.0, 2.5, people)
+    top = 120.0 - 0.45 * height + rng.normal(0.0, 20.0, people)
+    colours = rng.integers(0, 256, (people, 3)).astype(np.uint8)
+    out = []
+    for f in range(frames):
+        cx = 20.0 + np.abs((start - 20.0 + speed * f) % 560.0 - 280.0)
+        boxes = np.stack([cx - width / 2, top, cx + width / 2, top + height], axis=1)
+        out.append(render_people(boxes, colours, depth, scores=np.full(people, 0.9)))
+    return out
+
+
+def rate(make_tracker, frames: list, full: bool, repeats: int) -> float:
+    best = 0.0
+    for _ in range(repeats):
+        tracker = make_tracker()
+        start = time.perf_counter()
+        for frame in frames:
+            if full:
+                tracker.update(frame.detections, frame.labels, None, frame.image)
+            else:
+                tracker.update(frame.detections)
+        best = max(best, len(frames) / (time.perf_counter() - start))
+    return best
+
+
+def association_ms(frames: list, repeats: int) -> float:
+    """Mean time of stage 1 (fused cost + Hungarian) on a warmed-up tracker's state."""
+    tracker = Tracker()
+    for frame in frames[:-1]:
+        tracker.update(frame.detections, frame.labels, None, frame.image)
+    last = frames[-1]
+    boxes = np.stack([last.detections[k] for k in ("x_min", "y_min", "x_max", "y_max")], 1)
+    crops = [None] * len(boxes)
+    histograms = np.zeros((len(boxes), 128))
+    valid = np.zeros(len(boxes), dtype=bool)
+    pool = list(tracker._tracks)
+    rows = np.arange(len(boxes))
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(50):
+            assign(tracker._fused_cost(pool, rows, boxes, crops, histograms, valid, True))
+        best = min(best, (time.perf_counter() - start) / 50 * 1e3)
+    return best
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=200)
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    cv2.setNumThreads(1)
+    rng = np.random.default_rng(0)
+    result: dict[str, float] = {}
+    for people in (20, 50):
+        frames = make_frames(people, args.frames, rng)
+        result[f"updates_per_s_{people}"] = round(rate(Tracker, frames, True, args.repeats), 1)
+        result[f"updates_per_s_{people}_boxes_only"] = round(
+            rate(Tracker, frames, False, args.repeats), 1
+        )
+        result[f"sort_updates_per_s_{people}"] = round(
+            rate(SortTracker, frames, False, args.repeats), 1
+        )
+        if people == 50:
+            result["association_ms_50"] = round(association_ms(frames, args.repeats), 3)
+        result[f"detections_per_frame_{people}"] = round(
+            float(np.mean([len(f.detections) for f in frames])), 1
+        )
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
