@@ -32,6 +32,7 @@ Example (``config/launch/sim_single.yaml``)::
 from __future__ import annotations
 
 import argparse
+import ctypes
 import json
 import os
 import re
@@ -53,6 +54,7 @@ SHM_DIR = Path("/dev/shm")
 SHM_PREFIXES = ("fastrtps_", "fastdds_")
 _NAMESPACE_RE = re.compile(r"^/?[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*$")
 _LOG_LEVELS = ("debug", "info", "warn", "error", "fatal")
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
 @dataclass(frozen=True)
@@ -297,6 +299,13 @@ class _Output:
             self.stream.flush()
 
 
+def _die_with_parent() -> None:
+    """In the child before exec: get SIGTERM if the launcher dies without stopping us (Linux)."""
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
 class NodeProcess:
     """One child: its command, its live ``Popen``, restarts and the shm files it used."""
 
@@ -327,6 +336,7 @@ class NodeProcess:
             stderr=subprocess.STDOUT,
             env=child_environment(self.entry),
             start_new_session=True,  # a terminal Ctrl-C reaches the launcher only
+            preexec_fn=_die_with_parent,
         )
         self.starts += 1
         self.started_at = time.monotonic()
