@@ -113,13 +113,17 @@ def measure_record(args: argparse.Namespace, tmp: Path) -> dict:
 def measure_perceive(args: argparse.Namespace, tmp: Path) -> dict:
     from seeknet_ros.demo import missing_nodes
 
-    missing = [m for m in missing_nodes() if m in ("seeknet_segmentation", "seeknet_tracking")]
+    missing = {
+        exe: why
+        for exe, why in missing_nodes().items()
+        if exe in ("seeknet_segmentation", "seeknet_tracking")
+    }
     if missing:
-        return {"perceive_fps": None, "perceive_error": f"not installed: {', '.join(missing)}"}
-    from seeknet_ros.perceive import perceive
-
+        reasons = "; ".join(f"{exe}: {why}" for exe, why in missing.items())
+        return {"perceive_fps": None, "perceive_error": reasons}
     from seeknet_ros.demo import config_dir
     from seeknet_ros.launch import LaunchDescription, Launcher, NodeEntry
+    from seeknet_ros.perceive import perceive
 
     bag = tmp / "sim_bag"
     log = io.StringIO()

@@ -149,8 +149,8 @@ def main() -> int:
     args = parser.parse_args()
     missing = missing_nodes()
     if missing:
-        print(json.dumps({"error": f"nodes not installed: {', '.join(missing)}",
-                          "robots": args.robots}))  # fmt: skip
+        reasons = "; ".join(f"{exe}: {why}" for exe, why in missing.items())
+        print(json.dumps({"error": f"cannot run: {reasons}", "robots": args.robots}))
         return 1
     description, base_dir = demo_description(args.robots, args.scenario, args.seed, None, [])
     log = io.StringIO()

@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import math
+import signal
 import sys
 import threading
 import time
@@ -64,11 +65,19 @@ def config_dir() -> Path:
     raise UserError(f"no config directory at {source} or {installed}")
 
 
-def missing_nodes() -> list[str]:
-    """Console scripts of the graph whose module is not importable."""
-    return [
-        exe for exe, module in NODE_MODULES.items() if importlib.util.find_spec(module) is None
-    ]
+def missing_nodes() -> dict[str, str]:
+    """Console scripts of the graph that cannot run here -> why (module or checkpoint absent)."""
+    missing = {
+        exe: f"{module} is not installed"
+        for exe, module in NODE_MODULES.items()
+        if importlib.util.find_spec(module) is None
+    }
+    if "seeknet_segmentation" not in missing:
+        from seeknet_core.perception.inference import default_checkpoint
+
+        if not default_checkpoint().is_file():
+            missing["seeknet_segmentation"] = f"no checkpoint at {default_checkpoint()}"
+    return missing
 
 
 def demo_description(
@@ -286,7 +295,7 @@ def _viewpoints(
     return np.array(points, np.float64).reshape(-1, 2), np.array(confidences, np.float64)
 
 
-def format_summary(summary: DemoSummary, missing: list[str]) -> str:
+def format_summary(summary: DemoSummary, missing: dict[str, str]) -> str:
     lines = ["", "SeekNet demo summary", "===================="]
     for robot in summary.robots:
         acc = []
@@ -307,8 +316,8 @@ def format_summary(summary: DemoSummary, missing: list[str]) -> str:
     )
     if missing:
         lines.append(
-            "NOT MEASURED: these nodes are not installed yet and did not run: "
-            + ", ".join(f"{m} ({NODE_MODULES[m]})" for m in missing)
+            "NOT MEASURED: these nodes did not run: "
+            + "; ".join(f"{m} ({why})" for m, why in missing.items())
         )
         if "seeknet_policy" in missing:
             lines.append(
@@ -427,6 +436,10 @@ class _Monitor:
         self.node.destroy_node()
 
 
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robots", type=int, default=1, choices=(1, 2), help="1 or 2 robots")
     parser.add_argument("--scenario", type=int, default=1, help="scenario family 1..6")
@@ -451,16 +464,19 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("the simulator node sim_bridge/sim_node.py is not installed: no demo")
     if missing:
         print(
-            "seeknet demo: these nodes are missing and will not run: "
-            + ", ".join(f"{m} ({NODE_MODULES[m]})" for m in missing),
+            "seeknet demo: these nodes cannot run and are left out: "
+            + "; ".join(f"{m} ({why})" for m, why in missing.items()),
             flush=True,
         )
     args.output.mkdir(parents=True, exist_ok=True)
     bag = args.output / f"demo_{time.strftime('%Y%m%d_%H%M%S')}"
-    description, base_dir = demo_description(args.robots, args.scenario, args.seed, bag, missing)
+    description, base_dir = demo_description(
+        args.robots, args.scenario, args.seed, bag, list(missing)
+    )
     goals = scenario_goals(args.scenario, args.seed, args.robots)
     launcher = Launcher(description, base_dir)
     monitor = _Monitor(goals, arrival_radius)
+    signal.signal(signal.SIGTERM, _raise_interrupt)  # SIGTERM stops the demo like Ctrl-C
     started = time.monotonic()
     reason = "wall-clock limit"
     try:
