@@ -21,7 +21,6 @@ import os
 import platform
 import shlex
 import subprocess
-import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -73,6 +72,21 @@ def load_config(args: argparse.Namespace) -> EvalConfig:
     return from_dict(EvalConfig, data)
 
 
+def command_line(args: argparse.Namespace) -> str:
+    """The ``seeknet eval`` command that reproduces this run (from the parsed options)."""
+    parts = ["seeknet", "eval"]
+    if args.config:
+        parts += ["--config", args.config]
+    parts += ["--out", args.out]
+    if args.seed is not None:
+        parts += ["--seed", str(args.seed)]
+    if args.episodes is not None:
+        parts += ["--episodes", str(args.episodes)]
+    if args.quick:
+        parts.append("--quick")
+    return shlex.join(parts)
+
+
 def git_revision() -> str:
     """The repository's HEAD commit ('unknown' outside git)."""
     try:
@@ -94,14 +108,16 @@ def run_cells(
     """Every episode of every cell (the same worlds for every cell)."""
     from seeknet_core.evaluation.methods import Pipeline
 
-    pipeline = Pipeline(config)
+    pipeline = Pipeline(config, seed=config.seed)
     results = []
     for training, testing in cells:
-        runner = pipeline.runner(training, testing, screening=screening)
+        runner, view = pipeline.runner(training, testing, screening=screening)
         for family, seed in config.episode_seeds():
             progress.set_postfix_str(f"{training}/{testing} f{family} s{seed}")
             results.append(
-                run_episode(runner, training, testing, family, seed, config, pipeline.tracker())
+                run_episode(
+                    runner, view, training, testing, family, seed, config, pipeline.tracker()
+                )
             )
             progress.update(1)
     return results
@@ -130,16 +146,19 @@ def _write_rows(path: Path, rows: Sequence[dict[str, Any]]) -> None:
 
 
 def trajectory_runs(results: Sequence[EpisodeResult], config: EvalConfig) -> list[dict]:
-    """One episode per testing path (family ``trajectory_family``, the first seed), viewpoints
-    at the horizons, for ``trajectories.png``."""
+    """One episode per testing path for ``trajectories.png``: family ``trajectory_family``,
+    the first seed, perception trained on ShortestPath views where that cell exists; a
+    viewpoint every second of movement."""
     chosen: dict[str, EpisodeResult] = {}
     for result in results:
-        if result.family == config.trajectory_family and result.seed == config.seed:
-            chosen.setdefault(result.testing, result)
+        if result.family != config.trajectory_family or result.seed != config.seed:
+            continue
+        if result.testing not in chosen or result.training == "ShortestPath":
+            chosen[result.testing] = result
     runs = []
     for testing, result in chosen.items():
-        index = [round(h / config.dt) for h in (0.0, *config.horizons)]
-        index = [i for i in index if i < len(result.trajectory)]
+        every = round(1.0 / config.dt)
+        index = list(range(0, len(result.trajectory), every))
         runs.append({
             "label": f"{result.training}/{testing} (family {result.family}, seed {result.seed})",
             "family": result.family, "seed": result.seed, "trajectory": result.trajectory,
@@ -174,7 +193,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {path}")
         return 0
     config = load_config(args)
-    command = "seeknet eval " + shlex.join(sys.argv[2:] if sys.argv[1:2] == ["eval"] else [])
+    command = command_line(args)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.yaml").write_text(yaml.safe_dump(to_dict(config), sort_keys=False))
     started = time.time()

@@ -3,10 +3,11 @@
 An episode is one world of a held-out family (5 or 6) with a fixed seed. The robot runs the
 testing path's controller in the policy package's environment
 (``seeknet_core.policy.env.EmbodiedRecognitionEnv``) at the evaluation time step ``dt``, with
-an :class:`EvaluationView` as the view model: every frame goes through the perception network
-trained on the training path's views (``Segmenter.camera_frame``, which also matches the
-detections to the ground truth, ``seeknet_core.perception.evaluate.match_people``), then the
-tracker. From the frames the episode records (definitions in ``docs/results.md``):
+the policy package's ``NetworkView``: every frame goes through the perception network trained
+on the training path's views (``Segmenter.camera_frame``, which also matches the detections to
+the ground truth, ``seeknet_core.perception.evaluate.match_people``); the harness reads the
+view's last frame after every step and feeds it to the tracker. From the frames the episode
+records (definitions in ``docs/results.md``):
 
 - on the first frame (t = 0): Acc_cls and the amodal and visible mIoU of the evaluated people;
   those people are the episode's recognition targets;
@@ -25,7 +26,6 @@ from typing import Any
 import numpy as np
 
 from seeknet_core.config import help_field
-from seeknet_core.errors import UserError
 from seeknet_core.evaluation.tables import horizon_column
 from seeknet_core.screening.ensemble import ScreeningConfig
 from seeknet_core.tracking.evaluate import frame_truth as tracking_frame_truth
@@ -78,6 +78,12 @@ class EvalConfig:
     camera_width: int = help_field(320, "camera width, pixels")
     camera_height: int = help_field(240, "camera height, pixels")
     screening: ScreeningConfig = help_field(ScreeningConfig(), "Table II screeners and lambda")  # noqa: RUF009 (frozen: safe to share)
+    score_threshold: float = help_field(
+        0.5, "operating threshold: a person is recognised by a detection this confident"
+    )
+    score_floor: float = help_field(
+        0.1, "the segmenter keeps detections down to this score, for the tracker and the targets"
+    )
     tracking_min_visible: float = help_field(
         0.1, "visible fraction from which a person counts for Acc_tr (as seeknet eval-tracking)"
     )
@@ -121,39 +127,11 @@ class EvalConfig:
 
 @dataclass
 class FrameRecord:
-    """What the harness keeps of one robot's frame (set by :class:`EvaluationView`)."""
+    """One robot frame as the policy package's ``NetworkView`` saw it (its ``last``)."""
 
     frame: Any  # sim_bridge.camera.CameraFrame
     result: Any  # perception SegmentationResult
     matches: np.ndarray  # PERSON_MATCH_DTYPE rows of the people in the image
-
-
-class EvaluationView:
-    """The policy environment's view model for evaluation: the perception network per frame.
-
-    Runs ``segmenter.camera_frame`` (detections and their match to the ground truth), keeps the
-    last :class:`FrameRecord` of every robot for the harness, and returns the policy's
-    ``PersonView`` built by ``person_view`` (the policy package's conversion).
-
-    Args:
-        segmenter: a ``seeknet_core.perception.inference.Segmenter``.
-        person_view: ``(frame, result, matches) -> PersonView``.
-    """
-
-    def __init__(self, segmenter: Any, person_view: Any) -> None:
-        self.segmenter = segmenter
-        self.person_view = person_view
-        self.records: list[FrameRecord] = []
-
-    def __call__(self, frame: Any) -> Any:
-        result, matches = self.segmenter.camera_frame(frame)
-        self.records.append(FrameRecord(frame, result, matches))
-        return self.person_view(frame, result, matches)
-
-    def take(self) -> list[FrameRecord]:
-        """The records since the last call (one per robot per environment call), oldest first."""
-        records, self.records = self.records, []
-        return records
 
 
 @dataclass
@@ -217,50 +195,47 @@ def frame_truth(record: FrameRecord, tracks: np.ndarray, min_visible: float) -> 
     return FrameTruth(gt_ids, gt_boxes, track_ids, track_boxes.reshape(-1, 4), ignore)
 
 
-def _evaluation_view(env: Any) -> EvaluationView:
-    view = env.view
-    while not isinstance(view, EvaluationView):
-        view = getattr(view, "detection_view", None)
-        if view is None:
-            raise UserError("the environment's view model is not an EvaluationView")
-    return view
+def recognised(matches: np.ndarray, score_threshold: float) -> np.ndarray:
+    """(N,) bool: people matched by a detection at or above the operating score threshold."""
+    return matches["detected"] & (matches["score"] >= score_threshold)
 
 
 def run_episode(
-    runner: Any, training: str, testing: str, family: int, seed: int, config: EvalConfig,
-    tracker: Any,
+    runner: Any, view: Any, training: str, testing: str, family: int, seed: int,
+    config: EvalConfig, tracker: Any,
 ) -> EpisodeResult:  # fmt: skip
     """Run one episode and measure it.
 
     Args:
-        runner: the testing path: ``env`` (an ``EmbodiedRecognitionEnv`` whose view is an
-            :class:`EvaluationView`, possibly inside a ``ScreeningView``), ``reset(seed,
-            family) -> obs`` and ``act(obs) -> (1, 2)`` velocities.
+        runner: the testing path, a ``seeknet_core.policy.baselines.Runner``: ``env`` (an
+            ``EmbodiedRecognitionEnv`` whose view model is ``view``, possibly inside a
+            ``ScreeningView``), ``reset(seed, family) -> obs`` and ``act(obs)``.
+        view: the ``seeknet_core.policy.env.NetworkView`` inside the runner's view model; its
+            ``last`` (frame, result, matches) is read after every environment call.
         training, testing: the cell's names, for the record.
         family, seed: the world.
         config: horizons, dt.
         tracker: a ``seeknet_core.tracking.tracker.Tracker`` (reset here).
     """
-    view = _evaluation_view(runner.env)
-    view.take()
     tracker.reset()
     obs = runner.reset(seed, family)
     env = runner.env
-    records = view.take()[-1:]  # the reset frame (robot 0)
+    first = FrameRecord(*view.last)  # the reset frame
     collisions = 0
-    first = records[0].matches
-    evaluated = first[first["evaluated"]]
+    evaluated = first.matches[first.matches["evaluated"]]
+    hit = recognised(evaluated, config.score_threshold)
     targets = evaluated["person_id"].astype(np.int64)
-    acc_cls = float(evaluated["detected"].mean()) if len(evaluated) else math.nan
-    miou = float(evaluated["amodal_iou"].mean()) if len(evaluated) else math.nan
-    visible_miou = float(evaluated["visible_iou"].mean()) if len(evaluated) else math.nan
+    acc_cls = float(hit.mean()) if len(evaluated) else math.nan
+    miou = float(np.mean(evaluated["amodal_iou"] * hit)) if len(evaluated) else math.nan
+    visible_miou = float(np.mean(evaluated["visible_iou"] * hit)) if len(evaluated) else math.nan
     accuracy, confidence, trajectory, truth = [], [], [], []
 
     def measure(record: FrameRecord) -> None:
         matches = record.matches
-        detected = {int(i): float(s) for i, s, d in
-                    zip(matches["person_id"], matches["score"], matches["detected"], strict=True)
-                    if d}  # fmt: skip
+        hits = recognised(matches, config.score_threshold)
+        detected = dict(
+            zip(matches["person_id"][hits].tolist(), matches["score"][hits].tolist(), strict=True)
+        )
         if len(targets):
             accuracy.append(float(np.mean([int(t) in detected for t in targets])))
             confidence.append(float(np.mean([detected.get(int(t), 0.0) for t in targets])))
@@ -275,11 +250,11 @@ def run_episode(
         )  # fmt: skip
         truth.append(frame_truth(record, output.tracks, config.tracking_min_visible))
 
-    measure(records[0])
+    measure(first)
     for _ in range(config.steps):
         obs, _, _, _, infos = env.step(runner.act(obs))
         collisions += int(infos[0]["collided"])
-        measure(view.take()[-1])
+        measure(FrameRecord(*view.last))
     name = f"{training}/{testing}/{family}/{seed}"
     tracking = tracking_metrics({name: truth})[name]
     state = getattr(env.view, "state", None)

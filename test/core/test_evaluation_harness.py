@@ -67,12 +67,22 @@ def test_curves_average_episodes_per_cell():
 
 
 def test_trajectory_runs_pick_one_episode_per_testing_path():
-    config = EvalConfig(horizons=(0.04, 0.08))
-    runs = trajectory_runs([episode(), episode(seed=1), episode(testing="Passive")], config)
+    config = EvalConfig(dt=0.04, horizons=(0.04, 0.08))
+    n = 51  # 2 s at 0.04 s
+    runs = trajectory_runs(
+        [
+            episode(training="Passive", accuracy=np.ones(n)),
+            episode(accuracy=np.ones(n)),
+            episode(seed=1, accuracy=np.ones(n)),
+            episode(testing="Passive", accuracy=np.ones(n)),
+        ],
+        config,
+    )
+    # The ShortestPath-trained cell is preferred; seed 1 is not the first seed.
     assert [r["label"].split(" ")[0] for r in runs] == ["ShortestPath/SeekNet",
                                                          "ShortestPath/Passive"]  # fmt: skip
-    assert len(runs[0]["viewpoints"]) == 3
-    np.testing.assert_allclose(runs[0]["confidences"], [0.2, 0.55, 0.9])
+    assert len(runs[0]["viewpoints"]) == 3  # t = 0, 1, 2 s
+    np.testing.assert_allclose(runs[0]["confidences"], np.linspace(0.2, 0.9, n)[[0, 25, 50]])
 
 
 def test_notes_say_when_training_paths_share_a_checkpoint():

@@ -1,0 +1,145 @@
+"""The evaluation's moving paths and perception models, built from the other packages.
+
+Nothing here re-implements a method: the testing paths are the policy package's controllers
+(``seeknet_core.policy.baselines``: ``Passive``, ``RandomPath``, ``ShortestPath``,
+``GreedyView``, ``LearnedPolicy``) driven by its ``Runner`` in its ``EmbodiedRecognitionEnv``;
+the perception is ``seeknet_core.perception.inference.Segmenter`` seen through the policy's
+``NetworkView``; the tracker is ``seeknet_core.tracking.tracker.Tracker``; screening runs wrap
+the view in a ``seeknet_core.screening.multi_robot.ScreeningView``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from seeknet_core.errors import UserError
+from seeknet_core.evaluation.harness import EvalConfig
+from seeknet_core.screening.multi_robot import ScreeningView
+
+# Where ``seeknet train-policy`` puts the committed default policy.
+DEFAULT_POLICY = Path(__file__).resolve().parents[1] / "checkpoints" / "policy.pt"
+
+
+def _policy_modules():
+    from seeknet_core.policy import baselines, env, network, targets, train
+
+    return baselines, env, network, targets, train
+
+
+class Pipeline:
+    """Builds runners (environment + view + controller) for the cells of an evaluation.
+
+    Segmenters and the policy are loaded once and shared by the runners.
+
+    Args:
+        config: the evaluation config (checkpoints, dt, camera, screening).
+        seed: seeds the environments' episode streams and the screeners' noise.
+    """
+
+    def __init__(self, config: EvalConfig, seed: int = 0) -> None:
+        self.config = config
+        self.seed = seed
+        self._segmenters: dict[str, Any] = {}
+        self._policy: tuple[Any, Any] | None = None
+
+    def segmenter(self, training: str) -> Any:
+        """The perception model trained on ``training``'s views (cached per checkpoint)."""
+        from seeknet_core.perception.inference import Segmenter
+        from seeknet_core.perception.model import SegmenterConfig
+
+        checkpoint = self.config.perception_checkpoint(training)
+        if checkpoint not in self._segmenters:
+            self._segmenters[checkpoint] = Segmenter(
+                SegmenterConfig(checkpoint=checkpoint, score_threshold=self.config.score_floor)
+            )
+        return self._segmenters[checkpoint]
+
+    def policy(self) -> tuple[Any, Any]:
+        """The SeekNet policy and its ``PolicyConfig`` (loaded once)."""
+        if self._policy is None:
+            _, _, network, _, _ = _policy_modules()
+            path = Path(self.config.policy_checkpoint or DEFAULT_POLICY)
+            policy, policy_config, _ = network.load_policy(path)
+            self._policy = (policy, policy_config)
+        return self._policy
+
+    def tracker(self) -> Any:
+        """A fresh tracker whose frame period is the evaluation step."""
+        from seeknet_core.tracking.tracker import Tracker, TrackerConfig
+
+        return Tracker(replace(TrackerConfig(), frame_period=self.config.dt))
+
+    def controller(self, testing: str, policy_config: Any) -> Any:
+        """The policy package's controller of a testing path."""
+        baselines, _, _, _, train = _policy_modules()
+        if testing == "Passive":
+            return baselines.Passive()
+        if testing == "RandomPath":
+            return baselines.RandomPath(policy_config)
+        if testing == "ShortestPath":
+            return baselines.ShortestPath()
+        if testing == "Greedy":
+            return baselines.GreedyView(policy_config, train.load_surrogate(""))
+        if testing == "SeekNet":
+            policy, config = self.policy()
+            return baselines.LearnedPolicy(policy, config)
+        raise UserError(f"unknown testing path {testing!r}")
+
+    def runner(
+        self,
+        training: str,
+        testing: str,
+        screening: bool = False,
+        n_robots: int = 1,
+        dt: float | None = None,
+        detector: str = "network",
+    ) -> tuple[Any, Any]:
+        """A ``baselines.Runner`` for one cell and the ``NetworkView`` inside it.
+
+        Args:
+            training: whose views trained the perception model.
+            testing: the moving path at test time.
+            screening: wrap the view in a ``ScreeningView`` (targets: unscreened people).
+            n_robots: robots sharing the world.
+            dt: simulation step, seconds; default the evaluation's ``dt``.
+            detector: ``network`` (the perception model) or ``ground-truth`` (the policy's
+                ``GroundTruthView`` with its confidence surrogate; for fast screening runs).
+
+        Returns:
+            ``(runner, network_view)``; ``network_view`` is None with ``ground-truth``.
+        """
+        baselines, env_module, network, targets, train = _policy_modules()
+        policy_config = self.policy()[1] if testing == "SeekNet" else network.PolicyConfig()
+        threshold = (
+            self.config.screening.threshold
+            if screening
+            else targets.TargetConfig().confidence_threshold
+        )
+        env_config = env_module.EnvConfig(
+            families=tuple(self.config.families),
+            n_robots=n_robots,
+            max_steps=10**9,  # episodes are ended by the harness, never truncated
+            camera_width=self.config.camera_width,
+            camera_height=self.config.camera_height,
+            policy=policy_config,
+            targets=replace(targets.TargetConfig(), confidence_threshold=threshold),
+        )
+        if detector == "network":
+            network_view = env_module.NetworkView(self.segmenter(training))
+            view: Any = network_view
+        elif detector == "ground-truth":
+            network_view = None
+            view = env_module.GroundTruthView(train.load_surrogate(""))
+        else:
+            raise UserError(f"unknown detector {detector!r}: network or ground-truth")
+        env = env_module.EmbodiedRecognitionEnv(env_config, view, seed=self.seed)
+        env.world.config = replace(env.world.config, dt=dt or self.config.dt)
+        if screening:
+            env.view = ScreeningView(
+                view, env.world, self.config.screening, np.random.default_rng(self.seed)
+            )
+        return baselines.Runner(env, self.controller(testing, policy_config)), network_view
