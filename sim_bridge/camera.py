@@ -418,13 +418,16 @@ def _render_background(
         inv = 1.0 / ((fx * dir_y - fy * dir_x) + x * (rx * dir_y - ry * dir_x))  # (W, S)
         s_seg = (rel_x * dir_y - rel_y * dir_x) * inv
         t_seg = ((rel_x * fy - rel_y * fx) + x * (rel_x * ry - rel_y * rx)) * inv
-        # Circles: |camera + s * r - centre|^2 = radius^2, the nearer root.
+        # Circles: |camera + s * r - centre|^2 = radius^2. Both roots: the far (inner back)
+        # wall fills the top of a cylinder lower than the camera, as the back face does for
+        # a box, so solids do not look hollow from above.
         oc_x = camera_xy[0] - occ.circle_center[:, 0]
         oc_y = camera_xy[1] - occ.circle_center[:, 1]
         a = 1.0 + x * x  # |r|^2 (forward and right are orthonormal)
         b = (fx * oc_x + fy * oc_y) + x * (rx * oc_x + ry * oc_y)  # half the linear term
         disc = b * b - a * (oc_x * oc_x + oc_y * oc_y - occ.circle_radius**2)
-        s_circ = (-b - np.sqrt(disc)) / a
+        root = np.sqrt(disc)
+        s_circ = np.concatenate([(-b - root) / a, (-b + root) / a], axis=1)  # (W, 2C)
     on_face = (t_seg >= 0.0) & (t_seg <= 1.0)
     depth_all = np.concatenate([np.where(on_face, s_seg, np.inf), s_circ], axis=1)  # (W, M)
     depth_all[~((depth_all > NEAR_CLIP) & (depth_all < config.range_max))] = np.inf  # NaN too
@@ -435,7 +438,9 @@ def _render_background(
         # layers (the running horizon); layers hidden in every column are dropped.
         order = np.argsort(depth_all, axis=1)[:, :MAX_LAYERS]
         depth = np.take_along_axis(depth_all, order, axis=1).T  # (L, W)
-        index = order.T
+        n_circles = len(occ.circle_radius)
+        far_root = order.T >= occ.n_segments + n_circles
+        index = order.T - n_circles * far_root  # primitive of each hit (both roots alike)
         hit = depth < np.inf
         safe = np.where(hit, depth, 1.0)
         inv_depth = focal / safe
@@ -473,8 +478,8 @@ def _render_background(
         depth, index, safe = depth[:layers], index[:layers], safe[:layers]
         row_top, row_end, shown = row_top[:layers], row_end[:layers], shown[:layers]
         if len(rel_x):
-            nearest_face = np.minimum(index, len(rel_x) - 1)
-            along = np.take_along_axis(t_seg, nearest_face.T, axis=1).T
+            face = np.minimum(index, len(rel_x) - 1)
+            along = np.take_along_axis(t_seg, face.T, axis=1).T
             # Columns that hit a circle or nothing read an unrelated t (possibly NaN): zero it.
             along[~np.isfinite(along)] = 0.0
         else:

@@ -266,3 +266,74 @@ def test_floor_and_walls_are_textured():
 def test_bad_robot_index_is_a_clear_error():
     with pytest.raises(UserError, match="robot_index 2"):
         render(scene(), 2, CONFIG)
+
+
+def furnished_room():
+    corners = [(-6.0, -6.0), (6.0, -6.0), (6.0, 6.0), (-6.0, 6.0)]
+    walls = [Wall(corners[k], corners[(k + 1) % 4]) for k in range(4)]
+    obstacles = [
+        Obstacle("square", (2.0, 1.5), (0.8, 0.8), 0.6, yaw=0.3),
+        Obstacle("rectangle", (3.5, -2.0), (1.8, 0.5), 2.0, yaw=1.4),
+        Obstacle("round", (-2.0, 2.5), (0.6, 0.6), 0.9),
+        Obstacle("round", (4.0, 3.5), (0.3, 0.3), 1.75, distractor=True),
+    ]
+    rng = np.random.default_rng(1)
+    people = [
+        person(pid, *rng.uniform(-5.0, 5.0, 2), heading=rng.uniform(-3, 3), walk_phase=pid)
+        for pid in range(8)
+    ]
+    robots = [
+        Robot(id=0, pose=np.array([-4.5, -0.3, 0.0])),
+        Robot(id=1, pose=np.array([1.0, 0.6, 0.0])),
+    ]
+    return scene(people, walls, obstacles, robots)
+
+
+@pytest.mark.parametrize("pitch", [0.0, 0.2])
+def test_full_turn_in_a_room_keeps_the_ground_truth_consistent(pitch):
+    world = furnished_room()
+    config = CameraConfig(pitch=pitch)
+    seen = set()
+    for yaw in np.linspace(-math.pi, math.pi, 16, endpoint=False):
+        world.robots[0].pose[2] = yaw
+        frame = render(world, 0, config)
+        assert frame.rgb.shape == (240, 320, 3)
+        union = np.zeros((240, 320), dtype=bool)
+        for record in frame.people:
+            pid = int(record["person_id"])
+            visible, amodal = frame.visible_masks[pid], frame.amodal_masks[pid]
+            np.testing.assert_array_equal(visible, frame.instance_labels == pid + 1)
+            assert not (visible & ~amodal).any() and not (visible & union).any()
+            union |= visible
+            assert 0.0 <= record["visible_fraction"] <= 1.0
+            if visible.any():
+                seen.add(pid)
+        np.testing.assert_array_equal(union, frame.instance_labels > 0)
+    assert len(seen) >= 6  # turning around, most people come into view
+
+
+def test_duplicate_person_ids_are_a_clear_error():
+    with pytest.raises(UserError, match="unique"):
+        render(scene([person(1, 3.0, 0.0), person(1, 4.0, 1.0)]), 0, CONFIG)
+
+
+def test_other_robots_are_drawn_as_solid_cylinders():
+    robots = [
+        Robot(id=0, pose=np.array([0.0, 0.0, 0.0])),
+        Robot(id=1, pose=np.array([2.0, 0.0, 0.0]), radius=0.2),
+    ]
+    alone = render(scene(robots=robots[:1]), 0, CONFIG).rgb.astype(int)
+    frame = render(scene(robots=robots), 0, CONFIG).rgb.astype(int)
+    changed = np.abs(frame - alone).sum(axis=2) > 30
+    f, cx, cy = CONFIG.focal_px, 0.5 * (CONFIG.width - 1), 0.5 * (CONFIG.height - 1)
+    # Silhouette edges: the tangent rays at asin(r / d) either side of the centre.
+    columns = np.flatnonzero(changed.any(axis=0))
+    half = f * math.tan(math.asin(0.2 / 2.0))
+    assert columns.min() == pytest.approx(cx - half, abs=1.5)
+    assert columns.max() == pytest.approx(cx + half, abs=1.5)
+    # Seen from 1.1 m the 0.4 m cylinder shows its whole top: in the centre column it reaches
+    # up to the back rim at 2.2 m and down past the image bottom (front foot at 1.8 m).
+    rows = np.flatnonzero(changed[:, round(cx)])
+    assert rows.min() == pytest.approx(cy + f * (CONFIG.mount_height - 0.4) / 2.2, abs=1.5)
+    assert rows.max() == CONFIG.height - 1
+    assert len(rows) == rows.max() - rows.min() + 1  # solid, no floor showing through
