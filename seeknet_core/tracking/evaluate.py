@@ -511,9 +511,19 @@ def _tracker_config(path: str | None) -> TrackerConfig:
     return from_dict(TrackerConfig, data)
 
 
+def _finite(value: Any) -> Any:
+    """``value`` with NaN and infinities (e.g. IDF1 of a sequence nobody is in) as ``None``."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
 def run(args: argparse.Namespace) -> int:
     config = _tracker_config(args.config)
-    command = "seeknet eval-tracking " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else ""
     if args.source == "sim":
         if args.frames < 1 or not args.seeds or not args.families:
             raise UserError("--frames must be >= 1 with at least one family and seed")
@@ -543,6 +553,6 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
-        payload.update(command=command, tracker=to_dict(config), results=results)
-        out.write_text(json.dumps(payload, indent=1))
+        payload.update(arguments=vars(args), tracker=to_dict(config), results=results)
+        out.write_text(json.dumps(_finite(payload), indent=1))
     return 0

@@ -80,8 +80,9 @@ def test_command_line_writes_json_and_fails_cleanly(tmp_path, capsys):
         ]
     )
     assert code == 0
-    saved = json.loads(out.read_text())
+    saved = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"{c} in JSON"))
     assert set(saved["results"]) == {"seeknet", "sort"}
+    assert saved["arguments"]["det"] == str(tmp_path / "det.txt")
     assert "seeknet" in capsys.readouterr().out
     assert main(["eval-tracking", "mot", "--gt", str(tmp_path / "nope.txt"), "--det", "x"]) == 2
 
