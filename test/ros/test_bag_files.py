@@ -267,3 +267,15 @@ def test_jazzy_typestore_is_the_rosbags_one():
     assert (
         get_typestore(Stores.ROS2_JAZZY).hash_rihs01("std_msgs/msg/String").startswith("RIHS01_")
     )
+
+
+def test_split_by_duration(tmp_path):
+    writer = SplitBagWriter(tmp_path / "d", max_bytes=0, max_duration_ns=1_000_000_000)
+    writer.add_topic("/chatter", "std_msgs/msg/String", [])
+    for i in range(30):  # 0.0 .. 2.9 s
+        writer.write("/chatter", i * 100_000_000, serialize_message(String(data=str(i))))
+    writer.close()
+    info = bagmod.read_metadata(tmp_path / "d" / "metadata.yaml")
+    assert [f["message_count"] for f in info["files"]] == [10, 10, 10]
+    with bagmod.Bag(tmp_path / "d") as bag:
+        assert [bag.deserialize(m).data for m in bag.messages()] == [str(i) for i in range(30)]

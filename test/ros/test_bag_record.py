@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from mcap_ros2.reader import read_ros2_messages
 from rclpy.node import Node
 from rclpy.qos import (
@@ -14,6 +15,7 @@ from rclpy.qos import (
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
+from seeknet_core.config import ConfigError
 from seeknet_ros import bag as bagmod
 from seeknet_ros.record import RecordConfig, Recorder, subscription_qos
 
@@ -86,3 +88,35 @@ def test_records_best_effort_images_latched_strings_and_late_topics(
     )
     assert len(images) == counts["/robot_0/camera/image_raw"]
     assert bytes(images[0].ros_msg.data) == frame.tobytes()
+
+
+def test_record_config_errors_name_the_field():
+    with pytest.raises(ConfigError, match="topics: name the topics"):
+        RecordConfig(output="x")
+    with pytest.raises(ConfigError, match="exclude: invalid regular expression"):
+        RecordConfig(output="x", all_topics=True, exclude="(")
+    with pytest.raises(ConfigError, match="max_bag_size"):
+        RecordConfig(output="x", all_topics=True, max_bag_size=-1)
+
+
+def test_all_topics_with_exclude(tmp_path, ros_context, executor, spin):
+    talker = Node("bag_test_all", namespace="robot_9", context=ros_context)
+    keep = talker.create_publisher(String, "keep", 10)
+    talker.create_publisher(String, "skip_me", 10)
+    config = RecordConfig(
+        output=str(tmp_path / "all"), all_topics=True, exclude="skip_me", discovery_period=0.1
+    )
+    recorder = Recorder(config, context=ros_context)
+    executor.add_node(talker)
+    executor.add_node(recorder)
+    assert spin(executor, lambda: "/robot_9/keep" in recorder.subscriptions_by_topic, 10.0)
+    assert spin(executor, lambda: keep.get_subscription_count() >= 1, 10.0)
+    keep.publish(String(data="kept"))
+    assert spin(executor, lambda: recorder.bag.counts["/robot_9/keep"] == 1, 10.0)
+    assert "/robot_9/skip_me" not in recorder.subscriptions_by_topic
+    executor.remove_node(recorder)
+    recorder.close()
+    recorder.destroy_node()
+    with bagmod.Bag(tmp_path / "all") as bag:
+        assert "/robot_9/skip_me" not in bag.topics
+        assert [bag.deserialize(m).data for m in bag.messages(["/robot_9/keep"])] == ["kept"]
