@@ -1,0 +1,128 @@
+"""``seeknet screening``: multi-robot screening of a crowd, fraction screened over time.
+
+    seeknet screening --out results --seed 0        # 4 methods x 1 and 2 robots
+    seeknet screening --quick --out /tmp/screening  # CI: one short episode per cell
+
+Every (method, robot count) cell runs the same held-out worlds; robots share one screening
+state and are assigned unscreened people by the policy package's Hungarian target assignment
+(``docs/screening.md``). Writes ``screening.csv``, ``screening.md``, ``screening_curves.csv``,
+``screening_over_time.png`` and ``screening_run.json`` (command, wall time, config) into
+``--out``; ``seeknet eval --report`` puts them on the results page.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import time
+from pathlib import Path
+
+import yaml
+from tqdm import tqdm
+
+from seeknet_core.config import from_dict, load_yaml, to_dict
+from seeknet_core.evaluation.harness import EvalConfig
+from seeknet_core.evaluation.stats import Estimate
+from seeknet_core.evaluation.tables import format_estimate
+from seeknet_core.screening.experiment import (
+    ScreeningExperimentConfig,
+    run_experiment,
+    summary_rows,
+    write_outputs,
+)
+
+QUICK = {"episodes_per_family": 1, "families": [5], "duration": 3.0, "report_times": [1.0, 3.0]}
+SCREENING_DT = 0.1  # seconds: the environment's native step (no sub-second horizons here)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", default="", help="YAML of ScreeningExperimentConfig fields")
+    parser.add_argument("--out", default="results", help="results folder (default: results)")
+    parser.add_argument("--seed", type=int, default=None, help="first episode seed")
+    parser.add_argument("--episodes", type=int, default=None, help="episodes per family")
+    parser.add_argument("--quick", action="store_true", help="one short episode per cell")
+    parser.add_argument(
+        "--detector", choices=("network", "ground-truth"), default="network",
+        help="who finds the people to screen: the perception network or the ground-truth "
+        "view with the policy's confidence surrogate (faster)",
+    )  # fmt: skip
+    parser.add_argument("--perception", default="", help="segmenter checkpoint ('' = default)")
+    parser.add_argument("--policy", default="", help="SeekNet policy checkpoint ('' = default)")
+
+
+def command_line(args: argparse.Namespace) -> str:
+    """The ``seeknet screening`` command that reproduces this run."""
+    parts = ["seeknet", "screening"]
+    for flag, value in (("--config", args.config), ("--perception", args.perception),
+                        ("--policy", args.policy)):  # fmt: skip
+        if value:
+            parts += [flag, value]
+    parts += ["--out", args.out, "--detector", args.detector]
+    if args.seed is not None:
+        parts += ["--seed", str(args.seed)]
+    if args.episodes is not None:
+        parts += ["--episodes", str(args.episodes)]
+    if args.quick:
+        parts.append("--quick")
+    return shlex.join(parts)
+
+
+def markdown(rows: list[dict], report_times: tuple[float, ...]) -> str:
+    """The summary as a markdown table (percent, mean ± 95% CI half width)."""
+    header = ["Method", "Robots", "n", *(f"screened at {t:g} s" for t in report_times),
+              "Acc_C19 at the end"]  # fmt: skip
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for row in rows:
+        cells = [row["method"], str(row["robots"]), str(row["episodes"])]
+        for key in [f"screened_{t:g}s" for t in report_times] + ["acc_c19"]:
+            estimate = Estimate(row[key], row[f"{key}_lo"], row[f"{key}_hi"], row["episodes"])
+            cells.append(format_estimate(estimate.mean, estimate.lo, estimate.hi))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from seeknet_core.evaluation.methods import Pipeline
+
+    data = load_yaml(args.config) if args.config else {}
+    if args.quick:
+        data = {**data, **QUICK}
+    if args.seed is not None:
+        data["seed"] = args.seed
+    if args.episodes is not None:
+        data["episodes_per_family"] = args.episodes
+    config = from_dict(ScreeningExperimentConfig, data)
+    out = Path(args.out)
+    started = time.time()
+    eval_config = EvalConfig(
+        families=config.families, screening=config.screening, perception_passive=args.perception,
+        perception_shortestpath=args.perception, perception_seeknet=args.perception,
+        policy_checkpoint=args.policy,
+    )  # fmt: skip
+    pipeline = Pipeline(eval_config, seed=config.seed)
+
+    def make_runner(method: str, robots: int):
+        runner, _ = pipeline.runner(
+            "SeekNet", method, screening=True, n_robots=robots, dt=SCREENING_DT,
+            detector=args.detector,
+        )  # fmt: skip
+        return runner
+
+    total = len(config.methods) * len(config.robots) * len(config.families)
+    total *= config.episodes_per_family
+    with tqdm(total=total, desc="seeknet screening", unit="episode") as progress:
+        episodes = run_experiment(config, make_runner, progress.update)
+    write_outputs(out, episodes, config)
+    rows = summary_rows(episodes, config.report_times)
+    table = markdown(rows, config.report_times)
+    (out / "screening.md").write_text(table + "\n")
+    wall = time.time() - started
+    (out / "screening_run.json").write_text(json.dumps({
+        "command": command_line(args), "wall_time_s": round(wall, 1),
+        "detector": args.detector, "dt": SCREENING_DT, "config": to_dict(config),
+    }, indent=2) + "\n")  # fmt: skip
+    (out / "screening_config.yaml").write_text(yaml.safe_dump(to_dict(config), sort_keys=False))
+    print(table)
+    print(f"wrote {out}/screening.* in {wall:.0f} s")
+    return 0
