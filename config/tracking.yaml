@@ -8,6 +8,7 @@ seeknet_tracking:
   ros__parameters:
     queue_size: 5  # frames (stamps) waiting for their other inputs
     use_image: true  # wait for camera/image_raw and use it for the appearance cue
+    odom_tolerance: 0.2  # seconds between a frame and the odom pose used for it
     marker_lifetime: 0.5  # seconds
     tracker:
       motion_cost: iou  # iou (1 - IoU) or d_change (the paper's relative-change distance)

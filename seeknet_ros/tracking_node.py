@@ -8,7 +8,8 @@ Subscribes (relative names, so namespaces work):
   ``tracker.mask_source`` is ``amodal``),
 - ``camera/image_raw`` (sensor_msgs/Image rgb8/bgr8, for the appearance cue; only when
   ``use_image`` is true),
-- ``odom`` (nav_msgs/Odometry, optional: the latest pose corrects for the robot's motion).
+- ``odom`` (nav_msgs/Odometry, optional: the pose stamped nearest to each frame, within
+  ``odom_tolerance``, corrects the predictions for the robot's motion).
 
 The per-frame inputs are matched by their header stamp (the source camera image's stamp, exact
 match) in a buffer of ``queue_size`` stamps. A frame is tracked once all its required parts are
@@ -22,14 +23,14 @@ Publishes, each with the source image's stamp and frame:
 - ``seeknet/track_markers`` (visualization_msgs/MarkerArray: each track's amodal box drawn in
   the camera frame at the depth its height implies, and its id, for RViz/Foxglove).
 
-Parameters: ``queue_size``, ``use_image``, ``marker_lifetime`` and every field of
-``seeknet_core.tracking.TrackerConfig`` under ``tracker.`` (see config/tracking.yaml).
+Parameters: ``queue_size``, ``use_image``, ``odom_tolerance``, ``marker_lifetime`` and every
+field of ``seeknet_core.tracking.TrackerConfig`` under ``tracker.`` (see config/tracking.yaml).
 """
 
 from __future__ import annotations
 
 import sys
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,12 +75,17 @@ class TrackingNodeConfig:
 
     queue_size: int = help_field(5, "frames (stamps) waiting for their other inputs, at most")
     use_image: bool = help_field(True, "wait for camera/image_raw and use it for appearance")
+    odom_tolerance: float = help_field(
+        0.2, "seconds between a frame and the nearest odom message for it to be used"
+    )
     marker_lifetime: float = help_field(0.5, "seconds a published marker stays without update")
     tracker: TrackerConfig = help_field(TrackerConfig(), "the tracker")  # noqa: RUF009 (frozen)
 
     def __post_init__(self) -> None:
         if self.queue_size < 1:
             raise ValueError(f"queue_size must be >= 1, got {self.queue_size}")
+        if self.odom_tolerance < 0.0:
+            raise ValueError(f"odom_tolerance must be >= 0, got {self.odom_tolerance}")
         if self.marker_lifetime < 0.0:
             raise ValueError(f"marker_lifetime must be >= 0, got {self.marker_lifetime}")
 
@@ -155,7 +161,7 @@ class TrackingNode(Node):
         self.frames_tracked = 0
         self._pending: dict[tuple[int, int], dict[str, object]] = {}
         self._last_stamp: tuple[int, int] | None = None
-        self._odometry: tuple[float, float, float] | None = None
+        self._odometry: deque[tuple[float, tuple[float, float, float]]] = deque(maxlen=100)
         self._required = {"detections", "instances"}
         if self.config.tracker.mask_source == "amodal":
             self._required.add("amodal_masks")
@@ -190,7 +196,16 @@ class TrackingNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         x, y, yaw = pose_to_array(msg.pose.pose)
-        self._odometry = (float(x), float(y), float(yaw))
+        self._odometry.append(
+            (stamp_to_seconds(msg.header.stamp), (float(x), float(y), float(yaw)))
+        )
+
+    def _odometry_at(self, seconds: float) -> tuple[float, float, float] | None:
+        """The odometry pose stamped nearest to ``seconds``, if within ``odom_tolerance``."""
+        if not self._odometry:
+            return None
+        stamp, pose = min(self._odometry, key=lambda item: abs(item[0] - seconds))
+        return pose if abs(stamp - seconds) <= self.config.odom_tolerance else None
 
     def _on_part(self, part: str, msg) -> None:
         stamp = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
@@ -229,7 +244,8 @@ class TrackingNode(Node):
             if "amodal_masks" in entry:
                 masks = image_to_masks(entry["amodal_masks"], labels.shape[0])
             image = image_to_array(entry["image"]) if "image" in entry else None
-            output = self.tracker.update(detections, labels, masks, image, self._odometry)
+            odometry = self._odometry_at(stamp_to_seconds(header.stamp))
+            output = self.tracker.update(detections, labels, masks, image, odometry)
         except (ValueError, UserError) as exc:
             self.dropped["malformed"] += 1
             self.get_logger().error(f"dropped a malformed frame: {exc}")

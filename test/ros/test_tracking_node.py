@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 import rclpy
+from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import Image, PointCloud2
@@ -15,6 +17,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from seeknet_core.config import ConfigError
 from seeknet_core.records import TRACK_CONFIRMED, TRACK_DTYPE
+from seeknet_core.tracking import TrackerConfig
 from seeknet_core.tracking.synthetic import render_people
 from seeknet_ros import conversions
 from seeknet_ros.tracking_node import TrackingNode, TrackingNodeConfig
@@ -38,10 +41,9 @@ class Probe:
             MarkerArray, "seeknet/track_markers", self.markers.append, reliable
         )
 
-    def connected(self, masks: bool = False) -> bool:
-        publishers = [self.detections, self.instances, self.image] + (
-            [self.masks] if masks else []
-        )
+    def connected(self, masks: bool = False, image: bool = True) -> bool:
+        publishers = [self.detections, self.instances]
+        publishers += ([self.masks] if masks else []) + ([self.image] if image else [])
         return all(p.get_subscription_count() > 0 for p in publishers)
 
     def send(self, frame, seconds: float, parts=("detections", "instances", "masks", "image")):
@@ -130,6 +132,34 @@ def test_matches_by_exact_stamp_and_drops_stale_and_malformed(ros_context, execu
     assert spin(executor, lambda: len(probe.tracks) == 2)
     assert len(conversions.table_to_records(probe.tracks[-1], TRACK_DTYPE)) == 2
     assert node.frames_tracked == 2
+
+
+def test_odometry_nearest_in_stamp_keeps_the_id_through_a_turn(ros_context, executor, spin):
+    node = make_node(ros_context, use_image=False)
+    probe = Probe(ros_context)
+    odom = probe.node.create_publisher(Odometry, "odom", QoSProfile(depth=50))
+    executor.add_node(node)
+    executor.add_node(probe.node)
+    assert spin(executor, lambda: probe.connected(image=False) and odom.get_subscription_count())
+    focal, yaw = TrackerConfig().focal_px, 0.0
+    for f in range(12):
+        yaw += 0.16 if f >= 6 else 0.0  # 1.6 rad/s to the left: the person slides right
+        seconds = 20.0 + 0.1 * f
+        # An odom message 30 ms before the frame, and a wrong one 150 ms after it.
+        for dt, heading in ((-0.03, yaw), (0.15, yaw + (0.5 if f % 2 else -0.5))):
+            header = conversions.make_header(seconds + dt, "robot_0/odom")
+            odom.publish(
+                conversions.pose_velocity_to_odometry(
+                    [0.0, 0.0, heading], [0.0, 0.0], header, "robot_0/base_link"
+                )
+            )
+        assert spin(executor, lambda f=f: len(node._odometry) == 2 * (f + 1))
+        cx = 160.0 - focal * math.tan(0.5 - yaw)
+        frame = render_people([[cx - 21, 60, cx + 21, 180]], np.array([[200, 30, 30]]), np.ones(1))
+        probe.send(frame, seconds, parts=("detections", "instances"))
+        assert spin(executor, lambda f=f: len(probe.tracks) == f + 1)
+    ids = [set(conversions.table_to_records(m, TRACK_DTYPE)["track_id"]) for m in probe.tracks]
+    assert all(s == {1} for s in ids)
 
 
 def test_bad_parameter_is_a_config_error(ros_context):
