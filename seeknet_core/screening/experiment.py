@@ -45,6 +45,9 @@ class ScreeningExperimentConfig:
     screening: ScreeningConfig = help_field(ScreeningConfig(), "screeners, fusion and lambda")  # noqa: RUF009 (frozen: safe to share)
 
     def __post_init__(self) -> None:
+        unknown = [m for m in self.methods if m not in METHODS]
+        if unknown:
+            raise ValueError(f"methods: unknown {unknown}; choose from {list(METHODS)}")
         if not self.methods or not self.robots or self.episodes_per_family < 1:
             raise ValueError("need at least one method, one robot count and one episode")
         if any(r < 1 for r in self.robots):

@@ -1,0 +1,45 @@
+"""``seeknet screening`` end to end on a short run (ground-truth detections, no checkpoints)."""
+
+import csv
+import json
+
+import yaml
+
+from seeknet_ros.cli import main
+
+
+def test_short_screening_run_writes_summary_curves_and_figure(tmp_path):
+    config = tmp_path / "screening.yaml"
+    config.write_text(yaml.safe_dump({
+        "methods": ["Passive", "ShortestPath"], "robots": [1, 2], "families": [5],
+        "episodes_per_family": 2, "duration": 2.0, "report_times": [1.0, 2.0],
+    }))  # fmt: skip
+    out = tmp_path / "results"
+    assert main(["screening", "--config", str(config), "--out", str(out),
+                 "--detector", "ground-truth"]) == 0  # fmt: skip
+    rows = list(csv.DictReader((out / "screening.csv").open()))
+    assert [(r["method"], r["robots"]) for r in rows] == [
+        ("Passive", "1"),
+        ("Passive", "2"),
+        ("ShortestPath", "1"),
+        ("ShortestPath", "2"),
+    ]
+    for row in rows:
+        assert row["episodes"] == "2"
+        assert 0.0 <= float(row["screened_2s"]) <= 100.0
+    curves = list(csv.DictReader((out / "screening_curves.csv").open()))
+    assert len(curves) == 4 * 21  # 0..2 s at 0.1 s, per cell
+    assert (out / "screening_over_time.png").stat().st_size > 1000
+    run = json.loads((out / "screening_run.json").read_text())
+    assert run["detector"] == "ground-truth" and "--detector ground-truth" in run["command"]
+    assert "| Passive | 2 | 2 |" in (out / "screening.md").read_text()
+
+
+def test_unknown_method_is_a_clear_error(tmp_path, capsys):
+    config = tmp_path / "screening.yaml"
+    config.write_text(yaml.safe_dump({"methods": ["Teleport"], "duration": 1.0,
+                                      "report_times": [1.0]}))  # fmt: skip
+    code = main(["screening", "--config", str(config), "--out", str(tmp_path),
+                 "--detector", "ground-truth"])  # fmt: skip
+    assert code == 2
+    assert "Teleport" in capsys.readouterr().err
