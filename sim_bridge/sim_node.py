@@ -51,7 +51,7 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
@@ -546,16 +546,24 @@ def main(args: list[str] | None = None) -> int:
     except RuntimeError as exc:  # rcl's RCLError: malformed --ros-args or parameter file
         print(f"seeknet_sim: cannot start: {exc}", file=sys.stderr)
         return 2
+    # Made before the node, so that a signal during start-up never meets a half-built executor.
+    executor = SingleThreadedExecutor()
     node = None
     try:
         node = SimNode()
-        rclpy.spin(node)
+        executor.add_node(node)
+        executor.spin()
     except (UserError, ParameterException) as exc:
         rclpy.logging.get_logger("seeknet_sim").fatal(f"cannot start: {exc}")
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        if rclpy.ok():
+            raise
+        # SIGINT/SIGTERM shut the context down while a step was publishing: a clean stop.
     finally:
+        executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

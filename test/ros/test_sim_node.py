@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -444,3 +445,29 @@ def test_commands_for_unknown_robots_are_reported(start, executor, spin):
     # The graph is checked every 2 s of wall time.
     assert spin(executor, lambda: "/robot_5/cmd_vel" in sim.ignored_command_topics, timeout=6.0)
     assert len(sim.world.robots) == 1
+
+
+FAST_TWO_ROBOTS = ("-p", "real_time_factor:=0.0", "-p", "robots:=2")
+
+
+@pytest.mark.parametrize("signal_number", [signal.SIGINT, signal.SIGTERM])
+def test_executable_stops_cleanly_on_a_signal(signal_number):
+    # As fast as possible, so the signal most likely lands while a step is publishing.
+    process = subprocess.Popen(
+        [sys.executable, "-m", "sim_bridge.sim_node", "--ros-args", *FAST_TWO_ROBOTS],
+        cwd=REPO,
+        env={**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"},
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        started = process.stderr.readline()  # the start-up log line
+        assert "robot(s)" in started, started
+        process.send_signal(signal_number)
+        _, rest = process.communicate(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert process.returncode == 0, rest
+    assert "Traceback" not in rest
