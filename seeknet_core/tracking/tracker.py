@@ -706,10 +706,11 @@ def relabel(labels: np.ndarray, indices: np.ndarray, pairs: list[tuple[int, int]
         indices: ``(D,)`` the ``index`` field of each detection row.
         pairs: ``(track_id, detection_row)`` of the tracks to draw; other pixels become 0.
     """
-    lookup = np.zeros(np.iinfo(np.uint16).max + 1, dtype=np.uint16)
+    # One entry per detection label and a last 0 that every larger (unknown) label clips to.
+    lookup = np.zeros(int(np.max(indices, initial=0)) + 3, dtype=np.uint16)
     for track_id, row in pairs:
         lookup[int(indices[row]) + 1] = track_id
-    return np.take(lookup, labels)
+    return np.take(lookup, labels, mode="clip")
 
 
 @dataclass

@@ -11,7 +11,7 @@ from seeknet_core.records import DETECTION_DTYPE, TRACK_CONFIRMED, TRACK_LOST, T
 from seeknet_core.tracking import SortTracker, Tracker, TrackerConfig
 from seeknet_core.tracking.association import iou_matrix
 from seeknet_core.tracking.synthetic import render_people
-from seeknet_core.tracking.tracker import ego_motion_transform, odometry_delta
+from seeknet_core.tracking.tracker import ego_motion_transform, odometry_delta, relabel
 
 RED, BLUE, GREEN = (200, 30, 30), (30, 40, 200), (40, 170, 60)
 
@@ -276,3 +276,10 @@ def test_config_from_mapping_names_the_bad_field():
         from_dict(TrackerConfig, {"motion_cost": "euclid"})
     with pytest.raises(ConfigError, match="low_score"):
         from_dict(TrackerConfig, {"low_score": 0.9, "high_score": 0.5})
+
+
+def test_relabel_maps_detections_to_tracks_and_unknown_labels_to_zero():
+    labels = np.array([[0, 1, 2, 3, 9, 65535]], np.uint16)
+    out = relabel(labels, np.array([0, 1, 2]), [(7, 0), (8, 2)])
+    np.testing.assert_array_equal(out, [[0, 7, 0, 8, 0, 0]])
+    assert out.dtype == np.uint16
