@@ -34,7 +34,7 @@ from seeknet_core.config import from_dict, load_yaml, to_dict
 from seeknet_core.evaluation.harness import EpisodeResult, EvalConfig, run_episode
 from seeknet_core.evaluation.plots import plot_curves, plot_scenario_gallery, plot_trajectories
 from seeknet_core.evaluation.report import write_report
-from seeknet_core.evaluation.stats import mean_ci_curve
+from seeknet_core.evaluation.stats import PERCENT, mean_ci_curve
 from seeknet_core.evaluation.tables import (
     aggregate,
     markdown_table,
@@ -131,7 +131,9 @@ def curve_rows(results: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
     rows = []
     for label, members in groups.items():
         values = 100.0 * np.stack([m.accuracy for m in members])
-        for t, estimate in zip(members[0].times, mean_ci_curve(values), strict=True):
+        for t, estimate in zip(
+            members[0].times, mean_ci_curve(values, bounds=PERCENT), strict=True
+        ):
             rows.append({"label": label, "time": float(t), "mean": estimate.mean,
                          "lo": estimate.lo, "hi": estimate.hi})  # fmt: skip
     return rows

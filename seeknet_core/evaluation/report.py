@@ -25,7 +25,8 @@ from seeknet_core.evaluation.tables import (
 
 METRIC_DEFINITIONS = """\
 All metrics are computed per episode and then averaged over episodes; the ± is the half width
-of the 95% Student-t confidence interval over episodes (`seeknet_core/evaluation/stats.py`).
+of the 95% Student-t confidence interval over episodes (`seeknet_core/evaluation/stats.py`);
+where that interval crosses 0 or 100 % it is clipped and printed as [low, high] instead.
 The paper names its metrics but does not define them beyond a sentence ("classification
 accuracy (Acc_cls), and segmentation accuracy as mean Intersection-over-Union (IoU) on the first
 frame of detection ... tracking accuracy (Acc_tr) ... change in classification accuracy

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from seeknet_core.evaluation.stats import Estimate, mean_ci
+from seeknet_core.evaluation.stats import PERCENT, Estimate, mean_ci
 
 
 def horizon_column(seconds: float) -> str:
@@ -78,7 +78,7 @@ def aggregate(
         }
         for column in columns:
             values = np.array([float(m.get(column, math.nan)) for m in members]) * 100.0
-            estimate = mean_ci(values, confidence)
+            estimate = mean_ci(values, confidence, PERCENT)
             row[column], row[f"{column}_lo"], row[f"{column}_hi"] = (
                 estimate.mean,
                 estimate.lo,
@@ -125,11 +125,14 @@ def read_csv(path: Path) -> list[dict[str, Any]]:
 
 
 def format_estimate(mean: float, lo: float, hi: float) -> str:
-    """'87.5 ± 1.2' (mean ± CI half width), '87.5' without CI, '-' when undefined."""
+    """'87.5 ± 1.2' (mean ± CI half width), '75.0 [12.9, 100.0]' when the interval was clipped
+    to the metric's range (asymmetric), '87.5' without CI, '-' when undefined."""
     if math.isnan(mean):
         return "-"
     if math.isnan(lo) or math.isnan(hi):
         return f"{mean:.1f}"
+    if abs((mean - lo) - (hi - mean)) > 0.05:
+        return f"{mean:.1f} [{lo:.1f}, {hi:.1f}]"
     return f"{mean:.1f} ± {Estimate(mean, lo, hi, 0).half_width:.1f}"
 
 

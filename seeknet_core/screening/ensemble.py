@@ -282,6 +282,7 @@ class ScreeningState:
         self.sum_quality = np.zeros(shape)
         self.sum_weighted_scores = np.zeros(shape)
         self.frames_observed = np.zeros(shape, np.int64)
+        self._screened = np.zeros(len(self.person_ids), bool)
         self._marker_column = np.array([MARKERS.index(m) for m in config.screener_markers])
 
     def observe_frame(
@@ -290,7 +291,12 @@ class ScreeningState:
         rng: np.random.Generator,
         detected: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Score one frame with every screener and add the evidence.
+        """Score one frame with every screener and add the evidence; then mark as screened
+        whoever's confidence now exceeds lambda.
+
+        A screened person's evidence is frozen from then on (no more frames are added): each
+        person is screened once, their outcome is the one reached at that moment, and the
+        screened fraction never falls.
 
         Args:
             views: what the frame shows (people not in this state are ignored).
@@ -305,7 +311,8 @@ class ScreeningState:
         if detected is not None:
             quality = quality * np.asarray(detected, bool)[:, None]
         rows = np.array([self._row.get(int(pid), -1) for pid in views.person_ids], np.int64)
-        quality = np.where((rows >= 0)[:, None], quality, 0.0)
+        open_rows = (rows >= 0) & ~self._screened[np.maximum(rows, 0)]
+        quality = np.where(open_rows[:, None], quality, 0.0)
         truth = self.truth[np.maximum(rows, 0)][:, self._marker_column]
         for k, screener in enumerate(self.config.screeners):
             scores = observe(screener, truth[:, k], quality[:, k], rng)
@@ -313,6 +320,7 @@ class ScreeningState:
             self.sum_quality[rows[seen], k] += quality[seen, k]
             self.sum_weighted_scores[rows[seen], k] += quality[seen, k] * scores[seen]
             self.frames_observed[rows[seen], k] += 1
+        self._screened |= self.confidence() > self.config.threshold
         return quality
 
     def mean_scores(self) -> np.ndarray:
@@ -328,8 +336,8 @@ class ScreeningState:
         return screening_confidence(self.probability())
 
     def screened(self) -> np.ndarray:
-        """(N,) bool: confidence above lambda."""
-        return self.confidence() > self.config.threshold
+        """(N,) bool: people whose confidence has exceeded lambda (their evidence is frozen)."""
+        return self._screened.copy()
 
     def correct(self) -> np.ndarray:
         """(N,) bool: the screening outcome is right (unobserved symptoms count as wrong)."""

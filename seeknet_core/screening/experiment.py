@@ -23,7 +23,7 @@ import numpy as np
 
 from seeknet_core.config import help_field
 from seeknet_core.evaluation.plots import plot_curves
-from seeknet_core.evaluation.stats import mean_ci, mean_ci_curve
+from seeknet_core.evaluation.stats import PERCENT, mean_ci, mean_ci_curve
 from seeknet_core.screening.ensemble import ScreeningConfig
 
 METHODS = ("Passive", "ShortestPath", "Greedy", "SeekNet")
@@ -135,10 +135,10 @@ def summary_rows(
         row: dict[str, Any] = {"method": method, "robots": robots, "episodes": len(members)}
         for t in report_times:
             values = [100.0 * m.screened[int(np.argmin(np.abs(m.times - t)))] for m in members]
-            estimate = mean_ci(np.array(values))
+            estimate = mean_ci(np.array(values), bounds=PERCENT)
             key = f"screened_{t:g}s"
             row[key], row[f"{key}_lo"], row[f"{key}_hi"] = estimate.mean, estimate.lo, estimate.hi
-        estimate = mean_ci(np.array([100.0 * m.acc_c19[-1] for m in members]))
+        estimate = mean_ci(np.array([100.0 * m.acc_c19[-1] for m in members]), bounds=PERCENT)
         row["acc_c19"], row["acc_c19_lo"], row["acc_c19_hi"] = (
             estimate.mean, estimate.lo, estimate.hi,
         )  # fmt: skip
@@ -155,7 +155,9 @@ def curve_rows(episodes: Sequence[ScreeningEpisode]) -> list[dict[str, Any]]:
     for (method, robots), members in groups.items():
         length = min(len(m.times) for m in members)
         values = np.stack([100.0 * m.screened[:length] for m in members])
-        for t, estimate in zip(members[0].times[:length], mean_ci_curve(values), strict=True):
+        for t, estimate in zip(
+            members[0].times[:length], mean_ci_curve(values, bounds=PERCENT), strict=True
+        ):
             rows.append({"label": _label(method, robots), "time": float(t),
                          "mean": estimate.mean, "lo": estimate.lo, "hi": estimate.hi})  # fmt: skip
     return rows

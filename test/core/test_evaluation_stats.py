@@ -43,3 +43,12 @@ def test_curve_is_column_wise():
         mean_ci_curve(np.zeros(3))
     with pytest.raises(ValueError, match="confidence"):
         mean_ci(np.zeros(3), confidence=95)
+
+
+def test_bounded_metrics_clip_the_interval():
+    # 0, 0, 100: mean 33.3, half width 4.302653 * 57.735 / sqrt(3) = 143.4 -> [0, 100].
+    estimate = mean_ci(np.array([0.0, 0.0, 100.0]), bounds=(0.0, 100.0))
+    assert estimate.mean == pytest.approx(100 / 3)
+    assert estimate.lo == 0.0 and estimate.hi == 100.0
+    unclipped = mean_ci(np.array([0.0, 0.0, 100.0]))
+    assert unclipped.lo == pytest.approx(100 / 3 - 4.302653 * 57.735027 / math.sqrt(3), abs=1e-3)

@@ -45,9 +45,11 @@ def test_aggregate_in_percent_with_t_intervals():
         ("Passive", "Passive", 3),
         ("SeekNet", "SeekNet", 1),
     ]
-    # acc_cls 50, 100, 75: mean 75, s = 25, t_{0.975,2} = 4.302653 -> half width 62.1037.
+    # acc_cls 50, 100, 75: mean 75, s = 25, t_{0.975,2} = 4.302653 -> half width 62.1037,
+    # the upper bound clipped to 100 %.
     assert rows[0]["acc_cls"] == pytest.approx(75.0)
-    assert rows[0]["acc_cls_hi"] - 75.0 == pytest.approx(4.302653 * 25 / math.sqrt(3), abs=1e-4)
+    assert 75.0 - rows[0]["acc_cls_lo"] == pytest.approx(4.302653 * 25 / math.sqrt(3), abs=1e-4)
+    assert rows[0]["acc_cls_hi"] == 100.0
     # The NaN episode is left out of mIoU: mean of 70 and 50.
     assert rows[0]["miou"] == pytest.approx(60.0)
     assert math.isnan(rows[1]["acc_cls_lo"])
@@ -61,9 +63,10 @@ def test_csv_round_trip_and_markdown(tmp_path):
     assert back[0]["acc_cls"] == pytest.approx(75.0, abs=1e-3)
     assert math.isnan(back[1]["acc_cls_lo"])
     text = markdown_table(back, ["acc_cls", "miou"])
-    assert "| Passive | Passive | 3 | 75.0 ± 62.1 | 60.0 ± " in text
+    assert "| Passive | Passive | 3 | 75.0 [12.9, 100.0] | 60.0 [0.0, 100.0] |" in text
     assert "| SeekNet | SeekNet | 1 | 90.0 | 60.0 |" in text
     assert format_estimate(math.nan, 0.0, 1.0) == "-"
+    assert format_estimate(50.0, 48.0, 52.0) == "50.0 ± 2.0"
 
 
 def test_report_is_built_from_files(tmp_path):
@@ -85,7 +88,7 @@ def test_report_is_built_from_files(tmp_path):
     (tmp_path / "run.json").write_text(json.dumps(run))
     text = build_report(tmp_path, tmp_path / "docs" / "results.md")
     assert "seeknet eval --seed 3" in text
-    assert "| Passive | Passive | 2 | 70.0 ± " in text
+    assert "| Passive | Passive | 2 | 70.0 [0.0, 100.0] |" in text
     assert "87.5" in text  # the paper's Passive/Passive Acc_cls beside ours
     assert "acc_cls: ours 70.0-70.0 across rows, the paper's 87.4-87.7." in text
     (tmp_path / "run.json").unlink()

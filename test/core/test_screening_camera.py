@@ -74,7 +74,9 @@ def test_state_reads_markers_from_people():
     rng = np.random.default_rng(0)
     for _ in range(10):
         state.observe_frame(frame_views(config, world.camera(0), world.people), rng)
-    assert state.frames_observed[0].min() == 10 and state.frames_observed[1].max() == 0
+    # Person 0 is screened within the 10 frames, then frozen; person 1 is never seen.
+    assert state.screened().tolist() == [True, False]
+    assert 1 <= state.frames_observed[0].max() < 10 and state.frames_observed[1].max() == 0
     probability = state.probability()
     assert probability[0, 0] > 0.8 and probability[0, 2] > 0.8 and probability[0, 1] < 0.2
     np.testing.assert_array_equal(state.correct(), [True, False])

@@ -148,6 +148,29 @@ def test_screened_uses_lambda_on_the_weakest_marker():
     np.testing.assert_array_equal(state.screened(), [True, False])
 
 
+def test_a_screened_person_is_frozen_and_stays_screened():
+    config = noiseless()
+    truth = np.array([[1, 0, 0]], bool)
+    base = noiseless().screeners[0].__dict__
+    config = ScreeningConfig(
+        screeners=(
+            *config.screeners,
+            ScreenerConfig(**{**base, "name": "m", "marker": "mask_worn"}),
+        ),
+        threshold=0.8,
+    )
+    state = ScreeningState(config, np.array([0]), truth)
+    rng = np.random.default_rng(0)
+    state.observe_frame(views([0], [100], [1], [0], k=3), rng)  # q = 1: screened (0.881)
+    assert state.screened().tolist() == [True]
+    frozen = state.mean_scores().copy()
+    # A later poor view would pull the mean down; it is not added any more.
+    used = state.observe_frame(views([0], [10], [5.5], [1.4], k=3), rng)
+    assert used.max() == 0.0
+    np.testing.assert_array_equal(state.mean_scores(), frozen)
+    assert state.screened().tolist() == [True] and state.frames_observed.max() == 1
+
+
 def test_undetected_people_are_not_screened_and_strangers_are_ignored():
     config = noiseless()
     state = ScreeningState(config, np.array([1, 2]), np.zeros((2, 3), bool))
