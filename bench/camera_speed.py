@@ -5,7 +5,7 @@ distractor coat stand), 8 people (standing, in a conversation pair, walking mid-
 robots; the camera of robot 0 at 320x240, turning a little every frame.
 
     .venv/bin/python bench/camera_speed.py [--frames N] [--width W --height H]
-        [--picture docs/images/camera_masks.png]
+        [--pitch RAD] [--noise-std SIGMA] [--picture docs/images/camera_masks.png]
 
 ``--picture`` also writes the first frame beside its instance labels and amodal masks.
 """
@@ -109,11 +109,15 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=400, help="frames to time")
     parser.add_argument("--width", type=int, default=320)
     parser.add_argument("--height", type=int, default=240)
+    parser.add_argument("--pitch", type=float, default=0.0, help="camera pitch, radians")
+    parser.add_argument("--noise-std", type=float, default=0.0, help="pixel noise, 0-255")
     parser.add_argument("--picture", help="write the first frame and its masks to this PNG")
     args = parser.parse_args()
     cv2.setNumThreads(1)  # one core, as the target is stated
     world = benchmark_scene()
-    config = CameraConfig(width=args.width, height=args.height)
+    config = CameraConfig(
+        width=args.width, height=args.height, pitch=args.pitch, noise_std=args.noise_std
+    )
     rng = np.random.default_rng(0)
     first = render(world, 0, config, rng)  # also warms the per-configuration tables
     if args.picture:
@@ -136,6 +140,8 @@ def main() -> None:
                 "renders_per_cpu_s": round(args.frames / cpu, 1),
                 "width": args.width,
                 "height": args.height,
+                "pitch": args.pitch,
+                "noise_std": args.noise_std,
                 "frames": args.frames,
                 "mean_visible_people": round(visible / args.frames, 2),
             }

@@ -28,6 +28,7 @@ image centre ((W - 1) / 2, (H - 1) / 2).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -125,6 +126,16 @@ class CameraFrame:
 
 
 @dataclass(frozen=True)
+class _Remap:
+    """Resampling of the level render into a pitched camera's image."""
+
+    fixed: tuple[np.ndarray, np.ndarray]  # cv2 fixed-point maps, for the colour image
+    map_x: np.ndarray  # (H, W) float32 level column of each output pixel
+    map_y: np.ndarray  # (H, W) float32 level row of each output pixel
+    level_to_image: np.ndarray  # (3, 3) homography level pixel -> output pixel
+
+
+@dataclass(frozen=True)
 class _Tables:
     """Per-configuration constants: level virtual camera, floor palette, remap tables."""
 
@@ -141,7 +152,7 @@ class _Tables:
     backdrop: np.ndarray  # (floor_first_row,) uint32 packed backdrop colour of each row
     floor_dark: np.ndarray  # (Hl - floor_first_row,) uint32 packed darker floor tone per row
     floor_step: np.ndarray  # (Hl - floor_first_row,) uint32 lighter tone minus darker tone
-    remap: tuple[np.ndarray, np.ndarray] | None  # fixed-point maps level -> output, or None
+    remap: _Remap | None  # pitched cameras only
 
 
 # Packed colours are uint32 little-endian RGBA. The alpha byte is not shown; it orders layers:
@@ -186,7 +197,15 @@ def _tables(config: CameraConfig) -> _Tables:
         level_h = math.ceil(level_cy + v_max) + 2
         map_x = (level_cx + focal * u_level).astype(np.float32)
         map_y = (level_cy + focal * v_level).astype(np.float32)
-        remap = cv2.convertMaps(map_x, map_y, cv2.CV_16SC2)
+        # Inverse rotation, for the output box of a level region: K R^-1 K_level^-1.
+        k_level = np.array([[focal, 0.0, level_cx], [0.0, focal, level_cy], [0.0, 0.0, 1.0]])
+        rotation = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+        remap = _Remap(
+            fixed=cv2.convertMaps(map_x, map_y, cv2.CV_16SC2),
+            map_x=map_x,
+            map_y=map_y,
+            level_to_image=K @ rotation @ np.linalg.inv(k_level),
+        )
     rows = np.arange(level_h, dtype=float)
     column_x = (np.arange(level_w, dtype=float) - level_cx) / focal
     floor_first_row = math.floor(level_cy) + 1
@@ -259,7 +278,7 @@ class _Identity:
         )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # hashed by identity: cached per set of records
 class _Occluders:
     """Background primitives: segments (walls, box faces) then circles (round obstacles, robots).
 
@@ -277,6 +296,8 @@ class _Occluders:
     split: np.ndarray  # (S + C,) height where the upper colour band starts, metres
     shaded: np.ndarray  # (S + C, 2 * SHADE_LEVELS) packed colours above, then below ``split``
     lambert: np.ndarray  # (S + C,) |face normal . light| of flat faces (circles: per hit)
+    bound_center: np.ndarray  # (S + C, 2) centre of a circle around each primitive, metres
+    bound_radius: np.ndarray  # (S + C,) its radius (inf for robots: never culled), metres
 
     @property
     def n_segments(self) -> int:
@@ -327,17 +348,47 @@ def _static_occluders(n_walls: int, key: _Identity, lighting: float) -> _Occlude
     upper[distractor] = DISTRACTOR_TOP_COLOR
     normal = np.stack([-seg_dir[:, 1], seg_dir[:, 0]], axis=1) / seg_length[:, None]
     lambert = np.concatenate([_light_factor(normal), np.zeros(len(rounds))])
+    circle_center = np.array([o.center for o in rounds], dtype=float).reshape(-1, 2)
+    circle_radius = np.array([o.radius for o in rounds], dtype=float)
     occluders = _Occluders(
         seg_start=seg_start,
         seg_dir=seg_dir,
         seg_length=seg_length,
         seg_is_wall=seg_is_wall,
-        circle_center=np.array([o.center for o in rounds], dtype=float).reshape(-1, 2),
-        circle_radius=np.array([o.radius for o in rounds], dtype=float),
+        circle_center=circle_center,
+        circle_radius=circle_radius,
         height=height,
         split=split,
         shaded=_shaded(upper, lower, lighting),
         lambert=lambert,
+        bound_center=np.concatenate([seg_start + 0.5 * seg_dir, circle_center]),
+        bound_radius=np.concatenate([0.5 * seg_length, circle_radius]),
+    )
+    for array in vars(occluders).values():
+        array.flags.writeable = False
+    return occluders
+
+
+@functools.lru_cache(maxsize=16)
+def _scene_occluders(static: _Occluders, robots: _Identity, lighting: float) -> _Occluders:
+    """The static primitives followed by the given robots as cylinders (centres filled later)."""
+    n = len(robots.items)
+    robot_color = np.array([r.color for r in robots.items], dtype=float).reshape(-1, 3)
+    occluders = _Occluders(
+        seg_start=static.seg_start,
+        seg_dir=static.seg_dir,
+        seg_length=static.seg_length,
+        seg_is_wall=static.seg_is_wall,
+        circle_center=np.concatenate([static.circle_center, np.zeros((n, 2))]),
+        circle_radius=np.concatenate([static.circle_radius, [r.radius for r in robots.items]]),
+        height=np.concatenate([static.height, np.full(n, ROBOT_HEIGHT)]),
+        split=np.concatenate([static.split, np.full(n, ROBOT_HEIGHT - ROBOT_TOP)]),
+        shaded=np.concatenate(
+            [static.shaded, _shaded(np.tile(ROBOT_TOP_COLOR, (n, 1)), robot_color, lighting)]
+        ),
+        lambert=np.concatenate([static.lambert, np.zeros(n)]),
+        bound_center=np.concatenate([static.bound_center, np.zeros((n, 2))]),
+        bound_radius=np.concatenate([static.bound_radius, np.full(n, np.inf)]),
     )
     for array in vars(occluders).values():
         array.flags.writeable = False
@@ -347,41 +398,35 @@ def _static_occluders(n_walls: int, key: _Identity, lighting: float) -> _Occlude
 def _occluders(
     world: Any, robot_index: int, camera_xy: np.ndarray, config: CameraConfig
 ) -> _Occluders:
-    """Static primitives within range of the camera plus the other robots (cylinders)."""
-    reach = config.range_max
+    """Walls, obstacles and the other robots (cylinders) that may lie within range."""
     static = _static_occluders(
         len(world.walls), _Identity([*world.walls, *world.obstacles]), config.lighting
     )
     others = [r for k, r in enumerate(world.robots) if k != robot_index]
-    # Cull faces and circles entirely beyond reach.
-    rel = camera_xy - static.seg_start
-    t = np.clip((rel * static.seg_dir).sum(axis=1) / static.seg_length**2, 0.0, 1.0)
-    gap = rel - t[:, None] * static.seg_dir
-    seg_keep = np.hypot(gap[:, 0], gap[:, 1]) < reach
-    centre_gap = static.circle_center - camera_xy
-    circle_keep = np.hypot(centre_gap[:, 0], centre_gap[:, 1]) - static.circle_radius < reach
-    keep = np.concatenate([seg_keep, circle_keep])
-    robot_center = np.array([r.pose[:2] for r in others], dtype=float).reshape(-1, 2)
-    n_robots = len(others)
-    robot_color = np.array([r.color for r in others], dtype=float).reshape(-1, 3)
+    scene = _scene_occluders(static, _Identity(others), config.lighting)
+    circle_center = scene.circle_center.copy()
+    for k, robot in enumerate(others, start=len(static.circle_radius)):
+        circle_center[k] = robot.pose[:2]
+    # Cull primitives whose bounding circle lies entirely beyond range.
+    gap = scene.bound_center - camera_xy
+    keep = np.hypot(gap[:, 0], gap[:, 1]) - scene.bound_radius < config.range_max
+    if keep.all():
+        return dataclasses.replace(scene, circle_center=circle_center)
+    n_seg = scene.n_segments
+    seg_keep, circle_keep = keep[:n_seg], keep[n_seg:]
     return _Occluders(
-        seg_start=static.seg_start[seg_keep],
-        seg_dir=static.seg_dir[seg_keep],
-        seg_length=static.seg_length[seg_keep],
-        seg_is_wall=static.seg_is_wall[seg_keep],
-        circle_center=np.concatenate([static.circle_center[circle_keep], robot_center]),
-        circle_radius=np.concatenate(
-            [static.circle_radius[circle_keep], [r.radius for r in others]]
-        ),
-        height=np.concatenate([static.height[keep], np.full(n_robots, ROBOT_HEIGHT)]),
-        split=np.concatenate([static.split[keep], np.full(n_robots, ROBOT_HEIGHT - ROBOT_TOP)]),
-        shaded=np.concatenate(
-            [
-                static.shaded[keep],
-                _shaded(np.tile(ROBOT_TOP_COLOR, (n_robots, 1)), robot_color, config.lighting),
-            ]
-        ),
-        lambert=np.concatenate([static.lambert[keep], np.zeros(n_robots)]),
+        seg_start=scene.seg_start[seg_keep],
+        seg_dir=scene.seg_dir[seg_keep],
+        seg_length=scene.seg_length[seg_keep],
+        seg_is_wall=scene.seg_is_wall[seg_keep],
+        circle_center=circle_center[circle_keep],
+        circle_radius=scene.circle_radius[circle_keep],
+        height=scene.height[keep],
+        split=scene.split[keep],
+        shaded=scene.shaded[keep],
+        lambert=scene.lambert[keep],
+        bound_center=scene.bound_center[keep],
+        bound_radius=scene.bound_radius[keep],
     )
 
 
@@ -453,23 +498,33 @@ def _render_background(
         shown_any = np.flatnonzero(shown.any(axis=1))
         layers = int(shown_any[-1]) + 1 if len(shown_any) else 0
 
-    # Floor and backdrop, transposed (W, H): checker tiles in map coordinates. The offset keeps
-    # tile coordinates positive so that truncation is floor (valid within 4 km of the origin).
+    # Floor and backdrop, transposed (W, H): checker tiles in map coordinates. Rows above the
+    # foot of the farthest wall-like layer (taller than the camera) in every column show no
+    # floor: they are left 0 for the spans to fill.
     first = tables.floor_first_row
+    start = first
+    if layers:
+        tall = (occ.height[index[:layers]] > cam_h) & hit[:layers]
+        block = np.where(tall, depth[:layers], np.inf).min(axis=0).max()
+        if block < np.inf:
+            start = min(max(first, math.floor(cy + focal * cam_h / block)), height)
     image_t = np.empty((width, height), dtype=np.uint32)
     image_t[:, :first] = tables.backdrop
+    image_t[:, first:start] = 0
+    # The offset keeps tile coordinates positive so that truncation is floor (within 4 km).
     offset = 8192.0
     ray_x = (fx + tables.column_x * rx).astype(np.float32)
     ray_y = (fy + tables.column_x * ry).astype(np.float32)
-    tile = np.multiply.outer(ray_x, tables.floor_depth_over_tile)
+    depth_rows = tables.floor_depth_over_tile[start - first :]
+    tile = np.multiply.outer(ray_x, depth_rows)
     tile += np.float32(camera_xy[0] / FLOOR_TILE + offset)
     parity = tile.astype(np.uint32)
-    np.multiply.outer(ray_y, tables.floor_depth_over_tile, out=tile)
+    np.multiply.outer(ray_y, depth_rows, out=tile)
     tile += np.float32(camera_xy[1] / FLOOR_TILE + offset)
     parity ^= tile.astype(np.uint32)
     parity &= 1
-    parity *= tables.floor_step
-    np.add(parity, tables.floor_dark, out=image_t[:, first:])
+    parity *= tables.floor_step[start - first :]
+    np.add(parity, tables.floor_dark[start - first :], out=image_t[:, start:])
 
     if not layers:
         depth = np.full((0, width), np.inf)
@@ -836,29 +891,44 @@ def render(
 
     rgb = cv2.cvtColor(image.view(np.uint8).reshape(level_h, level_w, 4), cv2.COLOR_RGBA2RGB)
     height, width = config.height, config.width
-    if tables.remap is not None:
-        map1, map2 = tables.remap
-        rgb = cv2.remap(rgb, map1, map2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        labels = cv2.remap(labels, map1, map2, cv2.INTER_NEAREST)
+    remap = tables.remap
+    if remap is not None:
+        rgb = cv2.remap(rgb, *remap.fixed, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        # Labels and amodal masks through the same float maps: the same nearest pixels.
+        labels = cv2.remap(labels, remap.map_x, remap.map_y, cv2.INTER_NEAREST)
     # One zeroed block for all masks: untouched pages stay shared zero pages.
     masks = np.zeros((2, len(people), height, width), dtype=bool)
     boxes = np.zeros((len(people), 9), dtype=np.float32)  # amodal, visible box; fraction
     for row, (u0, v0), buffer in figures:
         label = people[row].id + 1
         h, w = buffer.shape
-        if tables.remap is None:
+        if remap is None:
             amodal = masks[1, row, v0 : v0 + h, u0 : u0 + w]
             np.not_equal(buffer, 0, out=amodal)
-            visible = masks[0, row, v0 : v0 + h, u0 : u0 + w]
-            np.equal(labels[v0 : v0 + h, u0 : u0 + w], label, out=visible)
             x0, y0 = u0, v0
         else:
-            level_mask = np.zeros((level_h, level_w), dtype=np.uint8)
-            level_mask[v0 : v0 + h, u0 : u0 + w] = buffer != 0
-            amodal, visible = masks[1, row], masks[0, row]
-            amodal[:] = cv2.remap(level_mask, map1, map2, cv2.INTER_NEAREST) != 0
-            np.equal(labels, label, out=visible)
-            x0 = y0 = 0
+            # Resample only the output box that sees the figure's level box.
+            x0, y0, x1, y1 = _image_box(
+                remap.level_to_image, u0, v0, u0 + w, v0 + h, width, height
+            )
+            amodal = masks[1, row, y0:y1, x0:x1]
+            if not amodal.size:
+                continue
+            np.not_equal(
+                cv2.remap(
+                    buffer,
+                    remap.map_x[y0:y1, x0:x1] - np.float32(u0),
+                    remap.map_y[y0:y1, x0:x1] - np.float32(v0),
+                    cv2.INTER_NEAREST,
+                    borderMode=cv2.BORDER_CONSTANT,
+                    borderValue=0,
+                ),
+                0,
+                out=amodal,
+            )
+            h, w = amodal.shape
+        visible = masks[0, row, y0 : y0 + h, x0 : x0 + w]
+        np.equal(labels[y0 : y0 + h, x0 : x0 + w], label, out=visible)
         ax, ay, aw, ah = cv2.boundingRect(amodal.view(np.uint8))
         if aw == 0:
             continue
@@ -963,6 +1033,24 @@ def _draw_people(
         np.copyto(labels[y0:y1, x0:x1], people[row].id + 1, where=visible)
         figures.append((row, (x0, y0), buffer))
     return figures
+
+
+def _image_box(
+    homography: np.ndarray, u0: int, v0: int, u1: int, v1: int, width: int, height: int
+) -> tuple[int, int, int, int]:
+    """Output-image pixel box (x0, y0, x1, y1), max exclusive, that covers level pixels
+    [u0, u1) x [v0, v1) (a homography maps the box's corners; one pixel of margin)."""
+    corners = np.array([[u0, v0, 1.0], [u1, v0, 1.0], [u0, v1, 1.0], [u1, v1, 1.0]])
+    corners[:, :2] -= 0.5  # pixel edges
+    mapped = corners @ homography.T
+    x = mapped[:, 0] / mapped[:, 2]
+    y = mapped[:, 1] / mapped[:, 2]
+    return (
+        max(0, math.floor(x.min()) - 1),
+        max(0, math.floor(y.min()) - 1),
+        min(width, math.ceil(x.max()) + 2),
+        min(height, math.ceil(y.max()) + 2),
+    )
 
 
 def _person_palettes(people: list[Any], depth: np.ndarray, config: CameraConfig) -> np.ndarray:
