@@ -3,18 +3,24 @@
 The world (config/worlds/bench_irsim.yaml, the scene of ../shared/bench/irsim_world.yaml): a
 12 x 12 m room, 2 robots each with a 360-beam 360-degree 10 m LiDAR, 6 static obstacles of
 mixed shapes, 8 walking people. One step = people motion + both robots' motion and collision
-checks + both LiDAR scans + the go-to-goal controller; ``steps_per_s_cameras`` adds one
+checks + both LiDAR scans, with robots driven like ir-sim's 'dash' behaviour (turn toward the
+goal, full speed once facing it; a collision stops them, as ir-sim's 'stop' mode does);
+``steps_per_s_cameras`` adds one
 320x240 camera frame per robot per step. ir-sim (``pip install -r requirements-bench.txt``)
 steps its own version of the world (RVO people, 'dash' robots, lidar) in the same process.
 
 Prints one JSON line: steps_per_s, steps_per_s_cameras, irsim_steps_per_s, ratio_vs_irsim.
 
-    .venv/bin/python bench/sim_speed.py [--steps 3000] [--camera-steps 200] [--irsim-steps 300]
+    .venv/bin/python bench/sim_speed.py [--rounds 10] [--steps 300] [--irsim-steps 30]
+
+The two simulators run in alternating rounds (``--steps`` of ours, ``--irsim-steps`` of
+ir-sim, ``--rounds`` times) so that load changes on a shared machine hit both alike.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -27,7 +33,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from sim_bridge.config import CameraConfig, LidarConfig, SimConfig  # noqa: E402
-from sim_bridge.controllers import go_to_goal_actions  # noqa: E402
 from sim_bridge.world import World  # noqa: E402
 from sim_bridge.worldfile import load_world  # noqa: E402
 
@@ -44,61 +49,97 @@ def _world() -> World:
     return World.from_spec(load_world(WORLD), config, seed=0)
 
 
-def _rate(world: World, steps: int, cameras: bool) -> float:
-    def one_step() -> None:
-        world.step(go_to_goal_actions(world))
-        world.scan_all()
-        if cameras:
-            for index in range(len(world.robots)):
-                world.camera(index)
-
-    for _ in range(min(20, steps)):  # warm caches, imports and the renderer
-        one_step()
-    start = time.perf_counter()
-    for _ in range(steps):
-        one_step()
-    return steps / (time.perf_counter() - start)
+def _dash(world: World) -> np.ndarray:
+    """ir-sim's 'dash' behaviour: turn toward the goal, full speed once roughly facing it."""
+    poses = np.array([r.pose for r in world.robots])
+    goals = np.array([r.goal for r in world.robots])
+    error = np.arctan2(goals[:, 1] - poses[:, 1], goals[:, 0] - poses[:, 0]) - poses[:, 2]
+    error = np.arctan2(np.sin(error), np.cos(error))
+    far = np.hypot(*(goals - poses[:, :2]).T) > 0.1
+    v = np.where((np.abs(error) < 0.2) & far, 1.0, 0.0)
+    return np.stack([v, np.clip(2.0 * error, -1.0, 1.0) * far], axis=1)
 
 
-def _irsim_rate(steps: int) -> tuple[float | None, str | None]:
-    try:
-        import irsim
-    except ImportError:
-        return None, "ir-sim not installed (pip install -r requirements-bench.txt)"
-    if not IRSIM_WORLD.is_file():
-        return None, f"{IRSIM_WORLD} not found"
-    env = irsim.make(str(IRSIM_WORLD), display=False, disable_all_plot=True)
-    for _ in range(5):
-        env.step()
-    start = time.perf_counter()
-    for _ in range(steps):
-        env.step()
-    rate = steps / (time.perf_counter() - start)
-    env.end(0) if hasattr(env, "end") else None
-    return rate, None
+class _Ours:
+    """This simulator on the benchmark world; ``run(n)`` returns the seconds n steps took."""
+
+    def __init__(self, cameras: bool) -> None:
+        self.world = _world()
+        self.cameras = cameras
+
+    def run(self, steps: int) -> float:
+        world = self.world
+        start = time.perf_counter()
+        for _ in range(steps):
+            world.step(_dash(world))
+            world.scan_all()
+            if self.cameras:
+                for index in range(len(world.robots)):
+                    world.camera(index)
+        return time.perf_counter() - start
+
+
+class _IrSim:
+    """ir-sim on its version of the world; its prints go to stderr, not into the JSON line."""
+
+    def __init__(self) -> None:
+        with contextlib.redirect_stdout(sys.stderr):
+            import irsim
+
+            self.env = irsim.make(str(IRSIM_WORLD), display=False, disable_all_plot=True)
+
+    def run(self, steps: int) -> float:
+        with contextlib.redirect_stdout(sys.stderr):
+            start = time.perf_counter()
+            for _ in range(steps):
+                self.env.step()
+            return time.perf_counter() - start
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=3000, help="timed steps, cameras off")
-    parser.add_argument("--camera-steps", type=int, default=200, help="timed steps, cameras on")
-    parser.add_argument("--irsim-steps", type=int, default=300, help="timed ir-sim steps")
+    parser.add_argument("--rounds", type=int, default=10, help="interleaved timing rounds")
+    parser.add_argument("--steps", type=int, default=300, help="our steps per round")
+    parser.add_argument("--irsim-steps", type=int, default=30, help="ir-sim steps per round")
+    parser.add_argument("--camera-steps", type=int, default=200, help="steps with cameras on")
     args = parser.parse_args()
 
-    result: dict[str, object] = {"steps_per_s": round(_rate(_world(), args.steps, False), 1)}
+    ours = _Ours(cameras=False)
+    irsim_sim, note = None, None
+    try:
+        irsim_sim = _IrSim() if IRSIM_WORLD.is_file() else None
+        note = None if irsim_sim else f"{IRSIM_WORLD} not found"
+    except ImportError:
+        note = "ir-sim not installed (pip install -r requirements-bench.txt)"
+    # Warm up, then alternate short rounds of each so that a change in machine load during
+    # the run affects both simulators alike; the rates are total steps / total time.
+    ours.run(20)
+    if irsim_sim:
+        irsim_sim.run(5)
+    our_time = irsim_time = 0.0
+    for _ in range(args.rounds):
+        our_time += ours.run(args.steps)
+        if irsim_sim:
+            irsim_time += irsim_sim.run(args.irsim_steps)
+    steps_per_s = args.rounds * args.steps / our_time
+    result: dict[str, object] = {"steps_per_s": round(steps_per_s, 1)}
     try:
         import sim_bridge.camera  # noqa: F401
 
-        result["steps_per_s_cameras"] = round(_rate(_world(), args.camera_steps, True), 1)
+        with_cameras = _Ours(cameras=True)
+        with_cameras.run(10)
+        camera_rate = args.camera_steps / with_cameras.run(args.camera_steps)
+        result["steps_per_s_cameras"] = round(camera_rate, 1)
     except ImportError as exc:
         result["steps_per_s_cameras"] = None
         result["cameras_note"] = f"camera renderer unavailable: {exc}"
-    irsim_rate, note = _irsim_rate(args.irsim_steps)
-    result["irsim_steps_per_s"] = None if irsim_rate is None else round(irsim_rate, 1)
-    result["ratio_vs_irsim"] = (
-        None if irsim_rate is None else round(float(result["steps_per_s"]) / irsim_rate, 1)
-    )
-    if note:
+    if irsim_sim:
+        irsim_rate = args.rounds * args.irsim_steps / irsim_time
+        result["irsim_steps_per_s"] = round(irsim_rate, 1)
+        result["ratio_vs_irsim"] = round(steps_per_s / irsim_rate, 1)
+    else:
+        result["irsim_steps_per_s"] = None
+        result["ratio_vs_irsim"] = None
         result["irsim_note"] = note
     result["numpy"] = np.__version__
     print(json.dumps(result))

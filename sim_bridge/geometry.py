@@ -82,58 +82,6 @@ def as_complex(points: np.ndarray) -> np.ndarray:
     return points.view(np.complex128)[:, 0]
 
 
-def ray_segment_hits(
-    rel_start: np.ndarray, directions: np.ndarray, edges: np.ndarray
-) -> np.ndarray:
-    """Distance along rays to segments, one ray per segment (elementwise).
-
-    Points and vectors are complex numbers ``x + iy``; the 2D cross product is
-    ``cross(a, b) = Im(conj(a) * b)``.
-
-    Args:
-        rel_start: (K,) complex segment start minus ray origin, metres.
-        directions: (K,) complex unit ray directions.
-        edges: (K,) complex segment end minus segment start.
-
-    Returns:
-        (K,) distances in metres; inf where the ray does not cross its segment ahead of the
-        origin. A ray parallel to its segment misses (grazing contact has zero measure).
-    """
-    # Solve origin + t * d = start + u * edge: t = cross(w, e) / cross(d, e),
-    # u = cross(w, d) / cross(d, e) with w = start - origin.
-    conj_w = np.conj(rel_start)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / (np.conj(directions) * edges).imag
-        t = (conj_w * edges).imag * inv
-        u = (conj_w * directions).imag * inv
-    t[~((u >= 0.0) & (u <= 1.0) & (t > 0.0))] = np.inf  # NaN (parallel) compares False
-    return t
-
-
-def ray_circle_hits(
-    rel_center: np.ndarray, directions: np.ndarray, radii: np.ndarray
-) -> np.ndarray:
-    """Distance along rays to where they enter circles, one ray per circle (elementwise).
-
-    A ray that starts inside its circle does not see it (a sensor inside its own robot's disc
-    sees out of it).
-
-    Args:
-        rel_center: (K,) complex circle centre minus ray origin, metres.
-        directions: (K,) complex unit ray directions.
-        radii: (K,) circle radii, metres.
-
-    Returns:
-        (K,) distances in metres; inf where the ray does not enter its circle ahead of it.
-    """
-    local = rel_center * np.conj(directions)  # the centre in the ray's frame (x along the ray)
-    along = local.real
-    half_chord_sq = radii * radii - local.imag * local.imag
-    t = along - np.sqrt(np.maximum(half_chord_sq, 0.0))
-    t[~((half_chord_sq >= 0.0) & (t >= 0.0))] = np.inf
-    return t
-
-
 def point_segment_vectors(
     points: np.ndarray, seg_start: np.ndarray, seg_end: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:

@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from sim_bridge.config import LidarConfig
-from sim_bridge.geometry import as_complex, ray_circle_hits, ray_segment_hits
+from sim_bridge.geometry import as_complex
 
 
 def scan_angles(config: LidarConfig) -> tuple[float, float, float]:
@@ -43,37 +43,47 @@ class LidarCaster:
     """Casts every beam of every sensor against segments and circles in one numpy pass.
 
     Each segment or circle subtends an angular interval seen from a sensor; only the beams
-    inside that interval are tested against it (exactly, with ``geometry.ray_*_hits``), and the
-    nearest hit per beam is kept. The work is proportional to primitives + beams x depth
-    complexity rather than beams x primitives. Geometry is handled as complex numbers
-    ``x + iy`` in each sensor's frame (multiplying by ``exp(-i heading)``), so a rotation, a
-    difference or a bearing is one numpy call. Segments farther than ``range_max`` are culled
+    inside that interval are intersected with it, and the nearest hit per beam is kept. The
+    work is proportional to primitives + beams x depth complexity rather than beams x
+    primitives. Geometry is handled in each sensor's frame as complex numbers ``x + iy``
+    (multiplying by ``exp(-i heading)``), so a rotation, a difference or a bearing is one numpy
+    call. A beam inside a segment's interval crosses it (the segment subtends that bearing), so
+    its range is ``cross(start, edge) / cross(beam, edge)``; a beam inside a circle's interval
+    enters it at ``along - sqrt(r^2 - perp^2)``. Segments farther than ``range_max`` are culled
     first when there are many (occupancy-map worlds).
+
+    Args:
+        config: the sensor.
+        seg_start: (S, 2) the static segment starts, metres.
+        seg_end: (S, 2) the static segment ends, metres.
     """
 
-    def __init__(self, config: LidarConfig) -> None:
+    def __init__(self, config: LidarConfig, seg_start: np.ndarray, seg_end: np.ndarray) -> None:
         self.config = config
+        self._seg_start = np.asarray(seg_start, dtype=float).reshape(-1, 2)
+        self._seg_end = np.asarray(seg_end, dtype=float).reshape(-1, 2)
+        self._ends = as_complex(np.concatenate([self._seg_start, self._seg_end]))  # (2S,)
         self.angle_min, _, increment = scan_angles(config)
         self.offsets = beam_offsets(config)
-        self._units = np.exp(1j * self.offsets)  # (B,) beam directions in the sensor frame
         self._inv_step = 1.0 / increment if increment > 0.0 else 1.0
+        # Beam directions (cos, sin) in the sensor frame, tiled per sensor on first use.
+        self._units = np.stack([np.cos(self.offsets), np.sin(self.offsets)], axis=1)
+        self._tiled: dict[int, np.ndarray] = {}
+        self._layouts: dict[tuple[int, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def cast(
         self,
         origins: np.ndarray,
         headings: np.ndarray,
-        seg_start: np.ndarray,
-        seg_end: np.ndarray,
         circle_centers: np.ndarray,
         circle_radii: np.ndarray,
         circle_exclude: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Noise-free ranges.
+        """Noise-free ranges against the static segments and the given circles.
 
         Args:
             origins: (R, 2) sensor positions, metres.
             headings: (R,) sensor headings, radians.
-            seg_start: (S, 2) segment starts; seg_end: (S, 2) segment ends.
             circle_centers: (C, 2) circle centres; circle_radii: (C,) radii.
             circle_exclude: optional (R, C) bool, circles a sensor ignores (its own robot).
 
@@ -83,19 +93,22 @@ class LidarCaster:
         config = self.config
         beams = config.beams
         n_sensors = len(origins)
-        if len(seg_start) > 64:
-            seg_start, seg_end = _segments_within(origins, seg_start, seg_end, config.range_max)
-        n_seg, n_circ = len(seg_start), len(circle_radii)
+        ends = self._ends
+        if len(ends) > 128:
+            near = _segments_within(origins, self._seg_start, self._seg_end, config.range_max)
+            ends = ends[np.concatenate([near, near])]
+        n_seg, n_circ = len(ends) // 2, len(circle_radii)
         origin = as_complex(origins)[:, None]
         to_sensor = np.exp(-1j * np.asarray(headings, dtype=float))[:, None]
-        # Segments in each sensor's frame: the shorter arc between the bearings of the ends.
-        rel_a = (as_complex(seg_start)[None, :] - origin) * to_sensor  # (R, S)
-        edge = (as_complex(seg_end)[None, :] - origin) * to_sensor - rel_a
-        bearing_a = np.angle(rel_a)
-        sweep = _wrap(np.angle(rel_a + edge) - bearing_a)
-        seg_low = bearing_a + np.minimum(sweep, 0.0)
+        points = np.concatenate([ends, as_complex(circle_centers)])
+        rel = (points[None, :] - origin) * to_sensor  # (R, 2S + C) in each sensor's frame
+        bearing = np.arctan2(rel.imag, rel.real)
+        rel_a, rel_c = rel[:, :n_seg], rel[:, 2 * n_seg :]
+        edge = rel[:, n_seg : 2 * n_seg] - rel_a
+        # Segments: the shorter arc between the bearings of the two ends.
+        sweep = _wrap(bearing[:, n_seg : 2 * n_seg] - bearing[:, :n_seg])
+        seg_low = bearing[:, :n_seg] + np.minimum(sweep, 0.0)
         # Circles: centre bearing +- asin(radius / distance); a sensor inside one sees out.
-        rel_c = (as_complex(circle_centers)[None, :] - origin) * to_sensor  # (R, C)
         dist = np.abs(rel_c)
         with np.errstate(divide="ignore"):
             half = np.arcsin(np.minimum(circle_radii / dist, 1.0))
@@ -104,39 +117,87 @@ class LidarCaster:
         if circle_exclude is not None:
             blind |= circle_exclude
         circ_width[blind] = -1.0
-        circ_low = np.angle(rel_c) - half
+        circ_low = bearing[:, 2 * n_seg :] - half
 
-        # Beam spans of all intervals, laid out [segments, segments - 2 pi, circles,
-        # circles - 2 pi]: an interval running past +pi continues at -pi.
-        low = _wrap(np.concatenate([seg_low.ravel(), circ_low.ravel()]))
-        n_seg_int = n_sensors * n_seg
-        seg_part, circ_part = low[:n_seg_int], low[n_seg_int:]
-        low = np.concatenate(
-            [seg_part, seg_part - 2.0 * np.pi, circ_part, circ_part - 2.0 * np.pi]
-        )
-        seg_w, circ_w = np.abs(sweep).ravel(), circ_width.ravel()
-        width = np.concatenate([seg_w, seg_w, circ_w, circ_w])
+        # One row per (sensor, primitive): interval start, width and a 3-number payload:
+        # cross(start, edge), edge x, edge y for segments; centre x, centre y, r^2 for circles.
+        n_rows = n_sensors * (n_seg + n_circ)
+        rows = np.empty((n_rows, 5))
+        seg_rows = rows[: n_sensors * n_seg]
+        circ_rows = rows[n_sensors * n_seg :]
+        seg_rows[:, 0] = seg_low.ravel()
+        seg_rows[:, 1] = np.abs(sweep).ravel()
+        seg_rows[:, 2] = (np.conj(rel_a) * edge).imag.ravel()
+        seg_rows[:, 3] = edge.real.ravel()
+        seg_rows[:, 4] = edge.imag.ravel()
+        circ_rows[:, 0] = circ_low.ravel()
+        circ_rows[:, 1] = circ_width.ravel()
+        circ_rows[:, 2] = rel_c.real.ravel()
+        circ_rows[:, 3] = rel_c.imag.ravel()
+        circ_rows[:, 4].reshape(n_sensors, n_circ)[:] = circle_radii**2
+        # Intervals: each row as is and shifted by -2 pi (one running past +pi continues at
+        # -pi), laid out [segments, segments shifted, circles, circles shifted].
+        layout, shift, sensor_base = self._layout(n_sensors, n_seg, n_circ)
+        intervals = np.take(rows, layout, axis=0)  # np.take: much faster than rows[layout]
+        low = _wrap(intervals[:, 0]) + shift
+        width = intervals[:, 1]
+        payload = intervals[:, 2:]
+
         start = (low - self.angle_min) * self._inv_step
-        first = np.maximum(np.ceil(start - 1e-9), 0.0).astype(np.int64)
+        first = np.maximum(np.ceil(start - 1e-9), 0.0)
         last = np.minimum(np.floor(start + width * self._inv_step + 1e-9), beams - 1.0)
-        count = np.maximum(last.astype(np.int64) - first + 1, 0)
+        count = np.maximum(last - first + 1.0, 0.0).astype(np.int64)
         count[width < 0.0] = 0
-        owner = np.repeat(np.arange(len(count)), count)
-        beam = first[owner] + np.arange(len(owner)) - (np.cumsum(count) - count)[owner]
-        n_seg_pairs = int(count[: 2 * n_seg_int].sum())
+        # Expand to (beam, primitive) pairs: flat beam index and the primitive's payload.
+        offset = sensor_base + first.astype(np.int64) - (np.cumsum(count) - count)
+        flat = np.arange(int(count.sum())) + np.repeat(offset, count)
+        pairs = np.repeat(payload, count, axis=0)
+        direction = np.take(self._tiled_units(n_sensors), flat, axis=0)
+        n_seg_pairs = int(count[: 2 * n_sensors * n_seg].sum())
 
+        hits = np.empty(len(flat))
+        d, q = direction[:n_seg_pairs], pairs[:n_seg_pairs]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = q[:, 0] / (d[:, 0] * q[:, 2] - d[:, 1] * q[:, 1])
+        t[~(t > 0.0)] = np.inf  # degenerate (edge-on) segments
+        hits[:n_seg_pairs] = t
+        d, q = direction[n_seg_pairs:], pairs[n_seg_pairs:]
+        along = d[:, 0] * q[:, 0] + d[:, 1] * q[:, 1]
+        perp = d[:, 0] * q[:, 1] - d[:, 1] * q[:, 0]
+        hits[n_seg_pairs:] = along - np.sqrt(np.maximum(q[:, 2] - perp * perp, 0.0))
         ranges = np.full(n_sensors * beams, float(config.range_max))
-        if n_seg_pairs:
-            k = owner[:n_seg_pairs] % n_seg_int  # index into the (R, S) arrays
-            b = beam[:n_seg_pairs]
-            hits = ray_segment_hits(rel_a.ravel()[k], self._units[b], edge.ravel()[k])
-            np.minimum.at(ranges, (k // n_seg) * beams + b, hits)
-        if len(owner) > n_seg_pairs:
-            k = (owner[n_seg_pairs:] - 2 * n_seg_int) % (n_sensors * n_circ)
-            b = beam[n_seg_pairs:]
-            hits = ray_circle_hits(rel_c.ravel()[k], self._units[b], circle_radii[k % n_circ])
-            np.minimum.at(ranges, (k // n_circ) * beams + b, hits)
+        np.minimum.at(ranges, flat, hits)
         return ranges.reshape(n_sensors, beams)
+
+    def _tiled_units(self, n_sensors: int) -> np.ndarray:
+        """(R * B, 2) beam directions, sensor-major."""
+        if n_sensors not in self._tiled:
+            self._tiled[n_sensors] = np.tile(self._units, (n_sensors, 1))
+        return self._tiled[n_sensors]
+
+    def _layout(
+        self, n_sensors: int, n_seg: int, n_circ: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Interval layout of ``cast``: row index, angle shift and sensor's first flat beam."""
+        key = (n_sensors, n_seg, n_circ)
+        if key not in self._layouts:
+            beams = self.config.beams
+            seg = np.arange(n_sensors * n_seg)
+            circ = n_sensors * n_seg + np.arange(n_sensors * n_circ)
+            layout = np.concatenate([seg, seg, circ, circ])
+            shift = np.concatenate(
+                [
+                    np.zeros(len(seg)),
+                    np.full(len(seg), -2 * np.pi),
+                    np.zeros(len(circ)),
+                    np.full(len(circ), -2 * np.pi),
+                ]
+            )
+            seg_base = np.repeat(np.arange(n_sensors) * beams, n_seg)
+            circ_base = np.repeat(np.arange(n_sensors) * beams, n_circ)
+            base = np.concatenate([seg_base, seg_base, circ_base, circ_base])
+            self._layouts[key] = (layout, shift, base)
+        return self._layouts[key]
 
 
 def _wrap(angles: np.ndarray) -> np.ndarray:
@@ -146,15 +207,14 @@ def _wrap(angles: np.ndarray) -> np.ndarray:
 
 def _segments_within(
     origins: np.ndarray, seg_start: np.ndarray, seg_end: np.ndarray, range_max: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Segments whose nearest point is within ``range_max`` of any origin."""
+) -> np.ndarray:
+    """(S,) bool: segments whose nearest point is within ``range_max`` of any origin."""
     edge = seg_end - seg_start
     length_sq = np.maximum((edge**2).sum(axis=1), 1e-12)
     rel = origins[:, None, :] - seg_start[None, :, :]
     u = np.clip((rel * edge[None]).sum(axis=2) / length_sq, 0.0, 1.0)
     nearest = rel - u[..., None] * edge[None]
-    near = ((nearest**2).sum(axis=2) <= range_max**2).any(axis=0)
-    return seg_start[near], seg_end[near]
+    return ((nearest**2).sum(axis=2) <= range_max**2).any(axis=0)
 
 
 def corrupt(ranges: np.ndarray, config: LidarConfig, rng: np.random.Generator) -> np.ndarray:

@@ -22,7 +22,7 @@ import numpy as np
 from seeknet_core.errors import UserError
 from sim_bridge import lidar
 from sim_bridge.config import SimConfig
-from sim_bridge.crowd import social_force_step
+from sim_bridge.crowd import SocialForceCrowd
 from sim_bridge.entities import (
     CollisionEvent,
     Obstacle,
@@ -65,7 +65,6 @@ class World:
         """Build a world whose episodes come from ``make_spec(seed)``; see ``from_spec``."""
         self.config = config if config is not None else SimConfig()
         self._make_spec = make_spec
-        self._lidar = lidar.LidarCaster(self.config.lidar)
         self.rng = np.random.default_rng(seed)
         self.reset(seed)
 
@@ -118,6 +117,9 @@ class World:
             robot.pose = np.asarray(robot.pose, dtype=float).copy()
             robot.velocity = np.asarray(robot.velocity, dtype=float).copy()
         self.static = StaticGeometry.build(self.walls, self.obstacles)
+        self._lidar = lidar.LidarCaster(
+            self.config.lidar, self.static.seg_start, self.static.seg_end
+        )
         self._cache_arrays()
         self._scan_cache: tuple[int, np.ndarray] | None = None
 
@@ -135,14 +137,20 @@ class World:
     def _cache_arrays(self) -> None:
         """Per-episode constant arrays (limits, radii, who walks) so step() stays vectorised."""
         robots, people = self.robots, self.people
-        self._v_limits = np.array([r.v_limits for r in robots], dtype=float).reshape(-1, 2)
-        self._w_limits = np.array([r.w_limits for r in robots], dtype=float).reshape(-1, 2)
-        self._lin_accel = np.array(
-            [np.inf if r.max_linear_accel is None else r.max_linear_accel for r in robots]
-        )
-        self._ang_accel = np.array(
-            [np.inf if r.max_angular_accel is None else r.max_angular_accel for r in robots]
-        )
+        v_limits = np.array([r.v_limits for r in robots], dtype=float).reshape(-1, 2)
+        w_limits = np.array([r.w_limits for r in robots], dtype=float).reshape(-1, 2)
+        self._command_low = np.stack([v_limits[:, 0], w_limits[:, 0]], axis=1)
+        self._command_high = np.stack([v_limits[:, 1], w_limits[:, 1]], axis=1)
+        self._accel_limits = np.array(
+            [
+                [
+                    np.inf if r.max_linear_accel is None else r.max_linear_accel,
+                    np.inf if r.max_angular_accel is None else r.max_angular_accel,
+                ]
+                for r in robots
+            ]
+        ).reshape(-1, 2)
+        self._accel_limited = bool(np.isfinite(self._accel_limits).any())
         self._robot_radii = np.array([r.radius for r in robots], dtype=float)
         self._person_radii = np.array([p.radius for p in people], dtype=float)
         self._walking = np.array([p.behaviour == "walking" for p in people], dtype=bool)
@@ -162,10 +170,35 @@ class World:
         self._disc_radii = np.concatenate(
             [self.static.circle_radius, self._person_radii, self._robot_radii]
         )
+        self._crowd = SocialForceCrowd(
+            self.config.crowd,
+            self._person_radii,
+            self._pref_speed,
+            self._walking,
+            self._robot_radii,
+            self.static.seg_start,
+            self.static.seg_end,
+            self.static.circle_center,
+            self.static.circle_radius,
+        )
         self._seg_edge = self.static.seg_end - self.static.seg_start
         self._seg_inv_len_sq = 1.0 / np.maximum((self._seg_edge**2).sum(axis=1), 1e-12)
         self._exclude = np.zeros((n_robots, n_static + n_people + n_robots), dtype=bool)
         self._exclude[np.arange(n_robots), n_static + n_people + np.arange(n_robots)] = True
+        self._exclude_twice = np.concatenate([self._exclude, self._exclude])
+        # What each clearance column is, for collision events: (kind, id).
+        self._segment_labels = [
+            ("wall" if kind == KIND_WALL else "obstacle", int(owner))
+            for kind, owner in zip(
+                self.static.segment_kind.tolist(), self.static.segment_owner.tolist(), strict=True
+            )
+        ]
+        self._disc_labels = (
+            [("obstacle", int(owner)) for owner in self.static.circle_owner.tolist()]
+            + [("person", p.id) for p in people]
+            + [("robot", r.id) for r in robots]
+        )
+        self._robot_radii_twice = np.concatenate([self._robot_radii, self._robot_radii])[:, None]
 
     # ------------------------------------------------------------------ dynamics
 
@@ -191,27 +224,25 @@ class World:
         # Robots: clamp to limits, then to the acceleration limits, then integrate exactly.
         poses = np.array([r.pose for r in self.robots], dtype=float).reshape(-1, 3)
         previous = np.array([r.velocity for r in self.robots], dtype=float).reshape(-1, 2)
-        v = np.clip(commands[:, 0], self._v_limits[:, 0], self._v_limits[:, 1])
-        w = np.clip(commands[:, 1], self._w_limits[:, 0], self._w_limits[:, 1])
-        v = np.clip(
-            v, previous[:, 0] - self._lin_accel * dt, previous[:, 0] + self._lin_accel * dt
-        )
-        w = np.clip(
-            w, previous[:, 1] - self._ang_accel * dt, previous[:, 1] + self._ang_accel * dt
-        )
+        applied = np.minimum(np.maximum(commands, self._command_low), self._command_high)
+        if self._accel_limited:
+            change = self._accel_limits * dt
+            applied = np.minimum(np.maximum(applied, previous - change), previous + change)
+        v, w = applied[:, 0], applied[:, 1]
         new_poses = unicycle_step(poses, v, w, dt)
 
         # People react to the robots' current positions.
-        self._step_people(poses, previous[:, 0], dt)
+        robot_velocities = (previous[:, 0] * np.exp(1j * poses[:, 2])).view(np.float64)
+        people_xy = self._step_people(poses[:, :2], robot_velocities.reshape(-1, 2), dt)
 
-        events, revert = self._collisions(poses[:, :2], new_poses[:, :2])
+        events, revert = self._collisions(poses[:, :2], new_poses[:, :2], people_xy)
         if self.config.stop_on_collision and revert.any():
             new_poses[revert] = poses[revert]
             v[revert] = 0.0
             w[revert] = 0.0
-        for i, robot in enumerate(self.robots):
-            robot.pose = new_poses[i].copy()
-            robot.velocity = np.array([v[i], w[i]])
+        for i, robot in enumerate(self.robots):  # rows of fresh arrays: safe to hand out
+            robot.pose = new_poses[i]
+            robot.velocity = applied[i]
         self.time += dt
         self.step_count += 1
         return [
@@ -234,38 +265,29 @@ class World:
                 f"actions has {commands.shape[0]} rows but the world has {n} robot(s); "
                 f"row i commands robots[i] (ids {[r.id for r in self.robots]})"
             )
-        bad = ~np.isfinite(commands)
-        if bad.any():
-            row, col = np.argwhere(bad)[0]
+        if not np.isfinite(commands).all():
+            row, col = np.argwhere(~np.isfinite(commands))[0]
             raise CommandError(
                 f"robot {self.robots[row].id}: command {'vw'[col]} is {commands[row, col]}; "
                 "velocities must be finite numbers"
             )
         return commands
 
-    def _step_people(self, robot_poses: np.ndarray, robot_speeds: np.ndarray, dt: float) -> None:
-        if not self._walker_indices:
-            return
+    def _step_people(
+        self, robot_xy: np.ndarray, robot_velocities: np.ndarray, dt: float
+    ) -> np.ndarray:
+        """Move the walkers; returns (P, 2) everyone's positions after the step."""
         people = self.people
-        positions = np.array([p.position for p in people], dtype=float)
+        positions = np.array([p.position for p in people], dtype=float).reshape(-1, 2)
+        if not self._walker_indices:
+            return positions
         velocities = np.array([p.velocity for p in people], dtype=float)
-        static = self.static
-        new_pos, new_vel = social_force_step(
+        new_pos, new_vel = self._crowd.step(
             positions,
             velocities,
             self._targets,
-            self._pref_speed,
-            self._walking,
-            self._person_radii,
-            robot_poses[:, :2],
-            robot_speeds[:, None]
-            * np.stack([np.cos(robot_poses[:, 2]), np.sin(robot_poses[:, 2])], 1),
-            self._robot_radii,
-            static.seg_start,
-            static.seg_end,
-            static.circle_center,
-            static.circle_radius,
-            self.config.crowd,
+            robot_xy,
+            robot_velocities,
             dt,
         )
         speeds = np.hypot(new_vel[:, 0], new_vel[:, 1])
@@ -283,17 +305,22 @@ class World:
             if reached[i]:
                 person.next_waypoint = (person.next_waypoint + 1) % len(person.waypoints)
                 self._targets[i] = person.waypoints[person.next_waypoint]
+        return new_pos
 
     def _clearances(
-        self, xy: np.ndarray, people_xy: np.ndarray, robots_xy: np.ndarray
+        self, new_xy: np.ndarray, old_xy: np.ndarray, people_xy: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Signed clearances (metres, negative = overlap) of robot discs centred at ``xy``.
+        """Signed clearances (metres, negative = overlap) of the robots' discs.
+
+        Rows are the N robots at ``new_xy``, then the N robots at ``old_xy``, all measured
+        against the other robots at ``new_xy``.
 
         Returns:
-            (N, S) to the static segments and (N, C + P + R) to the discs: round obstacles,
-            then people, then robots at ``robots_xy`` (a robot's own disc reads inf).
+            (2N, S) to the static segments and (2N, C + P + R) to the discs: round obstacles,
+            then people, then robots (a robot's own disc reads inf).
         """
-        radii = self._robot_radii[:, None]
+        xy = np.concatenate([new_xy, old_xy])
+        radii = self._robot_radii_twice
         x, y = xy[:, 0:1], xy[:, 1:2]
         static = self.static
         wx = x - static.seg_start[:, 0]
@@ -303,14 +330,14 @@ class World:
         dx = wx - u * self._seg_edge[:, 0]
         dy = wy - u * self._seg_edge[:, 1]
         to_segments = np.sqrt(dx * dx + dy * dy) - radii
-        cx = np.concatenate([static.circle_center[:, 0], people_xy[:, 0], robots_xy[:, 0]])
-        cy = np.concatenate([static.circle_center[:, 1], people_xy[:, 1], robots_xy[:, 1]])
+        cx = np.concatenate([static.circle_center[:, 0], people_xy[:, 0], new_xy[:, 0]])
+        cy = np.concatenate([static.circle_center[:, 1], people_xy[:, 1], new_xy[:, 1]])
         to_discs = np.sqrt((x - cx) ** 2 + (y - cy) ** 2) - self._disc_radii - radii
-        to_discs[self._exclude] = np.inf
+        to_discs[self._exclude_twice] = np.inf
         return to_segments, to_discs
 
     def _collisions(
-        self, old_xy: np.ndarray, new_xy: np.ndarray
+        self, old_xy: np.ndarray, new_xy: np.ndarray, people_xy: np.ndarray
     ) -> tuple[list[tuple[int, str, int, tuple[float, float]]], np.ndarray]:
         """Contacts at the new robot positions, and which robots must stay put.
 
@@ -320,34 +347,26 @@ class World:
         n = len(self.robots)
         if n == 0:
             return [], np.zeros(0, dtype=bool)
-        people_xy = np.array([p.position for p in self.people], dtype=float).reshape(-1, 2)
-        new_seg, new_disc = self._clearances(new_xy, people_xy, new_xy)
-        new_worst = np.minimum(new_seg.min(axis=1, initial=np.inf), new_disc.min(axis=1))
+        to_segments, to_discs = self._clearances(new_xy, old_xy, people_xy)
+        worst = np.minimum(to_segments.min(axis=1, initial=np.inf), to_discs.min(axis=1))
+        new_worst, old_worst = worst[:n], worst[n:]
         touching = new_worst < 0.0
         if not touching.any():
             return [], touching
-        old_seg, old_disc = self._clearances(old_xy, people_xy, new_xy)
-        old_worst = np.minimum(old_seg.min(axis=1, initial=np.inf), old_disc.min(axis=1))
         revert = touching & (new_worst < old_worst)
-        static = self.static
-        n_circles, n_people = len(static.circle_radius), len(self.people)
-        events: list[tuple[int, str, int, tuple[float, float]]] = []
-        for i in np.flatnonzero(touching):
-            robot = self.robots[i]
-            position = (float(new_xy[i, 0]), float(new_xy[i, 1]))
-            for k in np.flatnonzero(new_seg[i] < 0.0):
-                kind = "wall" if static.segment_kind[k] == KIND_WALL else "obstacle"
-                event = (robot.id, kind, int(static.segment_owner[k]), position)
-                if event not in events:  # a box has 4 edges; report it once
-                    events.append(event)
-            for k in np.flatnonzero(new_disc[i] < 0.0):
-                if k < n_circles:
-                    events.append((robot.id, "obstacle", int(static.circle_owner[k]), position))
-                elif k < n_circles + n_people:
-                    events.append((robot.id, "person", self.people[k - n_circles].id, position))
-                else:
-                    other = self.robots[k - n_circles - n_people]
-                    events.append((robot.id, "robot", other.id, position))
+        # (robot, kind, id) per contact; a box touched on two edges is one contact.
+        contacts: dict[tuple[int, str, int], None] = {}
+        rows, cols = np.nonzero(to_segments[:n] < 0.0)
+        for row, col in zip(rows.tolist(), cols.tolist(), strict=True):
+            contacts[(row, *self._segment_labels[col])] = None
+        rows, cols = np.nonzero(to_discs[:n] < 0.0)
+        for row, col in zip(rows.tolist(), cols.tolist(), strict=True):
+            contacts[(row, *self._disc_labels[col])] = None
+        positions = new_xy.tolist()
+        events = [
+            (self.robots[row].id, kind, other, (positions[row][0], positions[row][1]))
+            for row, kind, other in contacts
+        ]
         return events, revert
 
     # ------------------------------------------------------------------ sensors
@@ -369,8 +388,6 @@ class World:
         ranges = self._lidar.cast(
             poses[:, :2],
             poses[:, 2],
-            static.seg_start,
-            static.seg_end,
             centers,
             self._disc_radii,
             self._exclude,
@@ -378,6 +395,11 @@ class World:
         scans = lidar.corrupt(ranges, cfg, self.rng)
         self._scan_cache = (self.step_count, scans)
         return scans
+
+    @property
+    def lidar_offsets(self) -> np.ndarray:
+        """(beams,) beam angles relative to the robot heading, radians (``lidar.beam_offsets``)."""
+        return self._lidar.offsets
 
     def scan(self, robot_index: int) -> np.ndarray:
         """(beams,) float32 ranges of robot ``robot_index`` (see ``sim_bridge.lidar``)."""
@@ -409,6 +431,9 @@ class World:
 def unicycle_step(poses: np.ndarray, v: np.ndarray, w: np.ndarray, dt: float) -> np.ndarray:
     """Exact unicycle integration over ``dt`` with constant (v, w).
 
+    The robot moves along a circular arc; its displacement is the chord, of length
+    ``v dt sinc(w dt / 2)`` in the direction ``theta + w dt / 2`` (straight lines included).
+
     Args:
         poses: (N, 3) x, y (metres), theta (radians).
         v: (N,) linear velocities, m/s.
@@ -418,15 +443,13 @@ def unicycle_step(poses: np.ndarray, v: np.ndarray, w: np.ndarray, dt: float) ->
     Returns:
         (N, 3) poses after the step, theta wrapped to (-pi, pi].
     """
-    theta = poses[:, 2]
-    new_theta = theta + w * dt
-    straight = np.abs(w) < 1e-9
-    safe_w = np.where(straight, 1.0, w)
-    dx = np.where(
-        straight, v * dt * np.cos(theta), v / safe_w * (np.sin(new_theta) - np.sin(theta))
-    )
-    dy = np.where(
-        straight, v * dt * np.sin(theta), -v / safe_w * (np.cos(new_theta) - np.cos(theta))
-    )
-    wrapped = np.arctan2(np.sin(new_theta), np.cos(new_theta))
-    return np.stack([poses[:, 0] + dx, poses[:, 1] + dy, wrapped], axis=1)
+    half_turn = 0.5 * dt * w
+    straight = half_turn == 0.0
+    sinc = (np.sin(half_turn) + straight) / (half_turn + straight)  # sin(x) / x, 1 at x = 0
+    heading = poses[:, 2] + half_turn
+    out = np.empty_like(poses)
+    out[:, 0] = poses[:, 0] + v * dt * sinc * np.cos(heading)
+    out[:, 1] = poses[:, 1] + v * dt * sinc * np.sin(heading)
+    turned = heading + half_turn
+    out[:, 2] = np.arctan2(np.sin(turned), np.cos(turned))
+    return out

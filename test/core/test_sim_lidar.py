@@ -8,7 +8,6 @@ import pytest
 from sim_bridge import lidar
 from sim_bridge.config import LidarConfig, SimConfig
 from sim_bridge.entities import Obstacle, Person, Robot, Wall, WorldSpec
-from sim_bridge.geometry import as_complex, ray_circle_hits, ray_segment_hits
 from sim_bridge.world import World
 
 
@@ -96,10 +95,33 @@ def test_hits_closer_than_range_min_read_range_min():
     assert world.scan(0)[0] == pytest.approx(0.1)
 
 
+def _brute_force(origin, heading, offsets, seg_start, seg_end, centers, radii, range_max):
+    """Every beam against every segment and circle (ray-line and ray-circle formulas)."""
+    out = np.empty(len(offsets))
+    edge = seg_end - seg_start
+    for b, offset in enumerate(offsets):
+        dx, dy = math.cos(heading + offset), math.sin(heading + offset)
+        wx, wy = seg_start[:, 0] - origin[0], seg_start[:, 1] - origin[1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            denom = dx * edge[:, 1] - dy * edge[:, 0]
+            t = (wx * edge[:, 1] - wy * edge[:, 0]) / denom
+            u = (wx * dy - wy * dx) / denom
+        t_seg = np.where((u >= 0) & (u <= 1) & (t > 0), t, np.inf)
+        cx, cy = centers[:, 0] - origin[0], centers[:, 1] - origin[1]
+        along = cx * dx + cy * dy
+        disc = radii**2 - (cx**2 + cy**2 - along**2)
+        with np.errstate(invalid="ignore"):
+            t_circ = along - np.sqrt(disc)
+        t_circ = np.where((disc >= 0) & (t_circ >= 0), t_circ, np.inf)
+        out[b] = min(t_seg.min(initial=np.inf), t_circ.min(initial=np.inf), range_max)
+    return out
+
+
 @pytest.mark.parametrize("fov", [2 * math.pi, math.radians(270), math.pi, 0.7])
 def test_interval_caster_equals_brute_force(fov):
     rng = np.random.default_rng(7)
     config = LidarConfig(beams=181, fov=fov, range_max=7.0)
+    offsets = lidar.beam_offsets(config)
     for _ in range(5):
         origins = rng.uniform(-2, 2, (2, 2))
         headings = rng.uniform(-4, 4, 2)
@@ -107,17 +129,27 @@ def test_interval_caster_equals_brute_force(fov):
         seg_end = seg_start + rng.uniform(-3, 3, (25, 2))
         centers = rng.uniform(-5, 5, (8, 2))
         radii = rng.uniform(0.1, 0.8, 8)
-        fast = lidar.LidarCaster(config).cast(
-            origins, headings, seg_start, seg_end, centers, radii
-        )
-        slow = np.empty_like(fast)
-        offsets = lidar.beam_offsets(config)
+        caster = lidar.LidarCaster(config, seg_start, seg_end)
+        fast = caster.cast(origins, headings, centers, radii)
         for r in range(2):
-            for b, offset in enumerate(offsets):
-                d = np.full(25, np.exp(1j * (headings[r] + offset)))
-                t_seg = ray_segment_hits(
-                    as_complex(seg_start - origins[r]), d, as_complex(seg_end - seg_start)
-                )
-                t_circ = ray_circle_hits(as_complex(centers - origins[r]), d[:8], radii)
-                slow[r, b] = min(t_seg.min(), t_circ.min(), config.range_max)
-        np.testing.assert_allclose(fast, slow, rtol=1e-12, atol=1e-12)
+            slow = _brute_force(
+                origins[r], headings[r], offsets, seg_start, seg_end, centers, radii, 7.0
+            )
+            np.testing.assert_allclose(fast[r], slow, rtol=1e-9, atol=1e-9)
+
+
+def test_many_segments_are_culled_by_range_without_changing_ranges():
+    rng = np.random.default_rng(3)
+    config = LidarConfig(beams=90, fov=2 * math.pi, range_max=4.0)
+    seg_start = rng.uniform(-20, 20, (400, 2))
+    seg_end = seg_start + rng.uniform(-1, 1, (400, 2))
+    origins, headings = np.array([[0.0, 0.0], [5.0, 5.0]]), np.array([0.3, -2.0])
+    fast = lidar.LidarCaster(config, seg_start, seg_end).cast(
+        origins, headings, np.zeros((0, 2)), np.zeros(0)
+    )
+    for r in range(2):
+        slow = _brute_force(
+            origins[r], headings[r], lidar.beam_offsets(config), seg_start, seg_end,
+            np.zeros((0, 2)), np.zeros(0), 4.0,
+        )  # fmt: skip
+        np.testing.assert_allclose(fast[r], slow, rtol=1e-9, atol=1e-9)
