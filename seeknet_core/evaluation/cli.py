@@ -3,7 +3,7 @@
     seeknet eval --out results --seed 0                 # the full run (config in results/)
     seeknet eval --quick --out /tmp/eval                # CI: a few episodes, checks the pipeline
     seeknet eval --report --out results                 # regenerate docs/results.md only
-    seeknet eval --prepare-perception --time-budget 1800  # both perception training sets + models
+    seeknet eval --prepare-perception --time-budget 1800  # the Training column's two models
 
 Writes into ``--out``: ``config.yaml`` (the EvalConfig used), ``run.json`` (command, wall time,
 seeds, machine, git revision, notes), ``episodes.csv`` (one row per episode), ``table1.csv`` /
@@ -41,8 +41,15 @@ from seeknet_core.evaluation.tables import (
     metric_columns,
     write_csv,
 )
+from seeknet_core.evaluation.training_views import (
+    VIEW_PATHS,
+    PathViewsConfig,
+    training_commands,
+    write_path_views,
+)
 
 REPO = Path(__file__).resolve().parents[2]
+DEFAULT_TRAIN_CONFIG = REPO / "seeknet_core" / "checkpoints" / "segmenter.train.yaml"
 # --quick: one episode of one held-out family per cell, horizons up to 1 s.
 QUICK = {"families": [5], "episodes_per_family": 1, "horizons": [0.08, 0.16, 0.32, 1.0]}
 
@@ -58,6 +65,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--docs", default=str(REPO / "docs" / "results.md"), help="results page to write"
     )
     parser.add_argument("--no-docs", action="store_true", help="do not write the results page")
+    prepare = parser.add_argument_group(
+        "--prepare-perception: the Training column's models (one training set per path)"
+    )
+    prepare.add_argument(
+        "--prepare-perception", action="store_true",
+        help="render a training set along each of --paths and train one model per set",
+    )  # fmt: skip
+    prepare.add_argument("--paths", nargs="+", default=["Passive", "ShortestPath"],
+                         choices=VIEW_PATHS, help="training paths")  # fmt: skip
+    prepare.add_argument("--frames", type=int, default=3000, help="frames per training set")
+    prepare.add_argument("--time-budget", type=float, default=1800.0,
+                         help="training seconds per model (the same for every path)")  # fmt: skip
+    prepare.add_argument("--data-root", default="data/perception_views",
+                         help="where the training sets go (not committed)")  # fmt: skip
+    prepare.add_argument("--checkpoint-root", default="checkpoints",
+                         help="where perception_<path>.pt go")  # fmt: skip
+    prepare.add_argument(
+        "--train-config", default=str(DEFAULT_TRAIN_CONFIG),
+        help="TrainConfig YAML shared by every model (the packaged default's)",
+    )  # fmt: skip
 
 
 def load_config(args: argparse.Namespace) -> EvalConfig:
@@ -188,7 +215,38 @@ def notes(config: EvalConfig, cells: Sequence[tuple[str, str]]) -> list[str]:
     return out
 
 
+def prepare_perception(args: argparse.Namespace) -> int:
+    """Render one training set per path, then train one model per set, one at a time."""
+    from seeknet_core.perception import train
+
+    seed = 0 if args.seed is None else args.seed
+    data_root, checkpoint_root = Path(args.data_root), Path(args.checkpoint_root)
+    commands = training_commands(tuple(args.paths), data_root, checkpoint_root,
+                                 args.time_budget, seed, args.train_config)  # fmt: skip
+    policy = None
+    if "SeekNet" in args.paths:
+        from seeknet_core.evaluation.methods import Pipeline
+
+        policy = Pipeline(load_config(args)).policy()
+    for path in args.paths:
+        config = PathViewsConfig(path=path, frames=args.frames)
+        command = (f"seeknet eval --prepare-perception --paths {path} --frames {args.frames} "
+                   f"--seed {seed}")  # fmt: skip
+        with tqdm(total=config.frames, desc=f"views along {path}", unit="frame") as bar:
+            write_path_views(config, data_root / path, seed, command, policy, bar.update)
+    for command in commands:
+        print("seeknet " + shlex.join(command), flush=True)
+        parser = argparse.ArgumentParser(prog="seeknet train-perception")
+        train.add_arguments(parser)
+        code = int(train.run(parser.parse_args(command[1:])) or 0)
+        if code != 0:
+            return code
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.prepare_perception:
+        return prepare_perception(args)
     out = Path(args.out)
     if args.report:
         path = write_report(out, Path(args.docs))
