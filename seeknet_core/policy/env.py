@@ -73,7 +73,8 @@ class PersonView:
     Attributes:
         confidence: ``(P,)`` detection confidence per person (``world.people`` order), 0 when
             not detected.
-        in_view: ``(P,)`` bool, some of the person's (amodal) figure is inside the image.
+        in_view: ``(P,)`` bool, the person can be pursued from this frame (ground truth: some
+            pixels visible; perception: detected).
         visible_masks, amodal_masks: person id -> ``(H, W)`` bool masks.
     """
 
@@ -90,8 +91,8 @@ class ViewModel(Protocol):
 
 
 def in_view(people: np.ndarray) -> np.ndarray:
-    """``(P,)`` bool: ground-truth rows whose amodal box has area in the image."""
-    return (people["x_max"] > people["x_min"]) & (people["y_max"] > people["y_min"])
+    """``(P,)`` bool: ground-truth rows with some visible pixels (a detector could see them)."""
+    return people["visible_fraction"] > 0.0
 
 
 class GroundTruthView:
@@ -108,6 +109,55 @@ class GroundTruthView:
         return PersonView(
             confidence.astype(np.float64), in_view(people), frame.visible_masks, frame.amodal_masks
         )
+
+
+def person_view(frame, result, matches: np.ndarray) -> PersonView:
+    """The :class:`PersonView` of a perception result matched to a frame's ground truth.
+
+    Args:
+        frame: the ``sim_bridge.camera.CameraFrame`` (``people`` gives the world order).
+        result: its ``seeknet_core.perception.inference.SegmentationResult``.
+        matches: ``PERSON_MATCH_DTYPE`` rows (``seeknet_core.perception.evaluate``) of the people
+            with pixels in the image.
+
+    Returns:
+        Confidence = the matched detection's score (0 if missed); only detected people are in
+        view (the robot knows nobody else); masks are the detection's visible pixels and
+        amodal mask, keyed by the matched person's id.
+    """
+    ids = frame.people["person_id"].astype(np.int64)
+    row_of = {int(person): k for k, person in enumerate(ids)}
+    confidence = np.zeros(len(ids))
+    seen = np.zeros(len(ids), dtype=bool)
+    visible: dict[int, np.ndarray] = {}
+    amodal: dict[int, np.ndarray] = {}
+    for match in matches[matches["detection_index"] >= 0]:
+        person = int(match["person_id"])
+        detection = int(match["detection_index"])
+        k = row_of[person]
+        confidence[k] = float(match["score"])
+        seen[k] = True
+        visible[person] = result.instance_labels == detection + 1
+        amodal[person] = result.amodal_masks[detection]
+    return PersonView(confidence, seen, visible, amodal)
+
+
+class NetworkView:
+    """The real perception network on every rendered frame (evaluation).
+
+    Args:
+        segmenter: a ``seeknet_core.perception.inference.Segmenter``; run it with a low
+            ``score_threshold`` so that weak detections (the candidates below lambda) exist.
+    """
+
+    def __init__(self, segmenter) -> None:
+        self.segmenter = segmenter
+        self.last = None  # (frame, result, matches) of the latest call
+
+    def __call__(self, frame) -> PersonView:
+        result, matches = self.segmenter.camera_frame(frame)
+        self.last = (frame, result, matches)
+        return person_view(frame, result, matches)
 
 
 class EmbodiedRecognitionEnv:
