@@ -58,7 +58,7 @@ DISTRACTOR_TOP = 0.28  # metres; skin-toned "head" band at the top of a distract
 DISTRACTOR_TOP_COLOR = (214, 168, 136)  # a skin tone, so the top reads like a face
 LIGHT_DIRECTION = (0.6, 0.8)  # horizontal direction the key light comes from (unit vector)
 FOG = 0.3  # fraction of brightness lost at range_max (depth cue)
-MAX_LAYERS = 8  # most background hits peeled per column (the rest are hidden by then)
+MAX_LAYERS = 16  # most background hits peeled per column (8 boxes in a row and a wall)
 
 # Body proportions as fractions of stature, after Drillis & Contini (1966) as tabulated in
 # D. A. Winter, "Biomechanics and Motor Control of Human Movement", 4th ed., Fig. 4.1.
@@ -146,6 +146,7 @@ class _Tables:
     level_cx: float
     level_cy: float
     column_x: np.ndarray  # (Wl,) (u - cx) / f of each level column
+    tan_half_fov: float  # tangent of the level camera's half horizontal field of view
     rows_column: np.ndarray  # (Hl, 1) int row numbers
     floor_first_row: int  # first level row whose centre looks below the horizon
     floor_depth_over_tile: np.ndarray  # (Hl - floor_first_row,) float32 floor depth / FLOOR_TILE
@@ -232,6 +233,7 @@ def _tables(config: CameraConfig) -> _Tables:
         level_cx=level_cx,
         level_cy=level_cy,
         column_x=column_x,
+        tan_half_fov=float(np.abs(column_x).max()) + 1.0 / focal,
         rows_column=np.arange(level_h)[:, None],
         floor_first_row=floor_first_row,
         floor_depth_over_tile=(floor_depth / FLOOR_TILE).astype(np.float32),
@@ -396,9 +398,14 @@ def _scene_occluders(static: _Occluders, robots: _Identity, lighting: float) -> 
 
 
 def _occluders(
-    world: Any, robot_index: int, camera_xy: np.ndarray, config: CameraConfig
+    world: Any,
+    robot_index: int,
+    camera_xy: np.ndarray,
+    yaw: float,
+    config: CameraConfig,
+    tables: _Tables,
 ) -> _Occluders:
-    """Walls, obstacles and the other robots (cylinders) that may lie within range."""
+    """Walls, obstacles and the other robots (cylinders) that may be in view and in range."""
     static = _static_occluders(
         len(world.walls), _Identity([*world.walls, *world.obstacles]), config.lighting
     )
@@ -407,9 +414,19 @@ def _occluders(
     circle_center = scene.circle_center.copy()
     for k, robot in enumerate(others, start=len(static.circle_radius)):
         circle_center[k] = robot.pose[:2]
-    # Cull primitives whose bounding circle lies entirely beyond range.
-    gap = scene.bound_center - camera_xy
-    keep = np.hypot(gap[:, 0], gap[:, 1]) - scene.bound_radius < config.range_max
+    # Cull primitives whose bounding circle lies entirely beyond range or outside the view
+    # wedge (a circle misses the wedge when its centre is farther than its radius from both
+    # edge lines' inner sides). Robots have an infinite radius: never culled here.
+    radius = scene.bound_radius
+    gap_x = scene.bound_center[:, 0] - camera_xy[0]
+    gap_y = scene.bound_center[:, 1] - camera_xy[1]
+    fx, fy = math.cos(yaw), math.sin(yaw)
+    depth = gap_x * fx + gap_y * fy
+    lateral = np.abs(gap_x * fy - gap_y * fx)
+    tan_half = tables.tan_half_fov
+    edge_distance = (lateral - depth * tan_half) / math.sqrt(1.0 + tan_half * tan_half)
+    keep = (np.hypot(gap_x, gap_y) - radius < config.range_max) & (edge_distance < radius)
+    keep &= depth > -radius
     if keep.all():
         return dataclasses.replace(scene, circle_center=circle_center)
     n_seg = scene.n_segments
@@ -481,7 +498,12 @@ def _render_background(
     if depth_all.shape[1]:
         # Peel the hits near to far. A layer shows only above the lowest top edge of the nearer
         # layers (the running horizon); layers hidden in every column are dropped.
-        order = np.argsort(depth_all, axis=1)[:, :MAX_LAYERS]
+        if depth_all.shape[1] > MAX_LAYERS:
+            nearest = np.argpartition(depth_all, MAX_LAYERS - 1, axis=1)[:, :MAX_LAYERS]
+            ranks = np.argsort(np.take_along_axis(depth_all, nearest, axis=1), axis=1)
+            order = np.take_along_axis(nearest, ranks, axis=1)
+        else:
+            order = np.argsort(depth_all, axis=1)
         depth = np.take_along_axis(depth_all, order, axis=1).T  # (L, W)
         n_circles = len(occ.circle_radius)
         far_root = order.T >= occ.n_segments + n_circles
@@ -878,7 +900,7 @@ def render(
     camera_xy = pose[:2].copy()
     yaw = float(pose[2])
     level_w, level_h = tables.level_width, tables.level_height
-    occ = _occluders(world, robot_index, camera_xy, config)
+    occ = _occluders(world, robot_index, camera_xy, yaw, config, tables)
     background = _render_background(tables, config, occ, camera_xy, yaw)
     image = background.image
     labels = np.zeros((level_h, level_w), dtype=np.uint16)

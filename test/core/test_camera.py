@@ -337,3 +337,12 @@ def test_other_robots_are_drawn_as_solid_cylinders():
     assert rows.min() == pytest.approx(cy + f * (CONFIG.mount_height - 0.4) / 2.2, abs=1.5)
     assert rows.max() == CONFIG.height - 1
     assert len(rows) == rows.max() - rows.min() + 1  # solid, no floor showing through
+
+
+def test_a_row_of_low_boxes_does_not_drop_the_wall_behind():
+    boxes = [Obstacle("square", (2.0 + 0.8 * k, 0.0), (0.4, 0.4), 0.3) for k in range(7)]
+    wall = Wall((9.0, -5.0), (9.0, 5.0), color=(200, 40, 40))
+    frame = render(scene(walls=[wall], obstacles=boxes), 0, CONFIG)
+    cx, cy = round(frame.K[0, 2]), round(frame.K[1, 2])
+    r, g, b = frame.rgb[cy, cx].astype(int)  # the horizon row sees the wall above the boxes
+    assert r > 2 * g and r > 2 * b
