@@ -33,6 +33,10 @@ def metric_columns(horizons: Sequence[float]) -> list[str]:
     return ["acc_cls", "miou", "acc_tr", "acc_c19", *(horizon_column(h) for h in horizons)]
 
 
+# Range of each metric in percent, to clip CIs: all are in [0, 100] except MOTA (Acc_tr), which
+# is negative when there are more errors than ground-truth boxes.
+COLUMN_BOUNDS = {"acc_tr": (-math.inf, 100.0)}
+
 COLUMN_TITLES = {
     "acc_cls": "Acc_cls",
     "miou": "mIoU",
@@ -78,7 +82,7 @@ def aggregate(
         }
         for column in columns:
             values = np.array([float(m.get(column, math.nan)) for m in members]) * 100.0
-            estimate = mean_ci(values, confidence, PERCENT)
+            estimate = mean_ci(values, confidence, COLUMN_BOUNDS.get(column, PERCENT))
             row[column], row[f"{column}_lo"], row[f"{column}_hi"] = (
                 estimate.mean,
                 estimate.lo,

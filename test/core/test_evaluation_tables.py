@@ -96,6 +96,13 @@ def test_report_is_built_from_files(tmp_path):
         build_report(tmp_path, tmp_path / "results.md")
 
 
+def test_mota_intervals_are_not_clipped_at_zero():
+    episodes = [{"training": "A", "testing": "B", "acc_tr": v} for v in (-0.2, 0.1, 0.4)]
+    row = aggregate(episodes, ["acc_tr"])[0]
+    assert row["acc_tr"] == pytest.approx(10.0)
+    assert row["acc_tr_lo"] == pytest.approx(10.0 - 4.302653 * 30.0 / math.sqrt(3), abs=1e-3)
+
+
 def test_aggregate_groups_by_pair_in_first_seen_order():
     episodes = [{"training": t, "testing": "Passive", "acc_cls": 1.0} for t in "BAB"]
     assert [r["training"] for r in aggregate(episodes, ["acc_cls"])] == ["B", "A"]
