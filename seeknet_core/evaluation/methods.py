@@ -20,9 +20,6 @@ from seeknet_core.errors import UserError
 from seeknet_core.evaluation.harness import EvalConfig
 from seeknet_core.screening.multi_robot import ScreeningView
 
-# Where ``seeknet train-policy`` puts the committed default policy.
-DEFAULT_POLICY = Path(__file__).resolve().parents[1] / "checkpoints" / "policy.pt"
-
 
 def _policy_modules():
     from seeknet_core.policy import baselines, env, network, targets, train
@@ -61,8 +58,8 @@ class Pipeline:
     def policy(self) -> tuple[Any, Any]:
         """The SeekNet policy and its ``PolicyConfig`` (loaded once)."""
         if self._policy is None:
-            _, _, network, _, _ = _policy_modules()
-            path = Path(self.config.policy_checkpoint or DEFAULT_POLICY)
+            _, _, network, _, train = _policy_modules()
+            path = Path(self.config.policy_checkpoint or train.DEFAULT_POLICY)
             policy, policy_config, _ = network.load_policy(path)
             self._policy = (policy, policy_config)
         return self._policy
