@@ -147,6 +147,7 @@ class _Tables:
     level_cy: float
     column_x: np.ndarray  # (Wl,) (u - cx) / f of each level column
     tan_half_fov: float  # tangent of the level camera's half horizontal field of view
+    column_index: np.ndarray  # (Wl, 1) column numbers, to gather one entry per column
     rows_column: np.ndarray  # (Hl, 1) int row numbers
     floor_first_row: int  # first level row whose centre looks below the horizon
     floor_depth_over_tile: np.ndarray  # (Hl - floor_first_row,) float32 floor depth / FLOOR_TILE
@@ -234,6 +235,7 @@ def _tables(config: CameraConfig) -> _Tables:
         level_cy=level_cy,
         column_x=column_x,
         tan_half_fov=float(np.abs(column_x).max()) + 1.0 / focal,
+        column_index=np.arange(level_w)[:, None],
         rows_column=np.arange(level_h)[:, None],
         floor_first_row=floor_first_row,
         floor_depth_over_tile=(floor_depth / FLOOR_TILE).astype(np.float32),
@@ -250,6 +252,7 @@ def _tables(config: CameraConfig) -> _Tables:
         tables.backdrop,
         tables.floor_dark,
         tables.floor_step,
+        tables.column_index,
     ):
         array.flags.writeable = False
     return tables
@@ -500,11 +503,11 @@ def _render_background(
         # layers (the running horizon); layers hidden in every column are dropped.
         if depth_all.shape[1] > MAX_LAYERS:
             nearest = np.argpartition(depth_all, MAX_LAYERS - 1, axis=1)[:, :MAX_LAYERS]
-            ranks = np.argsort(np.take_along_axis(depth_all, nearest, axis=1), axis=1)
-            order = np.take_along_axis(nearest, ranks, axis=1)
+            ranks = np.argsort(depth_all[tables.column_index, nearest], axis=1)
+            order = nearest[tables.column_index, ranks]
         else:
             order = np.argsort(depth_all, axis=1)
-        depth = np.take_along_axis(depth_all, order, axis=1).T  # (L, W)
+        depth = depth_all[tables.column_index, order].T  # (L, W)
         n_circles = len(occ.circle_radius)
         far_root = order.T >= occ.n_segments + n_circles
         index = order.T - n_circles * far_root  # primitive of each hit (both roots alike)
@@ -556,7 +559,7 @@ def _render_background(
         row_top, row_end, shown = row_top[:layers], row_end[:layers], shown[:layers]
         if len(rel_x):
             face = np.minimum(index, len(rel_x) - 1)
-            along = np.take_along_axis(t_seg, face.T, axis=1).T
+            along = t_seg[tables.column_index, face.T].T
             # Columns that hit a circle or nothing read an unrelated t (possibly NaN): zero it.
             along[~np.isfinite(along)] = 0.0
         else:
@@ -958,9 +961,7 @@ def render(
         vx, vy, vw, vh = cv2.boundingRect(visible.view(np.uint8))
         if vw:
             boxes[row, 4:8] = (x0 + vx, y0 + vy, x0 + vx + vw, y0 + vy + vh)
-        boxes[row, 8] = cv2.countNonZero(visible.view(np.uint8)) / cv2.countNonZero(
-            amodal.view(np.uint8)
-        )
+        boxes[row, 8] = np.count_nonzero(visible) / np.count_nonzero(amodal)
     for column, name in enumerate(GT_BOX_FIELDS):
         table[name] = boxes[:, column]
     visible_masks = {person.id: masks[0, k] for k, person in enumerate(people)}
