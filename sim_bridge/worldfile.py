@@ -158,6 +158,12 @@ class ScenarioEntry:
     seed: int = help_field(0, "layout seed, >= 0")
     robots: int = help_field(1, "number of robots")
 
+    def __post_init__(self) -> None:
+        if self.family not in range(1, 7):
+            raise ValueError(f"family must be 1..6, got {self.family}")
+        if self.seed < 0 or self.robots < 1:
+            raise ValueError("seed must be >= 0 and robots >= 1")
+
 
 @dataclass(frozen=True)
 class WorldFile:
