@@ -971,6 +971,7 @@ def render(
         noise = rng.standard_normal(rgb.shape, dtype=np.float32)
         noise *= np.float32(config.noise_std)
         noise += rgb
+        noise += np.float32(0.5)  # round to nearest on the cast below
         rgb = np.clip(noise, 0.0, 255.0, out=noise).astype(np.uint8)
     camera_pose = np.array([camera_xy[0], camera_xy[1], config.mount_height, yaw, config.pitch])
     return CameraFrame(

@@ -243,6 +243,7 @@ def test_noise_is_seeded_and_off_means_identical_frames():
     assert (first.rgb != other.rgb).any()
     difference = first.rgb.astype(float) - quiet[0].rgb
     assert 4.0 < difference.std() < 8.0
+    assert abs(difference.mean()) < 0.3  # zero-mean: rounded, not truncated
     np.testing.assert_array_equal(first.instance_labels, quiet[0].instance_labels)
     with pytest.raises(UserError, match="rng"):
         render(world, 0, noisy)
