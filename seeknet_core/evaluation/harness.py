@@ -33,7 +33,9 @@ from seeknet_core.tracking.evaluate import reported
 from seeknet_core.tracking.metrics import FrameTruth, tracking_metrics
 
 TESTING_PATHS = ("Passive", "RandomPath", "ShortestPath", "Greedy", "SeekNet")
-TRAINING_PATHS = ("Passive", "ShortestPath", "SeekNet")
+# "Default": the packaged perception checkpoint, trained on ``seeknet make-perception-data``'s
+# randomly moving, person-aiming views (neither of the paper's training paths).
+TRAINING_PATHS = ("Passive", "ShortestPath", "SeekNet", "Default")
 # Perception trained on Passive or ShortestPath views, crossed with every testing path, plus
 # SeekNet/SeekNet (the paper's last row).
 TABLE1_CELLS: tuple[tuple[str, str], ...] = (
@@ -73,6 +75,9 @@ class EvalConfig:
     )
     perception_seeknet: str = help_field(
         "checkpoints/perception_seeknet.pt", "perception trained on SeekNet views"
+    )
+    perception_default: str = help_field(
+        "", "the Default training path's checkpoint ('' = the packaged default)"
     )
     policy_checkpoint: str = help_field("", "SeekNet policy checkpoint ('' = packaged default)")
     camera_width: int = help_field(320, "camera width, pixels")

@@ -18,6 +18,7 @@ from typing import Any
 from seeknet_core.errors import UserError
 from seeknet_core.evaluation import paper
 from seeknet_core.evaluation.tables import (
+    column_title,
     markdown_table,
     paper_markdown_table,
     read_csv,
@@ -69,6 +70,10 @@ Why our numbers differ from the paper's:
   confidence intervals these columns barely differ from the first frame; we add 1/3/5 s.
 - **Confidence intervals.** The paper reports single numbers without intervals; where our
   intervals overlap, our data do not order the methods.
+- **Training column.** "Default" means the packaged perception checkpoint, trained on
+  `seeknet make-perception-data`'s views (a randomly moving robot turned towards people), not
+  on views along a path; the Passive- and ShortestPath-trained models come from
+  `seeknet eval --prepare-perception` and appear only if that was run (see the notes above).
 - **Budget.** Everything here was trained and run on 2 shared CPU cores in one afternoon;
   the run's episode count and wall time are stated above. The paper trained on two GPUs.
 """
@@ -107,6 +112,32 @@ def _comparison_lines(
             f"{theirs[0]:.1f}-{theirs[1]:.1f}."
         )
     return lines
+
+
+def side_by_side(
+    rows: Sequence[Mapping[str, Any]],
+    table: Mapping[tuple[str, str], Mapping[str, float | None]],
+    columns: Sequence[str],
+) -> str:
+    """Markdown rows 'ours / paper' per column, matched by (training, testing)."""
+    header = ["Ours", "Paper's row", *(column_title(c) for c in columns)]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for row in rows:
+        key = (str(row["training"]), str(row["testing"]))
+        if key not in table:
+            key = ("ShortestPath", key[1])
+        values = table.get(key, {})
+        cells = [f"{row['training']}/{row['testing']}", "/".join(key) if values else "none"]
+        for column in columns:
+            ours = float(row[column])
+            theirs = values.get(column)
+            cells.append(
+                ("-" if math.isnan(ours) else f"{ours:.1f}")
+                + " / "
+                + ("-" if theirs is None else f"{theirs:.1f}")
+            )
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def _best_line(rows: Sequence[Mapping[str, Any]], column: str) -> str | None:
@@ -169,7 +200,10 @@ def build_report(results: Path, docs_path: Path) -> str:
     out += [markdown_table(table1, columns1), ""]
     out += ["The paper's Table I (percent, no intervals given):", ""]
     out += [paper_markdown_table(paper.TABLE1, [c for c in columns1 if c in _paper_columns()]), ""]
-    out += ["Side by side:", ""]
+    out += ["Side by side, ours / the paper's, for the paper's columns (where the paper has no "
+            "row with our training path, its ShortestPath-trained row of the same testing path):",
+            ""]  # fmt: skip
+    out += [side_by_side(table1, paper.TABLE1, [c for c in columns1 if c in _paper_columns()]), ""]
     out += _comparison_lines(table1, paper.TABLE1, columns1)
     out += [line for c in columns1 if (line := _best_line(table1, c))]
     out += [""]

@@ -107,3 +107,18 @@ def test_aggregate_groups_by_pair_in_first_seen_order():
     episodes = [{"training": t, "testing": "Passive", "acc_cls": 1.0} for t in "BAB"]
     assert [r["training"] for r in aggregate(episodes, ["acc_cls"])] == ["B", "A"]
     assert np.isclose(aggregate(episodes, ["acc_cls"])[0]["acc_cls"], 100.0)
+
+
+def test_side_by_side_falls_back_to_the_papers_shortestpath_row():
+    from seeknet_core.evaluation import paper
+    from seeknet_core.evaluation.report import side_by_side
+
+    rows = [
+        {"training": "Default", "testing": "Passive", "acc_cls": 61.25, "acc_80ms": math.nan},
+        {"training": "SeekNet", "testing": "SeekNet", "acc_cls": 70.0, "acc_80ms": 71.0},
+        {"training": "Default", "testing": "Greedy", "acc_cls": 50.0, "acc_80ms": 50.0},
+    ]
+    text = side_by_side(rows, paper.TABLE1, ["acc_cls", "acc_80ms"])
+    assert "| Default/Passive | ShortestPath/Passive | 61.2 / 87.4 | - / 87.6 |" in text
+    assert "| SeekNet/SeekNet | SeekNet/SeekNet | 70.0 / 87.6 | 71.0 / 88.3 |" in text
+    assert "| Default/Greedy | none | 50.0 / - | 50.0 / - |" in text
