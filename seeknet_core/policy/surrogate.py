@@ -152,3 +152,51 @@ class ConfidenceSurrogate:
 def provisional_surrogate() -> ConfidenceSurrogate:
     """Hand-set coefficients for development before a perception checkpoint exists."""
     return ConfidenceSurrogate(PROVISIONAL_COEFFICIENTS, "provisional")
+
+
+def collect_samples(segmenter, frames: int, seed: int, families=(1, 2, 3, 4)) -> np.ndarray:
+    """Run the perception network on ``frames`` simulator frames; one row per visible person.
+
+    Worlds of ``families`` (scenario seed ``seed * 100000 + k``) are stepped with random
+    (v, w) for a random number of steps so the views vary, then rendered at full camera size.
+
+    Args:
+        segmenter: a ``seeknet_core.perception.inference.Segmenter`` (``camera_frame``).
+
+    Returns:
+        ``(N, 4)`` float64 rows (visible_fraction, distance, bearing, confidence) of the people
+        with visible pixels (confidence 0 when the network missed them).
+    """
+    from sim_bridge.world import World
+
+    rng = np.random.default_rng(seed)
+    rows = []
+    for k in range(frames):
+        family = int(families[k % len(families)])
+        world = World.from_scenario(family, seed * 100000 + k)
+        for _ in range(int(rng.integers(0, 40))):
+            world.step(np.stack([rng.uniform(0.0, 1.0, len(world.robots)),
+                                 rng.uniform(-1.0, 1.0, len(world.robots))], 1))  # fmt: skip
+        _, matches = segmenter.camera_frame(world.camera(0))
+        seen = matches[matches["visible_fraction"] > 0.0]
+        rows.append(np.stack([seen["visible_fraction"], seen["distance"], seen["bearing"],
+                              seen["score"]], 1).astype(np.float64))  # fmt: skip
+    return np.concatenate(rows) if rows else np.zeros((0, 4))
+
+
+def fit_to_perception(checkpoint: str, frames: int, seed: int = 0) -> ConfidenceSurrogate:
+    """Fit the surrogate to the perception network (``checkpoint``; '' = packaged default).
+
+    The segmenter runs with score threshold 0.05 so weak detections keep their confidence.
+    """
+    from seeknet_core.perception.inference import Segmenter
+    from seeknet_core.perception.model import SegmenterConfig
+
+    segmenter = Segmenter(SegmenterConfig(checkpoint=checkpoint, score_threshold=0.05))
+    samples = collect_samples(segmenter, frames, seed)
+    provenance = {"checkpoint": str(segmenter.checkpoint), "frames": frames, "seed": seed,
+                  "families": [1, 2, 3, 4], "score_threshold": 0.05}  # fmt: skip
+    return ConfidenceSurrogate.fit_samples(
+        samples[:, 0], samples[:, 1], samples[:, 2], samples[:, 3],
+        np.random.default_rng(seed), provenance=provenance,
+    )  # fmt: skip

@@ -78,6 +78,9 @@ class TrainConfig:
     )
     seed: int = help_field(0, "seed of PPO and of the worlds")
     threads: int = help_field(1, "torch CPU threads")
+    time_budget_s: float = help_field(
+        0.0, "stop after this many wall-clock seconds this session (0 = no limit); resumable"
+    )
 
     def __post_init__(self) -> None:
         if self.total_steps < 1 or self.n_worlds < 1 or self.n_steps < 1:
@@ -264,7 +267,8 @@ class TrainingCallback(BaseCallback):
             self._last_checkpoint = self.num_timesteps
             self.model.save(self.out / "checkpoint.zip")
             self._file.flush()
-        return True
+        budget = self.config.time_budget_s
+        return not (budget > 0.0 and time.monotonic() - self._t0 >= budget)
 
     def _on_rollout_end(self) -> None:
         self._update_curriculum()
@@ -441,6 +445,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, help="override total_steps")
     parser.add_argument("--seed", type=int, help="override seed")
     parser.add_argument("--resume", action="store_true", help="continue out/checkpoint.zip")
+    parser.add_argument("--time-budget", type=float, help="override time_budget_s (seconds)")
+    parser.add_argument(
+        "--fit-surrogate",
+        type=int,
+        metavar="FRAMES",
+        help="instead of training: fit the confidence surrogate to the perception network on "
+        f"FRAMES simulator frames of families 1-4 and write {DEFAULT_SURROGATE}",
+    )
+    parser.add_argument("--perception", default="", help="segmenter checkpoint for the fit")
     parser.add_argument(
         "--export",
         type=Path,
@@ -457,11 +470,20 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         overrides["total_steps"] = args.steps
     if args.seed is not None:
         overrides["seed"] = args.seed
+    if args.time_budget is not None:
+        overrides["time_budget_s"] = args.time_budget
     return dataclasses.replace(config, **overrides) if overrides else config
 
 
 def run(args: argparse.Namespace) -> int:
     config = config_from_args(args)
+    if args.fit_surrogate is not None:
+        from seeknet_core.policy.surrogate import fit_to_perception
+
+        surrogate = fit_to_perception(args.perception, args.fit_surrogate, seed=config.seed)
+        surrogate.save(DEFAULT_SURROGATE)
+        print(json.dumps({"surrogate": str(DEFAULT_SURROGATE), **surrogate.fit}))
+        return 0
     args.out.mkdir(parents=True, exist_ok=True)
     import yaml
 

@@ -1,0 +1,235 @@
+"""``seeknet eval-policy``: the policy against the baselines on the held-out families 5 and 6.
+
+Every method drives the same worlds (family f, scenario seed ``seed + e`` for episode e) with
+the real perception network in the loop (:class:`~seeknet_core.policy.env.NetworkView`: the
+policy's masks are the network's detections, target confidences its scores). Per episode:
+
+- ``targets``: people on the first frame with enough visible pixels to be evaluated
+  (``PERSON_MATCH_DTYPE.evaluated``) whose confidence is below lambda: the weakly detected or
+  missed people the robot should see better;
+- ``acc_1s`` / ``acc_3s``: the fraction of them detected (matched with a score of at least
+  ``detect_threshold``) on the frame 1 s / 3 s after the start (NaN without targets);
+- ``success``: the robot reached its goal within ``max_steps``; ``collision``: it collided.
+
+``--network-steps N`` limits the perception network to the first N steps of each episode (the
+accuracy horizons need 30 at dt = 0.1 s); the rest of the episode (success, collisions) then
+runs on camera ground-truth masks and the surrogate confidence, to fit a CPU budget. The
+default (0) keeps the network for the whole episode. Means over episodes with Student-t 95%
+intervals (``seeknet_core.evaluation.stats.mean_ci``) go to a table and to
+``results/policy_eval.json`` (one key per method with ``success_rate``, ``collision_rate``,
+``acc_1s``, ``acc_3s``, each with ``_lo``/``_hi`` bounds and ``_n`` episodes, and ``meta``: the
+command, the checkpoints and every episode's row).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from seeknet_core.config import from_dict
+from seeknet_core.errors import UserError
+from seeknet_core.evaluation.stats import mean_ci
+from seeknet_core.policy.baselines import (
+    GreedyView,
+    LearnedPolicy,
+    Passive,
+    RandomPath,
+    Runner,
+    ShortestPath,
+)
+from seeknet_core.policy.env import EmbodiedRecognitionEnv, EnvConfig, GroundTruthView, NetworkView
+from seeknet_core.policy.network import load_policy
+from seeknet_core.policy.train import DEFAULT_POLICY, load_surrogate
+
+METHODS = ("Passive", "RandomPath", "ShortestPath", "Greedy", "SeekNet")
+HORIZONS = {"acc_1s": 1.0, "acc_3s": 3.0}
+
+
+def make_controller(name: str, policy, policy_config, surrogate):
+    """The controller called ``name`` (one of :data:`METHODS`)."""
+    if name == "Passive":
+        return Passive()
+    if name == "RandomPath":
+        return RandomPath(policy_config)
+    if name == "ShortestPath":
+        return ShortestPath()
+    if name == "Greedy":
+        return GreedyView(policy_config, surrogate)
+    if name == "SeekNet":
+        return LearnedPolicy(policy, policy_config)
+    raise UserError(f"unknown method {name!r}; choose from {', '.join(METHODS)}")
+
+
+class SwitchableView:
+    """The network for the first ``network_steps`` frames of an episode, then ground truth."""
+
+    def __init__(self, network: NetworkView, fallback: GroundTruthView, network_steps: int):
+        self.network = network
+        self.fallback = fallback
+        self.network_steps = network_steps
+        self.frames = 0
+
+    def __call__(self, frame):
+        self.frames += 1
+        if self.network_steps <= 0 or self.frames <= self.network_steps + 1:
+            return self.network(frame)
+        return self.fallback(frame)
+
+
+def weak_targets(matches: np.ndarray, threshold: float) -> np.ndarray:
+    """Person ids of evaluated people whose confidence is below ``threshold`` (lambda)."""
+    weak = matches["evaluated"] & (matches["score"] < threshold)
+    return matches["person_id"][weak].astype(np.int64)
+
+
+def detected_fraction(matches: np.ndarray, targets: np.ndarray, detect_threshold: float):
+    """Fraction of ``targets`` matched with score >= ``detect_threshold`` (NaN if none)."""
+    if len(targets) == 0:
+        return math.nan
+    hit = matches["person_id"][matches["detection_index"] >= 0]
+    scores = matches["score"][matches["detection_index"] >= 0]
+    detected = set(hit[scores >= detect_threshold].tolist())
+    return float(np.mean([int(t) in detected for t in targets]))
+
+
+def run_episode(runner: Runner, view: SwitchableView, family: int, seed: int,
+                detect_threshold: float) -> dict:  # fmt: skip
+    """One episode: success, collision and the accuracy at the horizons."""
+    env = runner.env
+    view.frames = 0
+    obs = runner.reset(seed, family)
+    _, _, matches = view.network.last
+    targets = weak_targets(matches, env.config.targets.confidence_threshold)
+    horizon_steps = {k: round(t / env.world.config.dt) for k, t in HORIZONS.items()}
+    row = {"family": family, "seed": seed, "targets": len(targets), "success": 0.0,
+           "collision": 0.0, **{k: math.nan for k in HORIZONS}}  # fmt: skip
+    while not env.done:
+        obs, _, _, _, infos = env.step(runner.act(obs))
+        for key, steps in horizon_steps.items():
+            if env.steps == steps and not env.done:
+                row[key] = detected_fraction(view.network.last[2], targets, detect_threshold)
+        row["success"] = max(row["success"], float(infos[0]["arrived"]))
+        row["collision"] = max(row["collision"], float(infos[0]["collided"]))
+    for key, steps in horizon_steps.items():
+        if math.isnan(row[key]) and len(targets) and env.steps < steps:
+            # Episode over before the horizon (arrived or collided): the last frame counts.
+            row[key] = detected_fraction(view.network.last[2], targets, detect_threshold)
+    return row
+
+
+def summarise(rows: list[dict]) -> dict:
+    """Per-method means with 95% Student-t intervals."""
+    out = {}
+    for key in ("success_rate", "collision_rate", *HORIZONS):
+        column = {"success_rate": "success", "collision_rate": "collision"}.get(key, key)
+        estimate = mean_ci(np.array([r[column] for r in rows], dtype=float))
+        out[key] = estimate.mean
+        out[key + "_lo"] = estimate.lo
+        out[key + "_hi"] = estimate.hi
+        out[key + "_n"] = estimate.n
+    return out
+
+
+def format_table(results: dict) -> str:
+    """A fixed-width table of the summaries (percent, 95% CI)."""
+    header = f"{'method':<13}" + "".join(
+        f"{k:>22}" for k in ("success_rate", "collision_rate", *HORIZONS)
+    )
+    lines = [header, "-" * len(header)]
+    for method, s in results.items():
+        cells = []
+        for key in ("success_rate", "collision_rate", *HORIZONS):
+            mean, lo, hi = (100 * s[key + suffix] for suffix in ("", "_lo", "_hi"))
+            cells.append(f"{mean:6.1f} [{lo:5.1f},{hi:5.1f}] n={s[key + '_n']:<3d}")
+        lines.append(f"{method:<13}" + "".join(f"{c:>22}" for c in cells))
+    return "\n".join(lines)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--policy", type=Path, default=DEFAULT_POLICY, help="policy checkpoint")
+    parser.add_argument("--perception", default="", help="segmenter checkpoint ('' = default)")
+    parser.add_argument("--families", type=int, nargs="+", default=[5, 6])
+    parser.add_argument("--episodes", type=int, default=200, help="episodes per family")
+    parser.add_argument("--seed", type=int, default=0, help="episode e uses scenario seed+e")
+    parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    parser.add_argument("--max-steps", type=int, default=400, help="steps per episode (0.1 s)")
+    parser.add_argument(
+        "--network-steps",
+        type=int,
+        default=0,
+        help="perception network for the first N steps only (0 = all)",
+    )
+    parser.add_argument(
+        "--score-threshold",
+        type=float,
+        default=0.1,
+        help="segmenter score threshold (weak detections are candidates)",
+    )
+    parser.add_argument(
+        "--detect-threshold",
+        type=float,
+        default=0.5,
+        help="a target counts as detected at this score or above",
+    )
+    parser.add_argument("--out", type=Path, default=Path("results/policy_eval.json"))
+
+
+def run(args: argparse.Namespace) -> int:
+    from seeknet_core.perception.inference import Segmenter
+    from seeknet_core.perception.model import SegmenterConfig
+
+    if args.episodes < 1:
+        raise UserError("--episodes must be >= 1")
+    needed = round(max(HORIZONS.values()) / 0.1)
+    if 0 < args.network_steps < needed:
+        raise UserError(f"--network-steps must be 0 or >= {needed} (the 3 s horizon)")
+    policy, policy_config, card = load_policy(args.policy)
+    train_env = card.get("train_config", {}).get("env", {})
+    surrogate = load_surrogate(card.get("train_config", {}).get("surrogate", ""))
+    segmenter = Segmenter(SegmenterConfig(checkpoint=args.perception,
+                                          score_threshold=args.score_threshold))  # fmt: skip
+    env_config = from_dict(EnvConfig, train_env) if train_env else EnvConfig()
+    env_config = dataclasses.replace(
+        env_config, families=tuple(args.families), n_robots=1, max_steps=args.max_steps,
+        camera_width=320, camera_height=240, policy=policy_config,
+    )  # fmt: skip
+    view = SwitchableView(NetworkView(segmenter), GroundTruthView(surrogate), args.network_steps)
+    env = EmbodiedRecognitionEnv(env_config, view, seed=args.seed)
+    episodes = [(f, args.seed + e) for f in args.families for e in range(args.episodes)]
+    rows: dict[str, list[dict]] = {m: [] for m in args.methods}
+    started = time.monotonic()
+    progress = tqdm(total=len(episodes) * len(args.methods), unit="episode")
+    for family, seed in episodes:
+        for method in args.methods:
+            runner = Runner(env, make_controller(method, policy, policy_config, surrogate))
+            rows[method].append(run_episode(runner, view, family, seed, args.detect_threshold))
+            progress.update(1)
+    progress.close()
+    results = {m: summarise(r) for m, r in rows.items()}
+    print(format_table(results))
+    meta = {
+        "command": "seeknet eval-policy " + shlex.join(sys.argv[2:]),
+        "families": args.families,
+        "episodes_per_family": args.episodes,
+        "seed": args.seed,
+        "max_steps": args.max_steps,
+        "network_steps": args.network_steps,
+        "policy": str(args.policy),
+        "perception": str(segmenter.checkpoint),
+        "surrogate": surrogate.source,
+        "wall_s": round(time.monotonic() - started, 1),
+        "episodes": rows,
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps({**results, "meta": meta}, indent=2) + "\n")
+    print(f"wrote {args.out}")
+    return 0

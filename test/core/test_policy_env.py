@@ -1,0 +1,80 @@
+"""The embodied-recognition environment: observations, rewards, targets, determinism."""
+
+import numpy as np
+
+from seeknet_core.policy.env import EmbodiedRecognitionEnv, EnvConfig, GroundTruthView
+from seeknet_core.policy.network import PolicyConfig
+from seeknet_core.policy.observation import downsample_scan, resize_mask, robot_state
+from seeknet_core.policy.surrogate import provisional_surrogate
+
+POLICY = PolicyConfig(mask_size=32, human_channels=(4, 4, 4, 4))
+
+
+def make_env(n_robots=1, **changes):
+    config = EnvConfig(policy=POLICY, n_robots=n_robots, families=(4,), **changes)
+    return EmbodiedRecognitionEnv(config, GroundTruthView(provisional_surrogate()), seed=0)
+
+
+def test_observation_matches_the_policy_space():
+    env = make_env()
+    obs = env.reset(seed=3)
+    space = POLICY.observation_space()
+    for key, value in obs.items():
+        assert value.shape == (1, *space[key].shape) and value.dtype == space[key].dtype
+        assert space[key].contains(value[0])
+
+
+def test_targeted_person_masks_are_in_the_observation():
+    env = make_env()
+    for seed in range(10):
+        obs = env.reset(seed=seed)
+        if env.targets[0, 0] >= 0:
+            break
+    assert env.targets[0, 0] >= 0, "no weak detection in ten crowd worlds"
+    assert obs["masks"][0, 1].any()  # amodal mask of the target in the current frame
+    assert not obs["masks"][0, 2:].any()  # no previous frame yet
+    obs, *_ = env.step(np.zeros((1, 2)))
+    if env.targets[0, 0] >= 0:
+        assert obs["masks"][0, 3].any()  # now the previous frame holds it too
+
+
+def test_two_robots_never_share_a_target_and_rollouts_are_deterministic():
+    def rollout():
+        env = make_env(n_robots=2)
+        env.reset(seed=5)
+        rng = np.random.default_rng(1)
+        trace = []
+        for _ in range(40):
+            action = np.stack([rng.uniform(0, 1, 2), rng.uniform(-1, 1, 2)], 1)
+            obs, reward, *_ = env.step(action)
+            taken = env.targets[env.targets >= 0]
+            assert len(set(taken.tolist())) == len(taken)
+            trace.append((reward.copy(), obs["scans"].copy()))
+            if env.done:
+                break
+        return trace
+
+    first, second = rollout(), rollout()
+    assert len(first) == len(second)
+    for (r1, s1), (r2, s2) in zip(first, second, strict=True):
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(s1, s2)
+
+
+def test_episode_truncates_at_max_steps():
+    env = make_env(max_steps=3)
+    env.reset(seed=0)
+    for _ in range(3):
+        _, _, terminated, truncated, _ = env.step(np.zeros((1, 2)))
+    assert env.done and (truncated[0] or terminated[0])
+
+
+def test_observation_helpers():
+    mask = np.zeros((48, 64), bool)
+    mask[10:30, 20:22] = True  # a thin figure survives downscaling
+    assert resize_mask(mask, 16).sum() > 0
+    scan = np.array([1.0, 5.0, np.inf, np.inf, 6.0, np.nan])  # no echo = range_max
+    np.testing.assert_allclose(downsample_scan(scan, 3, 6.0), [1 / 6, 1.0, 0.0])
+    state = robot_state(np.array([0.5, 0.1]), np.array([0.0, 0.0, np.pi / 2]),
+                        np.array([0.0, 4.0]), 10.0)  # fmt: skip
+    np.testing.assert_allclose(state[:4], [0.5, 0.1, 0.4, 0.0], atol=1e-6)  # goal straight ahead
