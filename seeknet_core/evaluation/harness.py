@@ -201,7 +201,13 @@ def frame_truth(record: FrameRecord, tracks: np.ndarray, min_visible: float) -> 
 
 
 def recognised(matches: np.ndarray, score_threshold: float) -> np.ndarray:
-    """(N,) bool: people matched by a detection at or above the operating score threshold."""
+    """(N,) bool: people matched by a detection at or above the operating score threshold.
+
+    The segmenter runs at the lower ``score_floor``; matching is greedy in descending score and
+    NMS never lets a weaker box suppress a stronger one, so the people matched by detections at
+    or above the threshold are exactly those the perception package's Acc_cls counts when the
+    segmenter runs at the threshold itself.
+    """
     return matches["detected"] & (matches["score"] >= score_threshold)
 
 

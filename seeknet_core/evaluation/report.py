@@ -35,15 +35,19 @@ frame of detection ... tracking accuracy (Acc_tr) ... change in classification a
 
 - **First frame of detection**: the first camera frame of the episode, before the robot has
   moved (t = 0).
-- **Acc_cls**: person classification accuracy on that frame, as computed by the perception
-  package's metric (`seeknet_core/perception`): each ground-truth person with any visible pixel
-  is correctly classified when a detection above the score threshold matches them; see
-  `docs/perception.md` for the matching rule.
-- **mIoU**: mean amodal-mask IoU of the people on that frame, as the perception package
-  defines it (`docs/perception.md`).
-- **Acc_tr**: the tracking accuracy of the whole episode, the tracking package's Acc_tr
-  (`seeknet_core/tracking/metrics.py`, `docs/tracking.md`), with ground-truth ids of the
-  simulator.
+- **Acc_cls**: person classification accuracy on that frame, with the perception package's
+  rule (`seeknet_core/perception/evaluate.py`, `match_people`): the evaluated people are those
+  with at least 16 visible pixels; detections at the operating threshold (score >= 0.5), in
+  descending score, each take the unmatched person of highest amodal-box IoU if that IoU is
+  >= 0.5 (PASCAL VOC); Acc_cls = matched evaluated people / evaluated people.
+- **mIoU**: the mean, over the evaluated people of that frame, of the IoU between the matched
+  detection's amodal mask and the true amodal mask (a missed person counts 0): the amodal
+  segmentation accuracy. The visible-mask mIoU is in `episodes.csv` (`visible_miou`).
+- **Acc_tr**: MOTA (CLEAR-MOT multiple object tracking accuracy, `1 - (misses + false
+  positives + id switches) / ground-truth boxes` at IoU >= 0.5) of the whole episode, as the
+  tracking package defines Acc_tr (`docs/tracking.md`), with the simulator's person ids as
+  ground truth (people with visible fraction >= 0.1 count; less-seen people are ignored).
+  IDF1 and HOTA are in `episodes.csv`.
 - **Accuracy after h of movement** (the paper's Δacc^h columns, 80/160/320 ms, and our extra
   1/3/5 s): the classification accuracy, with the same rule as Acc_cls, of the people seen on
   the first frame (the recognition targets), measured on the frame taken h after the robot
