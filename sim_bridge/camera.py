@@ -9,8 +9,9 @@ articulated human figures (head, hair, torso, arms, legs). The renderer works in
    faces and all round obstacles and robots (``(W, M)`` hits), then peels the hits near to far.
    On a level camera a prism standing on the floor covers one contiguous run of rows, from its
    top edge down to its foot, and a far prism can only show above the tops of the nearer ones
-   (the voxel-terrain "running horizon"), so each column is a few disjoint row spans. Spans,
-   floor and backdrop are turned into one index image and one colour-table lookup.
+   (the voxel-terrain "running horizon"), so each column is a few disjoint row runs. The runs
+   of all columns are expanded with one ``np.repeat`` of packed colours and laid over the
+   checker floor with one ``np.maximum`` (solid colours carry the larger alpha byte).
 2. People, far to near. Each figure's 3D key points are projected with the pinhole model and its
    parts are filled with OpenCV into a small buffer the size of the figure's box (the amodal
    figure). A pixel of the figure is visible where no background span nearer than the person
