@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
+import sys
 import time
 from pathlib import Path
 
@@ -172,7 +174,8 @@ class MetricAccumulator:
             scored_boxes[:, :4], scored_boxes[:, 4], sample.boxes, self.iou_threshold
         )
         evaluated = m["evaluated"]
-        keep = (match < 0) | evaluated[np.maximum(match, 0)]
+        keep = match < 0  # false positives count; matches to don't-care people do not
+        keep[~keep] = evaluated[match[~keep]]
         self.ap_scores.append(scored_boxes[keep, 4])
         self.ap_tp.append(match[keep] >= 0)
 
@@ -182,7 +185,7 @@ class MetricAccumulator:
         n = len(ev)
 
         def pct(x: float) -> float:
-            return round(100.0 * x, 2)
+            return round(100.0 * float(x), 2)
 
         out = {
             "frames": self.frames,
@@ -241,6 +244,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--min-visible-pixels", type=int, default=16)
     parser.add_argument("--hog", action="store_true", help="also evaluate the OpenCV HOG baseline")
     parser.add_argument("--out", default="", help="write the metrics as JSON to this file")
+    parser.add_argument(
+        "--card", action="store_true", help="also store the metrics in the checkpoint's card"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -250,7 +256,7 @@ def run(args: argparse.Namespace) -> int:
 
     from seeknet_core.perception.datasets.synthetic import SyntheticDataset
     from seeknet_core.perception.hog import HogDetector
-    from seeknet_core.perception.inference import Segmenter
+    from seeknet_core.perception.inference import Segmenter, card_path
     from seeknet_core.perception.model import SegmenterConfig
 
     families = tuple(args.families) if args.families else None
@@ -273,4 +279,15 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps({"detector": name, **metrics}))
     if args.out:
         Path(args.out).write_text(json.dumps(report, indent=2) + "\n")
+    if args.card:
+        segmenter = detectors["segmenter"]
+        card_file = card_path(segmenter.checkpoint)
+        card = json.loads(card_file.read_text())
+        name = "families_" + "_".join(str(f) for f in report["families"])
+        card.setdefault("metrics", {})[name] = {
+            **report,
+            "score_threshold": args.score_threshold,
+            "command": "seeknet eval-perception " + shlex.join(sys.argv[2:]),
+        }
+        card_file.write_text(json.dumps(card, indent=2) + "\n")
     return 0

@@ -45,3 +45,40 @@ def draw_overlay(image: np.ndarray, result) -> np.ndarray:
         cv2.putText(out, text, (p0[0], max(p0[1] - 3, 9)), cv2.FONT_HERSHEY_SIMPLEX, 0.35,
                     colour, 1, cv2.LINE_AA)  # fmt: skip
     return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m seeknet_core.perception.overlay IMAGE OUT.png``: segment an image file and
+    write the image beside its overlay."""
+    import argparse
+
+    from seeknet_core.perception.inference import Segmenter
+    from seeknet_core.perception.model import SegmenterConfig
+
+    parser = argparse.ArgumentParser(description="segment an image file, write the overlay")
+    parser.add_argument("image", help="input image file (any size)")
+    parser.add_argument("out", help="output PNG: input and overlay side by side")
+    parser.add_argument("--checkpoint", default="", help="default: the packaged checkpoint")
+    parser.add_argument("--score-threshold", type=float, default=0.5)
+    parser.add_argument("--max-side", type=int, default=320, help="each panel's longer side")
+    args = parser.parse_args(argv)
+    bgr = cv2.imread(args.image, cv2.IMREAD_COLOR)
+    if bgr is None:
+        print(f"{args.image}: missing or unreadable image")
+        return 2
+    rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    segmenter = Segmenter(
+        SegmenterConfig(checkpoint=args.checkpoint, score_threshold=args.score_threshold)
+    )
+    result = segmenter(rgb)
+    panel = np.concatenate([rgb, draw_overlay(rgb, result)], axis=1)
+    scale = args.max_side / max(rgb.shape[:2])
+    panel = cv2.resize(panel, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    cv2.imwrite(args.out, cv2.cvtColor(panel, cv2.COLOR_RGB2BGR))
+    scores = [round(float(s), 3) for s in result.detections["score"]]
+    print(f"{len(result.detections)} detections, scores {scores}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
