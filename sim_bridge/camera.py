@@ -70,12 +70,16 @@ HIP_WIDTH = 0.191
 UPPER_ARM = 0.186
 FOREARM_HAND = 0.254  # forearm 0.146 + hand 0.108
 HEAD_HALF_HEIGHT = 0.065  # chin to crown is 0.130 of stature
-HEAD_HALF_WIDTH = 0.045  # head breadth about 0.09 of stature
+# Our approximations (fractions of stature): head breadth and depth about 0.09 and 0.11,
+# chest depth 0.13, limb widths, and the gait swing amplitudes (radians).
+HEAD_HALF_WIDTH = 0.045
 HEAD_HALF_DEPTH = 0.055
 CHEST_HALF_DEPTH = 0.065
-LIMB_THICKNESS = {"leg": 0.075, "arm": 0.05, "neck": 0.06}  # fractions of stature
-LEG_SWING = 0.35  # radians of hip swing at the peak of the walking cycle
-ARM_SWING = 0.30  # radians of shoulder swing, opposite to the legs
+LEG_THICKNESS = 0.075
+ARM_THICKNESS = 0.05
+NECK_THICKNESS = 0.06
+LEG_SWING = 0.35  # hip swing at the peak of the walking cycle
+ARM_SWING = 0.30  # shoulder swing, opposite to the legs
 
 # Part ids painted into the figure buffers; index into a person's colour lookup table.
 PART_TROUSERS, PART_SHIRT, PART_SKIN, PART_HAIR, PART_SHOES = 1, 2, 3, 4, 5
@@ -111,7 +115,7 @@ class CameraFrame:
         visible_masks: person id -> (H, W) bool, pixels where the person is visible; equal to
             ``instance_labels == id + 1``.
         amodal_masks: person id -> (H, W) bool, the whole figure as if nothing occluded it,
-            clipped to the image.
+            clipped to the image. All masks of a frame are views into one array.
         K: (3, 3) float64 intrinsics of the ``camera_optical`` frame.
         pose: (5,) float64 camera pose in ``map``: x, y, z (metres), yaw (radians, CCW from
             +x), pitch (radians, positive = tilted down).
@@ -457,7 +461,7 @@ class _Background:
 
     image: np.ndarray  # (Hl, Wl) uint32 packed RGBA
     depth: np.ndarray  # (L, Wl) depth of the L peeled layers per column, near to far (inf: none)
-    top_row: np.ndarray  # (L, Wl) int32 first image row each layer covers (its top edge)
+    top_row: np.ndarray  # (L, Wl) int first image row each layer covers (its top edge)
 
 
 def _render_background(
@@ -766,7 +770,7 @@ def _figure_points(
             silhouette(0.5 * shoulder, CHEST_HALF_DEPTH * stature),
             silhouette(0.5 * HIP_WIDTH * stature, 0.8 * CHEST_HALF_DEPTH * stature),
             0.25 * HIP_WIDTH * stature,
-            0.5 * shoulder - 0.5 * LIMB_THICKNESS["arm"] * stature,
+            0.5 * shoulder - 0.5 * ARM_THICKNESS * stature,
             stature * np.sin(arm_pose),
             leg * np.sin(leg_swing),
             stature,
@@ -814,9 +818,9 @@ def _draw_figure(
     buffer = np.zeros(shape, dtype=np.uint8)
     points = fixed.tolist()
     line, shift = cv2.LINE_8, _SHIFT
-    leg_w = max(1, round(LIMB_THICKNESS["leg"] * stature * px_per_m))
-    arm_w = max(1, round(LIMB_THICKNESS["arm"] * stature * px_per_m))
-    neck_w = max(1, round(LIMB_THICKNESS["neck"] * stature * px_per_m))
+    leg_w = max(1, round(LEG_THICKNESS * stature * px_per_m))
+    arm_w = max(1, round(ARM_THICKNESS * stature * px_per_m))
+    neck_w = max(1, round(NECK_THICKNESS * stature * px_per_m))
     shoe_w, forearm_w = max(1, round(0.6 * leg_w)), max(1, round(0.8 * arm_w))
     # (depth, first joint, second joint, end, part of the first segment, of the second)
     limbs = sorted(
@@ -1018,7 +1022,7 @@ def _draw_people(
     # Figure boxes in the level image: key points plus limb and head half-widths.
     stature = figure["stature"]
     px_per_m = focal / np.maximum(centre_depth, NEAR_CLIP)
-    side = np.maximum(0.5 * LIMB_THICKNESS["leg"] * stature, figure["head_half_width"])
+    side = np.maximum(0.5 * LEG_THICKNESS * stature, figure["head_half_width"])
     side = side * px_per_m + 2.0
     u0 = np.maximum(np.floor(u_all.min(axis=1) - side), 0).astype(int)
     u1 = np.minimum(np.ceil(u_all.max(axis=1) + side) + 1, level_w).astype(int)
