@@ -143,15 +143,21 @@ def test_graph_comes_up_and_cmd_vel_flows(graph):
 
 
 def _bad_images():
+    """Malformed images, each with a word its drop log line must contain."""
     from sensor_msgs.msg import Image
 
     wrong_step = Image(height=4, width=6, encoding="rgb8", step=7, data=bytes(4 * 7))
     wrong_encoding = Image(height=4, width=6, encoding="32FC1", step=24, data=bytes(96))
     empty = Image(height=0, width=0, encoding="rgb8", step=0, data=b"")
-    return {"wrong step": wrong_step, "wrong encoding": wrong_encoding, "empty": empty}
+    return {
+        "wrong step": (wrong_step, "step"),
+        "wrong encoding": (wrong_encoding, "encoding"),
+        "empty image": (empty, "empty|0x0|zero|no pixels|size"),
+    }
 
 
 def _bad_scans():
+    """Malformed scans, each with a word its drop log line must contain."""
     from sensor_msgs.msg import LaserScan
 
     def scan(ranges, n_expected):
@@ -162,28 +168,30 @@ def _bad_scans():
         return msg
 
     return {
-        "NaN ranges": scan([math.nan] * 512, 512),
-        "inf ranges": scan([math.inf] * 512, 512),
-        "wrong number of ranges": scan([1.0] * 17, 512),
+        "NaN ranges": (scan([math.nan] * 512, 512), "nan"),
+        "inf ranges": (scan([math.inf] * 512, 512), "inf"),
+        "wrong number of ranges": (scan([1.0] * 17, 512), "17|ranges|beams"),
     }
 
 
-@pytest.mark.timeout(90)
+@pytest.mark.timeout(120)
 def test_malformed_messages_are_dropped_and_the_graph_keeps_running(graph):
     launcher, probe, log = graph["launcher"], graph["probe"], graph["log"]
     assert launcher.wait_until(lambda: len(probe.commands_since(0.0)) >= 10, 120.0)
-    for what, msg in {**_bad_images(), **_bad_scans()}.items():
+    for what, (msg, word) in {**_bad_images(), **_bad_scans()}.items():
         before = len(log.getvalue())
-        publisher = probe.image_pub if "ranges" not in what else probe.scan_pub
+        publisher = probe.scan_pub if "ranges" in what else probe.image_pub
         msg.header.stamp.sec = int(probe.clock) + 1
+        pattern = re.compile(
+            rf"^\[robot_0/\w+\] (?!.*stale).*(drop|malformed).*({word})", re.M | re.I
+        )
 
-        def logged(before=before) -> bool:
-            new = log.getvalue()[before:]
-            return bool(re.search(r"^\[robot_0/(segmentation|policy)\] .*(drop|malformed)",
-                                  new, re.M | re.I))  # fmt: skip
+        def logged(before=before, pattern=pattern) -> bool:
+            return bool(pattern.search(log.getvalue()[before:]))
 
-        # A node that keeps only the newest frame may never see one message: send a few.
-        for _ in range(5):
+        # A node that keeps only the newest frame may skip one message, and nodes throttle
+        # repeated warnings (5 s): send one a second for up to 7 s.
+        for _ in range(7):
             publisher.publish(msg)
             if launcher.wait_until(logged, 1.0):
                 break
