@@ -70,6 +70,19 @@ class Pipeline:
 
         return Tracker(replace(TrackerConfig(), frame_period=self.config.dt))
 
+    def _crowd_spec(self, holder: list[Any], n_robots: int, crowd_robots: int):
+        """``seed -> WorldSpec``: the environment's current family drawn with ``crowd_robots``
+        robots, of which the first ``n_robots`` are kept (``holder[0]`` is the environment)."""
+        from sim_bridge.scenarios import build_scenario
+
+        def make_spec(seed: int):
+            family = holder[0].family if holder else self.config.families[0]
+            spec = build_scenario(family, seed, n_robots=crowd_robots)
+            spec.robots = spec.robots[:n_robots]
+            return spec
+
+        return make_spec
+
     def controller(self, testing: str, policy_config: Any) -> Any:
         """The policy package's controller of a testing path."""
         baselines, _, _, _, train = _policy_modules()
@@ -94,6 +107,7 @@ class Pipeline:
         n_robots: int = 1,
         dt: float | None = None,
         detector: str = "network",
+        crowd_robots: int | None = None,
     ) -> tuple[Any, Any]:
         """A ``baselines.Runner`` for one cell and the ``NetworkView`` inside it.
 
@@ -105,6 +119,10 @@ class Pipeline:
             dt: simulation step, seconds; default the evaluation's ``dt``.
             detector: ``network`` (the perception model) or ``ground-truth`` (the policy's
                 ``GroundTruthView`` with its confidence surrogate; for fast screening runs).
+            crowd_robots: draw every world as the scenario's ``crowd_robots``-robot layout
+                and keep its first ``n_robots`` robots, so that runs with different robot
+                counts screen the same crowd (the layout of a family depends on its robot
+                count); None: the ``n_robots`` layout.
 
         Returns:
             ``(runner, network_view)``; ``network_view`` is None with ``ground-truth``.
@@ -133,7 +151,17 @@ class Pipeline:
             view = env_module.GroundTruthView(train.load_surrogate(""))
         else:
             raise UserError(f"unknown detector {detector!r}: network or ground-truth")
-        env = env_module.EmbodiedRecognitionEnv(env_config, view, seed=self.seed)
+        make_spec = None
+        if crowd_robots is not None:
+            if crowd_robots < n_robots:
+                raise UserError(f"crowd_robots {crowd_robots} < n_robots {n_robots}")
+            holder: list[Any] = []
+            make_spec = self._crowd_spec(holder, n_robots, crowd_robots)
+        env = env_module.EmbodiedRecognitionEnv(
+            env_config, view, seed=self.seed, make_spec=make_spec
+        )
+        if crowd_robots is not None:
+            holder.append(env)
         env.world.config = replace(env.world.config, dt=dt or self.config.dt)
         if screening:
             env.view = ScreeningView(

@@ -105,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     def make_runner(method: str, robots: int):
         runner, _ = pipeline.runner(
             "SeekNet", method, screening=True, n_robots=robots, dt=SCREENING_DT,
-            detector=args.detector,
+            detector=args.detector, crowd_robots=max(config.robots),
         )  # fmt: skip
         return runner
 

@@ -3,9 +3,13 @@
 import csv
 import json
 
+import numpy as np
 import yaml
 
+from seeknet_core.evaluation.harness import EvalConfig
+from seeknet_core.evaluation.methods import Pipeline
 from seeknet_ros.cli import main
+from sim_bridge.scenarios import build_scenario
 
 
 def test_short_screening_run_writes_summary_curves_and_figure(tmp_path):
@@ -43,3 +47,18 @@ def test_unknown_method_is_a_clear_error(tmp_path, capsys):
                  "--detector", "ground-truth"])  # fmt: skip
     assert code == 2
     assert "Teleport" in capsys.readouterr().err
+
+
+def test_one_and_two_robots_screen_the_same_crowd():
+    pipeline = Pipeline(EvalConfig(families=(6,)))
+    crowds = []
+    for robots in (1, 2):
+        runner, view = pipeline.runner("SeekNet", "Passive", screening=True, n_robots=robots,
+                                       detector="ground-truth", crowd_robots=2)  # fmt: skip
+        assert view is None
+        runner.reset(4, 6)
+        assert len(runner.env.world.robots) == robots
+        crowds.append(np.array([p.position for p in runner.env.world.people]))
+    np.testing.assert_allclose(crowds[0], crowds[1])
+    expected = np.array([p.position for p in build_scenario(6, 4, n_robots=2).people])
+    np.testing.assert_allclose(crowds[0], expected)
