@@ -29,9 +29,11 @@ seeknet_tracking:
       appearance_bins: [16, 8]  # hue, saturation
       appearance_momentum: 0.9
       appearance_min_pixels: 40
+      appearance_min_visible: 0.4  # occluded detections do not use or update appearance
       appearance_veto: 0.6  # Bhattacharyya distance above which a pair never matches
       reid_appearance_gate: 0.35  # re-identification of a lost track beyond the box gate
       reid_distance_gate: 2.5  # ... within this many predicted box heights
+      duplicate_iou: 0.85  # lost track merged into a matched one this close and alike
       pursuit_lambda: 0.6  # the paper's lambda (its value is not given in the paper)
       pursuit_memory: 2.0  # seconds
       confidence_history: 10  # frames

@@ -1,14 +1,16 @@
 """Multi-person tracking on amodal boxes, through occlusion, with stable identities.
 
-``Tracker`` follows ByteTrack's two-stage association (Zhang et al., ECCV 2022): confident
-detections are matched first to confirmed and lost tracks, then the weak (often occluded)
-detections to the confirmed tracks still unmatched, then the rest of the confident ones to new
-(tentative) tracks. Each stage solves a gated Hungarian problem (scipy) over a cost that fuses
-box motion (IoU or the paper's ``d_change``), visible-mask overlap and a colour-histogram
-appearance cue; the appearance cue also lets a track that was lost behind an obstacle for up to
-``max_lost_time`` seconds take back its detection when the person reappears farther away than
-box overlap would allow. A constant-velocity Kalman filter (``kalman.py``) predicts each box,
-after an optional ego-motion correction from odometry (see ``ego_motion_transform``).
+``Tracker`` follows ByteTrack's two-stage association (Zhang et al., ECCV 2022) with
+DeepSORT's priority for recently seen tracks (Wojke et al. 2017): confident detections are
+matched first to the tracks seen in the previous frame, then to lost tracks (allowing
+re-identification by appearance), then the weak (often occluded) detections to the seen tracks
+still unmatched, then the rest of the confident ones to new (tentative) tracks. Each stage
+solves a gated Hungarian problem (scipy) over a cost that fuses box motion (IoU or the paper's
+``d_change``), visible-mask overlap and a colour-histogram appearance cue; the appearance cue
+also lets a track lost behind an obstacle for up to ``max_lost_time`` seconds take back its
+detection when the person reappears farther away than box overlap would allow. A
+constant-velocity Kalman filter (``kalman.py``) predicts each box, after an optional ego-motion
+correction from odometry (see ``ego_motion_transform``).
 
 ``SortTracker`` is the plain IoU-only SORT baseline (Bewley et al., ICIP 2016) for comparison.
 
@@ -101,6 +103,11 @@ class TrackerConfig:
     appearance_min_pixels: int = help_field(
         40, "fewest visible pixels for a detection's histogram to count"
     )
+    appearance_min_visible: float = help_field(
+        0.4,
+        "smallest visible fraction for a detection's histogram to count (occluded people "
+        "show a different part of themselves each frame)",
+    )
     appearance_veto: float = help_field(
         0.6, "a pair whose Bhattacharyya distance exceeds this never matches"
     )
@@ -109,6 +116,9 @@ class TrackerConfig:
     )
     reid_distance_gate: float = help_field(
         2.5, "and only within this centre distance, in predicted box heights"
+    )
+    duplicate_iou: float = help_field(
+        0.85, "a lost track this close (IoU) to a matched one, alike in colour, is merged into it"
     )
     pursuit_lambda: float = help_field(
         0.6, "the paper's lambda: people below this confidence are worth pursuing"
@@ -138,7 +148,14 @@ class TrackerConfig:
     )
 
     def __post_init__(self) -> None:
-        for name in ("iou_gate", "low_iou_gate", "appearance_veto", "reid_appearance_gate"):
+        for name in (
+            "appearance_min_visible",
+            "iou_gate",
+            "low_iou_gate",
+            "appearance_veto",
+            "reid_appearance_gate",
+            "duplicate_iou",
+        ):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         if not 0.0 <= self.low_score <= self.high_score <= 1.0:
@@ -223,7 +240,7 @@ def _track_boxes(tracks: list, shape: tuple[int, int] | None = None) -> np.ndarr
 
 def censor_at_border(
     measured: np.ndarray, predicted: np.ndarray, shape: tuple[int, int], margin: float = 0.5
-) -> np.ndarray:
+) -> tuple[np.ndarray, np.ndarray]:
     """Measured boxes with each edge that the image border cut replaced by the prediction's.
 
     A person partly out of view is detected with a box clipped at the border: that edge says
@@ -235,16 +252,20 @@ def censor_at_border(
         predicted: ``(N, 4)`` unclipped predicted boxes of the matched tracks, pixels.
         shape: ``(H, W)`` of the image.
         margin: pixels from the border within which an edge counts as cut.
+
+    Returns:
+        ``(boxes (N, 4), cut (N, 4) bool)``: the measurement to use and which edges
+        (left, top, right, bottom) the border cut.
     """
     out = np.asarray(measured, dtype=np.float64).copy()
     height, width = shape
-    left, top = out[:, 0] <= margin, out[:, 1] <= margin
-    right, bottom = out[:, 2] >= width - margin, out[:, 3] >= height - margin
-    out[left, 0] = np.minimum(out[left, 0], predicted[left, 0])
-    out[top, 1] = np.minimum(out[top, 1], predicted[top, 1])
-    out[right, 2] = np.maximum(out[right, 2], predicted[right, 2])
-    out[bottom, 3] = np.maximum(out[bottom, 3], predicted[bottom, 3])
-    return out
+    cut = np.stack(
+        [out[:, 0] <= margin, out[:, 1] <= margin, out[:, 2] >= width - margin,
+         out[:, 3] >= height - margin], axis=1,
+    )  # fmt: skip
+    for k, outward in enumerate((np.minimum, np.minimum, np.maximum, np.maximum)):
+        out[cut[:, k], k] = outward(out[cut[:, k], k], predicted[cut[:, k], k])
+    return out, cut
 
 
 def _check_detections(detections: np.ndarray) -> np.ndarray:
@@ -397,9 +418,10 @@ class Tracker:
                 if config.mask_source == "visible"
                 else mask_crops_from_labels(labels, boxes, indices + 1)
             )
+            seen = detections["visible_fraction"] >= config.appearance_min_visible
             visible = [
-                c if c is not None and c.area >= config.appearance_min_pixels else None
-                for c in visible
+                c if c is not None and ok and c.area >= config.appearance_min_pixels else None
+                for c, ok in zip(visible, seen.tolist(), strict=True)
             ]
             hsv = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2HSV)
             histograms, valid_hist = hue_saturation_histograms(
@@ -408,16 +430,25 @@ class Tracker:
 
         high = np.flatnonzero(scores >= config.high_score)
         low = np.flatnonzero((scores >= config.low_score) & (scores < config.high_score))
-        pool = [t for t in self._tracks if t.state != TRACK_TENTATIVE]
-        tentative = [t for t in self._tracks if t.state == TRACK_TENTATIVE]
 
-        # Stage 1: confident detections to confirmed and lost tracks, all cues.
-        cost = self._fused_cost(pool, high, boxes, crops_mask, histograms, valid_hist, True)
-        matches, left_tracks, left_high = assign(cost)
-        matched = [(pool[a], high[b]) for a, b in matches]
+        # Stage 1a: confident detections to the tracks seen in the previous frame, all cues.
+        tracked = [t for t in self._tracks if t.state == TRACK_CONFIRMED]
+        cost = self._fused_cost(tracked, high, boxes, crops_mask, histograms, valid_hist, False)
+        matches, left_tracked, left_high = assign(cost)
+        matched = [(tracked[a], high[b]) for a, b in matches]
+        high = high[left_high]
 
-        # Stage 2: weak detections to confirmed tracks seen in the previous frame, box IoU only.
-        remaining = [pool[a] for a in left_tracks if pool[a].tracked_last_frame]
+        # Stage 1b: the rest to lost tracks, with re-identification by appearance. Seen tracks
+        # go first (DeepSORT's matching cascade) so an old prediction never takes a detection
+        # from a person tracked a frame ago.
+        lost = [t for t in self._tracks if t.state == TRACK_LOST]
+        cost = self._fused_cost(lost, high, boxes, crops_mask, histograms, valid_hist, True)
+        matches, _, left_high = assign(cost)
+        matched += [(lost[a], high[b]) for a, b in matches]
+        high = high[left_high]
+
+        # Stage 2: weak detections to seen tracks still unmatched, box IoU only (ByteTrack).
+        remaining = [tracked[a] for a in left_tracked]
         if remaining and len(low):
             iou = iou_matrix(_track_boxes(remaining, self._shape), boxes[low])
             cost = np.where(iou >= config.low_iou_gate, 1.0 - iou, INFEASIBLE)
@@ -425,19 +456,18 @@ class Tracker:
             matched += [(remaining[a], low[b]) for a, b in matches]
 
         # Stage 3: the rest of the confident detections to tentative tracks.
-        high_rest = high[left_high]
-        cost = self._fused_cost(
-            tentative, high_rest, boxes, crops_mask, histograms, valid_hist, False
-        )
+        tentative = [t for t in self._tracks if t.state == TRACK_TENTATIVE]
+        cost = self._fused_cost(tentative, high, boxes, crops_mask, histograms, valid_hist, False)
         matches, _, new_rows = assign(cost)
-        matched += [(tentative[a], high_rest[b]) for a, b in matches]
+        matched += [(tentative[a], high[b]) for a, b in matches]
 
         self._correct(matched, boxes, detections, crops_mask, histograms, valid_hist)
         matched_ids = {id(t) for t, _ in matched}
         for track in self._tracks:
             if id(track) not in matched_ids:
                 self._miss(track)
-        for row in high_rest[new_rows]:
+        self._merge_duplicates()
+        for row in high[new_rows]:
             if scores[row] >= config.new_track_score:
                 self._start(row, boxes, detections, crops_mask, histograms, valid_hist)
         self._tracks = [t for t in self._tracks if t.state != TRACK_REMOVED]
@@ -591,12 +621,15 @@ class Tracker:
         config = self.config
         tracks = [t for t, _ in matched]
         rows = np.array([r for _, r in matched])
-        measured = censor_at_border(boxes[rows], _track_boxes(tracks), self._shape)
+        measured, cut = censor_at_border(boxes[rows], _track_boxes(tracks), self._shape)
         mean, cov = self._kalman.update(
             np.stack([t.mean for t in tracks]),
             np.stack([t.cov for t in tracks]),
             xyxy_to_cxcywh(measured),
         )
+        # A size cut on both sides is not observed: stop it growing or shrinking.
+        mean[cut[:, 0] & cut[:, 2], 6] = 0.0
+        mean[cut[:, 1] & cut[:, 3], 7] = 0.0
         for track, row, m, c in zip(tracks, rows, mean, cov, strict=True):
             track.mean, track.cov = m, c
             track.hits += 1
@@ -621,6 +654,39 @@ class Tracker:
                         config.appearance_momentum * track.appearance
                         + (1.0 - config.appearance_momentum) * histograms[row]
                     )
+
+    def _merge_duplicates(self) -> None:
+        """Merge each lost track into a matched one that covers the same person.
+
+        ByteTrack removes such duplicates (IoU above 0.85) keeping the longer-lived track; here
+        the pair must also look alike (appearance distance within ``reid_appearance_gate``), so
+        a person who walks behind a look-alike is not merged. The older id survives and takes
+        the current match.
+        """
+        config = self.config
+        matched = [t for t in self._tracks if t.frames_since_seen == 0]
+        lost = [t for t in self._tracks if t.state == TRACK_LOST]
+        if not matched or not lost:
+            return
+        iou = iou_matrix(_track_boxes(matched, self._shape), _track_boxes(lost, self._shape))
+        for a, b in zip(*np.nonzero(iou >= config.duplicate_iou), strict=True):
+            current, old = matched[a], lost[b]
+            if TRACK_REMOVED in (current.state, old.state):
+                continue
+            if current.appearance is None or old.appearance is None:
+                continue
+            distance = bhattacharyya_matrix(current.appearance[None], old.appearance[None])
+            if distance[0, 0] > config.reid_appearance_gate:
+                continue
+            keep, drop = (old, current) if old.age > current.age else (current, old)
+            if keep is old:
+                for name in ("mean", "cov", "score", "visible_fraction", "detection_index",
+                             "mask", "mask_centre", "appearance"):  # fmt: skip
+                    setattr(old, name, getattr(current, name))
+                old.scores.extend(current.scores)
+                old.frames_since_seen, old.tracked_last_frame = 0, True
+                old.state = TRACK_CONFIRMED
+            drop.state = TRACK_REMOVED
 
     def _miss(self, track: _Track) -> None:
         track.frames_since_seen += 1

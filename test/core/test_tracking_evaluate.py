@@ -132,6 +132,7 @@ def test_short_simulator_sequence_with_ground_truth_detections():
 def test_censor_at_border_keeps_the_predicted_extent():
     measured = np.array([[300.0, 50.0, 320.0, 150.0], [100.0, 50.0, 130.0, 150.0]])
     predicted = np.array([[295.0, 48.0, 340.0, 152.0], [98.0, 48.0, 132.0, 152.0]])
-    out = censor_at_border(measured, predicted, (240, 320))
+    out, cut = censor_at_border(measured, predicted, (240, 320))
     np.testing.assert_allclose(out[0], [300.0, 50.0, 340.0, 150.0])  # only the cut edge
     np.testing.assert_allclose(out[1], measured[1])  # inside the image: unchanged
+    np.testing.assert_array_equal(cut, [[False, False, True, False], [False] * 4])

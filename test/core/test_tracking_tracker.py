@@ -1,7 +1,9 @@
 """Association on constructed cases: crossing, occlusion, false positives, ego-motion, pursuit."""
 
+import copy
 import math
 
+import cv2
 import numpy as np
 import pytest
 
@@ -9,9 +11,18 @@ from seeknet_core.config import ConfigError, from_dict
 from seeknet_core.errors import UserError
 from seeknet_core.records import DETECTION_DTYPE, TRACK_CONFIRMED, TRACK_LOST, TRACK_TENTATIVE
 from seeknet_core.tracking import SortTracker, Tracker, TrackerConfig
-from seeknet_core.tracking.association import iou_matrix
+from seeknet_core.tracking.association import (
+    hue_saturation_histograms,
+    iou_matrix,
+    mask_crops_from_labels,
+)
 from seeknet_core.tracking.synthetic import render_people
-from seeknet_core.tracking.tracker import ego_motion_transform, odometry_delta, relabel
+from seeknet_core.tracking.tracker import (
+    TRACK_REMOVED,
+    ego_motion_transform,
+    odometry_delta,
+    relabel,
+)
 
 RED, BLUE, GREEN = (200, 30, 30), (30, 40, 200), (40, 170, 60)
 
@@ -283,3 +294,51 @@ def test_relabel_maps_detections_to_tracks_and_unknown_labels_to_zero():
     out = relabel(labels, np.array([0, 1, 2]), [(7, 0), (8, 2)])
     np.testing.assert_array_equal(out, [[0, 7, 0, 8, 0, 0]])
     assert out.dtype == np.uint16
+
+
+def test_a_lost_duplicate_is_merged_into_the_older_id_only_when_alike():
+    for colour, merged in ((RED, True), (BLUE, False)):
+        tracker = Tracker()
+        for _ in range(5):
+            frame = render_people([person_box(100, 60)], np.array([RED]), np.ones(1))
+            tracker.update(frame.detections, frame.labels, None, frame.image)
+        (old,) = tracker._tracks
+        # A younger track on the same box, seen this frame (as when a cut-off box drifted
+        # and a new track formed), while the old one is lost.
+        new = copy.deepcopy(old)
+        new.track_id, new.age = 2, 2
+        frame = render_people([person_box(100, 60)], np.array([colour]), np.ones(1))
+        new.appearance = colour_histogram(frame)
+        tracker._tracks.append(new)
+        old.state, old.frames_since_seen = TRACK_LOST, 1
+        tracker._merge_duplicates()
+        live = sorted(t.track_id for t in tracker._tracks if t.state != TRACK_REMOVED)
+        if merged:
+            assert live == [1]
+            assert old.state == TRACK_CONFIRMED and old.frames_since_seen == 0
+        else:
+            assert live == [1, 2]
+
+
+def colour_histogram(frame):
+    """The hue-saturation histogram of the first detection of a synthetic frame."""
+    hsv = cv2.cvtColor(frame.image, cv2.COLOR_RGB2HSV)
+    boxes = np.stack([frame.detections[k] for k in ("x_min", "y_min", "x_max", "y_max")], 1)
+    crops = mask_crops_from_labels(frame.labels, boxes, frame.detections["index"] + 1)
+    return hue_saturation_histograms(hsv, crops, (16, 8))[0][0]
+
+
+def test_occluded_detections_neither_use_nor_update_appearance():
+    tracker = Tracker(TrackerConfig(appearance_min_visible=0.5))
+    for f in range(4):
+        frame = render_people([person_box(100 + 2 * f, 60)], np.array([RED]), np.ones(1))
+        tracker.update(frame.detections, frame.labels, None, frame.image)
+    before = tracker._tracks[0].appearance.copy()
+    # Now mostly hidden and showing another colour: the match holds, the model is unchanged.
+    frame = render_people(
+        [person_box(108, 60)], np.array([BLUE]), np.ones(1), occluders=[[60, 60, 160, 160]]
+    )
+    assert frame.detections["visible_fraction"][0] < 0.5
+    out = tracker.update(frame.detections, frame.labels, None, frame.image)
+    assert out.tracks["track_id"][0] == 1 and out.tracks["frames_since_seen"][0] == 0
+    np.testing.assert_array_equal(tracker._tracks[0].appearance, before)
