@@ -1,0 +1,203 @@
+"""The policy node's core, ROS-free: inputs in, a safe (v, w) out, at a fixed control rate.
+
+``seeknet_ros.policy_node`` converts messages and calls :class:`PolicyRuntime`:
+
+- ``on_scan(ranges, angle_min, angle_increment, now)``, ``on_odom(pose, velocity, now)``,
+  ``on_goal(goal_xy, now)`` store the latest values;
+- ``on_frame(tracks, track_labels, amodal_masks, now)`` takes one camera frame's tracks
+  (``TRACK_DTYPE``), the track-id label image and the detections' amodal masks: it picks the
+  target (a confirmed, currently matched track with score below lambda: the one with the
+  highest pursuit score; the current target is kept while it qualifies) and pushes that
+  frame's per-track masks into the observation history;
+- ``step(now)`` runs the controller (the learned policy or a baseline) and the safety layer.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from seeknet_core.config import ConfigError, help_field
+from seeknet_core.errors import UserError
+from seeknet_core.policy.baselines import (
+    ControlContext,
+    GridMap,
+    LearnedPolicy,
+    Passive,
+    RandomPath,
+    ShortestPath,
+)
+from seeknet_core.policy.network import load_policy
+from seeknet_core.policy.observation import ObservationHistory
+from seeknet_core.policy.safety import SafetyConfig, SafetyVerdict, safe_command
+from seeknet_core.policy.targets import candidate_targets
+from seeknet_core.policy.train import DEFAULT_POLICY
+from seeknet_core.records import TRACK_CONFIRMED
+
+
+@dataclass(frozen=True)
+class PolicyNodeConfig:
+    """Parameters of the ``seeknet_policy`` node."""
+
+    checkpoint: str = help_field("", "policy checkpoint (.pt with its .json card); '' = default")
+    controller: Literal["policy", "passive", "random", "shortest_path"] = help_field(
+        "policy",
+        "what drives: the learned policy or a baseline (shortest_path plans on a local map"
+        " built from the current scan)",
+    )
+    confidence_threshold: float = help_field(
+        0.5, "lambda: tracks with a detection confidence below this are pursued, [0, 1]"
+    )
+    rate: float = help_field(10.0, "control rate, Hz (training used 0.1 s steps)")
+    range_max: float = help_field(6.0, "LiDAR range that normalises the scan input, metres")
+    deterministic: bool = help_field(True, "take the most likely action instead of sampling")
+    seed: int = help_field(0, "seed of the random baseline")
+    safety: SafetyConfig = help_field(  # noqa: RUF009 (frozen: safe to share)
+        SafetyConfig(), "safety layer: stale inputs, obstacle ahead, limits"
+    )
+    autostart: bool = help_field(
+        True, "configure and activate at start-up (there is no lifecycle manager here)"
+    )
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.confidence_threshold <= 1.0:
+            raise ConfigError("confidence_threshold: must be in [0, 1]")
+        if self.rate <= 0.0:
+            raise ConfigError(f"rate: must be > 0 Hz, got {self.rate}")
+        if self.range_max <= 0.0:
+            raise ConfigError(f"range_max: must be > 0 metres, got {self.range_max}")
+
+
+class PolicyRuntime:
+    """State and logic of the policy node (see the module docstring).
+
+    Raises:
+        UserError: a missing or mismatched checkpoint (for the learned policy).
+    """
+
+    def __init__(self, config: PolicyNodeConfig) -> None:
+        self.config = config
+        path = config.checkpoint or str(DEFAULT_POLICY)
+        policy, self.policy_config, _ = load_policy(path)
+        self.checkpoint = path
+        controllers = {
+            "policy": lambda: LearnedPolicy(policy, self.policy_config, config.deterministic),
+            "passive": Passive,
+            "random": lambda: RandomPath(self.policy_config),
+            "shortest_path": ShortestPath,
+        }
+        self.controller = controllers[config.controller]()
+        self.controller.reset(1, config.seed)
+        self.history = ObservationHistory(self.policy_config, 1, config.range_max)
+        self.required = ("scan", "odom", "tracks") if config.controller == "policy" else (
+            "scan", "odom")  # fmt: skip
+        self.received: dict[str, float] = {}
+        self.scan: tuple[np.ndarray, float, float] | None = None
+        self.pose = np.zeros(3)
+        self.velocity = np.zeros(2)
+        self.goal: np.ndarray | None = None
+        self.target = -1  # track id
+
+    # ------------------------------------------------------------------ inputs
+
+    def on_scan(self, ranges: np.ndarray, angle_min: float, angle_increment: float,
+                now: float) -> None:  # fmt: skip
+        """Latest LiDAR scan: ``(B,)`` metres, beam i at ``angle_min + i * angle_increment``."""
+        ranges = np.asarray(ranges, dtype=np.float32)
+        self.scan = (ranges, float(angle_min), float(angle_increment))
+        if not np.isnan(ranges).any():
+            self.history.push_scan(0, ranges)
+        self.received["scan"] = now
+
+    def on_odom(self, pose: np.ndarray, velocity: np.ndarray, now: float) -> None:
+        """Latest odometry: pose (x, y, yaw) and velocity (v, w)."""
+        self.pose = np.asarray(pose, dtype=np.float64)
+        self.velocity = np.asarray(velocity, dtype=np.float64)
+        self.received["odom"] = now
+
+    def on_goal(self, goal_xy: np.ndarray, now: float) -> None:
+        """The navigation goal (x, y) in the odometry frame, metres."""
+        goal = np.asarray(goal_xy, dtype=np.float64).reshape(2)
+        if not np.all(np.isfinite(goal)):
+            raise UserError(f"goal must be finite, got {goal.tolist()}")
+        self.goal = goal
+        self.received["goal"] = now
+
+    def select_target(self, tracks: np.ndarray) -> int:
+        """The track id to pursue (-1 for none); keeps the current one while it qualifies."""
+        visible = (tracks["state"] == TRACK_CONFIRMED) & (tracks["detection_index"] >= 0)
+        weak = np.zeros(len(tracks), dtype=bool)
+        weak[candidate_targets(tracks["score"], self.config.confidence_threshold)] = True
+        eligible = tracks[visible & weak]
+        if len(eligible) == 0:
+            return -1
+        if self.target in eligible["track_id"]:
+            return self.target
+        return int(eligible["track_id"][int(np.argmax(eligible["pursuit"]))])
+
+    def on_frame(self, tracks: np.ndarray, track_labels: np.ndarray, amodal_masks: np.ndarray,
+                 now: float) -> None:  # fmt: skip
+        """One camera frame's tracks, ``(H, W)`` uint16 track-id labels, ``(N, H, W)`` masks.
+
+        Raises:
+            UserError: a track's ``detection_index`` points past the mask stack, or the label
+                image and the masks differ in size.
+        """
+        if amodal_masks.shape[0] and amodal_masks.shape[1:] != track_labels.shape:
+            raise UserError(
+                f"amodal masks {amodal_masks.shape[1:]} and track labels "
+                f"{track_labels.shape} differ in size"
+            )
+        matched = tracks[tracks["detection_index"] >= 0]
+        if len(matched) and int(matched["detection_index"].max()) >= amodal_masks.shape[0]:
+            raise UserError(
+                f"a track's detection_index {int(matched['detection_index'].max())} is past the "
+                f"{amodal_masks.shape[0]} amodal masks"
+            )
+        self.target = self.select_target(tracks)
+        visible, amodal = {}, {}
+        if self.target >= 0:
+            row = tracks[tracks["track_id"] == self.target][0]
+            visible[self.target] = track_labels == self.target
+            amodal[self.target] = amodal_masks[int(row["detection_index"])]
+        self.history.push_masks(0, visible, amodal)
+        self.received["tracks"] = now
+
+    # ------------------------------------------------------------------ control
+
+    def ages(self, now: float) -> dict[str, float]:
+        """Seconds since each required input arrived (``inf`` = never)."""
+        return {name: now - self.received.get(name, -math.inf) for name in self.required}
+
+    def context(self) -> ControlContext:
+        """What the baselines may know here: the pose, the goal and a map from the scan."""
+        ranges, angle_min, increment = self.scan
+        angles = angle_min + increment * np.arange(ranges.size)
+        grid = GridMap.from_scan(ranges, angles, self.pose)
+        return ControlContext(
+            poses=self.pose[None], goals=self.goal[None], grid=grid,
+            targets_xy=np.full((1, 1, 2), np.nan), people_xy=np.zeros((0, 2)),
+            dt=1.0 / self.config.rate, scans=ranges[None].astype(np.float64),
+            angle_min=angle_min, angle_increment=increment,
+        )  # fmt: skip
+
+    def step(self, now: float) -> SafetyVerdict:
+        """The command for this control tick, through the safety layer."""
+        if self.goal is None:
+            return SafetyVerdict(0.0, 0.0, "no goal")
+        ages = self.ages(now)
+        stale = [name for name, age in ages.items() if not age <= self.config.safety.stale_after]
+        if stale or self.scan is None:
+            return safe_command(0.0, 0.0, ages, None, 0.0, 0.0, self.config.safety)
+        ranges, angle_min, increment = self.scan
+        if np.isnan(ranges).any():
+            return safe_command(0.0, 0.0, ages, ranges, angle_min, increment, self.config.safety)
+        obs = self.history.observation(
+            0, np.array([self.target]), self.velocity, self.pose, self.goal
+        )
+        batch = {key: value[None] for key, value in obs.items()}
+        v, w = (float(x) for x in self.controller.act(batch, self.context())[0])
+        return safe_command(v, w, ages, ranges, angle_min, increment, self.config.safety)

@@ -1,0 +1,244 @@
+"""The policy node ``seeknet_policy``: scan, tracks and their masks in, a safe cmd_vel out.
+
+A lifecycle node (ros2/demos ``lifecycle_py`` pattern): parameters are declared in
+``__init__``, the policy checkpoint is loaded in ``on_configure`` (a missing or mismatched
+checkpoint fails the transition with a clear log), subscriptions and the control timer start in
+``on_activate``. There is no lifecycle manager here, so ``main()`` configures and activates the
+node itself unless ``autostart`` is false. All logic is in
+``seeknet_core.policy.runtime.PolicyRuntime``; this module converts messages in and out.
+
+Subscribes (relative names):
+
+- ``scan`` (sensor_msgs/LaserScan), sensor-data QoS;
+- ``odom`` (nav_msgs/Odometry): pose in the odometry frame, velocity (v, w);
+- ``goal_pose`` (geometry_msgs/PoseStamped): the goal, in the odometry frame;
+- ``seeknet/tracks`` (sensor_msgs/PointCloud2 table of ``TRACK_DTYPE``; ``detection_index``
+  is the row of the frame's amodal mask),
+- ``seeknet/track_labels`` (sensor_msgs/Image mono16, confirmed track id per visible pixel),
+- ``seeknet/amodal_masks`` (sensor_msgs/Image mono8, height ``N * H``, detection order).
+
+The three per-frame inputs are matched by header stamp (exact, as the tracker does); a frame is
+used once all three have arrived; older unmatched parts are dropped.
+
+Publishes ``cmd_vel`` (geometry_msgs/Twist: linear.x = v, angular.z = w) at ``rate`` Hz. Safety
+first (``seeknet_core.policy.safety``): any required input older than ``safety.stale_after``
+-> zero; a LiDAR return within ``safety.safety_radius`` in the corridor ahead -> no forward
+motion; velocities clamped to ``safety.v_limits`` / ``safety.w_limits``; a NaN anywhere ->
+zero and a logged error. Malformed messages are logged and dropped; the node keeps running.
+
+Parameters: the fields of ``PolicyNodeConfig`` (``checkpoint``, ``controller`` = policy /
+passive / random / shortest_path, ``confidence_threshold`` (lambda), ``rate``, ``range_max``,
+``deterministic``, ``seed``, ``safety.*``, ``autostart``); see config/policy.yaml.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections import OrderedDict
+
+import rclpy
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import Image, LaserScan, PointCloud2
+
+from seeknet_core.config import ConfigError
+from seeknet_core.errors import UserError
+from seeknet_core.policy.runtime import PolicyNodeConfig, PolicyRuntime
+from seeknet_core.records import TRACK_DTYPE
+from seeknet_ros.conversions import (
+    action_to_twist,
+    image_to_labels,
+    image_to_masks,
+    odometry_to_pose_velocity,
+    pose_to_array,
+    scan_to_array,
+    stamp_to_seconds,
+    table_to_records,
+)
+from seeknet_ros.params import declare_config, read_config
+
+FRAME_PARTS = ("tracks", "labels", "masks")
+FRAME_BUFFER = 10  # stamps kept while waiting for the other parts of a frame
+
+
+class PolicyNode(LifecycleNode):
+    """Lifecycle node running the embodied-recognition policy; see the module docstring."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("seeknet_policy", **kwargs)
+        declare_config(self, PolicyNodeConfig)
+        self.runtime: PolicyRuntime | None = None
+        self.counts = {"commands": 0, "malformed": 0, "dropped_frames": 0}
+        self.last_reason = ""
+        self._frames: OrderedDict[float, dict] = OrderedDict()
+        self._subscriptions: list = []
+        self._timer = None
+        self._publisher = None
+
+    # ------------------------------------------------------------------ lifecycle
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            config = read_config(self, PolicyNodeConfig)
+            self.runtime = PolicyRuntime(config)
+        except (ConfigError, UserError, ValueError) as exc:
+            self.get_logger().error(f"configure failed: {exc}")
+            return TransitionCallbackReturn.FAILURE
+        self._publisher = self.create_publisher(Twist, "cmd_vel", 10)
+        self.get_logger().info(
+            f"controller {config.controller}, policy {self.runtime.checkpoint}, "
+            f"{config.rate:g} Hz, lambda {config.confidence_threshold:g}"
+        )
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        sensor = qos_profile_sensor_data
+        self._subscriptions = [
+            self.create_subscription(LaserScan, "scan", self._on_scan, sensor),
+            self.create_subscription(Odometry, "odom", self._on_odom, 10),
+            self.create_subscription(PoseStamped, "goal_pose", self._on_goal, 10),
+            self.create_subscription(PointCloud2, "seeknet/tracks", self._on_tracks, sensor),
+            self.create_subscription(Image, "seeknet/track_labels", self._on_labels, sensor),
+            self.create_subscription(Image, "seeknet/amodal_masks", self._on_masks, sensor),
+        ]
+        self._timer = self.create_timer(1.0 / self.runtime.config.rate, self._on_timer)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop()
+        if self._publisher is not None:
+            self._publisher.publish(Twist())  # leave the robot standing
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop()
+        if self._publisher is not None:
+            self.destroy_publisher(self._publisher)
+            self._publisher = None
+        self.runtime = None
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _stop(self) -> None:
+        for subscription in self._subscriptions:
+            self.destroy_subscription(subscription)
+        self._subscriptions = []
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+        self._frames.clear()
+
+    # ------------------------------------------------------------------ inputs
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _drop(self, what: str, exc: Exception) -> None:
+        self.counts["malformed"] += 1
+        self.get_logger().warning(
+            f"dropped {what} ({self.counts['malformed']} so far): {exc}",
+            throttle_duration_sec=5.0,
+        )
+
+    def _on_scan(self, msg: LaserScan) -> None:
+        try:
+            ranges = scan_to_array(msg)
+        except ValueError as exc:
+            self._drop("scan", exc)
+            return
+        self.runtime.on_scan(ranges, msg.angle_min, msg.angle_increment, self._now())
+
+    def _on_odom(self, msg: Odometry) -> None:
+        try:
+            pose, velocity = odometry_to_pose_velocity(msg)
+        except ValueError as exc:
+            self._drop("odom", exc)
+            return
+        self.runtime.on_odom(pose, velocity, self._now())
+
+    def _on_goal(self, msg: PoseStamped) -> None:
+        try:
+            self.runtime.on_goal(pose_to_array(msg.pose)[:2], self._now())
+        except (ValueError, UserError) as exc:
+            self._drop("goal", exc)
+
+    def _on_tracks(self, msg: PointCloud2) -> None:
+        try:
+            self._add_part(msg.header.stamp, "tracks", table_to_records(msg, TRACK_DTYPE))
+        except ValueError as exc:
+            self._drop("tracks", exc)
+
+    def _on_labels(self, msg: Image) -> None:
+        try:
+            self._add_part(msg.header.stamp, "labels", image_to_labels(msg))
+        except ValueError as exc:
+            self._drop("track labels", exc)
+
+    def _on_masks(self, msg: Image) -> None:
+        self._add_part(msg.header.stamp, "masks", msg)  # decoded with the labels' height
+
+    def _add_part(self, stamp, name: str, value) -> None:
+        key = stamp_to_seconds(stamp)
+        frame = self._frames.setdefault(key, {})
+        frame[name] = value
+        if all(part in frame for part in FRAME_PARTS):
+            for older in [k for k in self._frames if k < key]:
+                del self._frames[older]
+                self.counts["dropped_frames"] += 1
+            del self._frames[key]
+            self._use_frame(frame)
+        while len(self._frames) > FRAME_BUFFER:
+            self._frames.popitem(last=False)
+            self.counts["dropped_frames"] += 1
+
+    def _use_frame(self, frame: dict) -> None:
+        labels = frame["labels"]
+        try:
+            masks = image_to_masks(frame["masks"], labels.shape[0])
+            self.runtime.on_frame(frame["tracks"], labels, masks, self._now())
+        except (ValueError, UserError) as exc:
+            self._drop("tracked frame", exc)
+
+    # ------------------------------------------------------------------ output
+
+    def _on_timer(self) -> None:
+        verdict = self.runtime.step(self._now())
+        if verdict.is_error:
+            self.get_logger().error(
+                "non-finite value in the command or the scan: publishing zero velocity",
+                throttle_duration_sec=2.0,
+            )
+        elif verdict.reason != self.last_reason and verdict.reason not in ("ok", "clamped"):
+            self.get_logger().warning(f"safety: {verdict.reason}", throttle_duration_sec=2.0)
+        self.last_reason = verdict.reason
+        self._publisher.publish(action_to_twist([verdict.v, verdict.w]))
+        self.counts["commands"] += 1
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PolicyNode()
+        if node.get_parameter("autostart").value:
+            if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                return 1
+            node.trigger_activate()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

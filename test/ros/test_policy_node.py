@@ -1,0 +1,192 @@
+"""The policy node in-process: scan, odometry, goal, tracks and masks in -> Twist out."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import Odometry
+from rclpy.lifecycle import TransitionCallbackReturn
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import Image, LaserScan, PointCloud2
+
+from seeknet_core.policy.network import PolicyConfig, build_policy, save_policy
+from seeknet_core.records import TRACK_CONFIRMED, TRACK_DTYPE
+from seeknet_ros import conversions
+from seeknet_ros.policy_node import PolicyNode
+
+BEAMS = 181
+ANGLE_MIN, INCREMENT = -math.pi / 2, math.pi / 180
+H, W = 48, 64
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    config = PolicyConfig(mask_size=16, human_channels=(4, 4, 4, 4), scan_beams=32)
+    path = tmp_path_factory.mktemp("policy") / "tiny_policy.pt"
+    save_policy(build_policy(config), config, path, {"note": "untrained, for tests"})
+    return path
+
+
+class Probe:
+    def __init__(self, context) -> None:
+        self.node = rclpy.create_node("policy_test_probe", context=context)
+        sensor = qos_profile_sensor_data
+        self.scan = self.node.create_publisher(LaserScan, "scan", sensor)
+        self.odom = self.node.create_publisher(Odometry, "odom", 10)
+        self.goal = self.node.create_publisher(PoseStamped, "goal_pose", 10)
+        self.tracks = self.node.create_publisher(PointCloud2, "seeknet/tracks", sensor)
+        self.labels = self.node.create_publisher(Image, "seeknet/track_labels", sensor)
+        self.masks = self.node.create_publisher(Image, "seeknet/amodal_masks", sensor)
+        self.twists: list[Twist] = []
+        self.node.create_subscription(Twist, "cmd_vel", self.twists.append, 10)
+
+    def send_state(self, range_ahead: float = 5.0, stamp: float = 1.0) -> None:
+        header = conversions.make_header(stamp, "robot_0/laser")
+        ranges = np.full(BEAMS, 5.0, np.float32)
+        ranges[85:96] = range_ahead
+        self.scan.publish(conversions.array_to_scan(ranges, header, ANGLE_MIN, INCREMENT,
+                                                    0.05, 6.0))  # fmt: skip
+        self.odom.publish(conversions.pose_velocity_to_odometry(
+            [0.0, 0.0, 0.0], [0.0, 0.0], conversions.make_header(stamp, "robot_0/odom"),
+            "robot_0/base_link"))  # fmt: skip
+
+    def send_goal(self, x: float = 4.0, y: float = 0.0) -> None:
+        msg = PoseStamped(header=conversions.make_header(0.0, "robot_0/odom"))
+        msg.pose = conversions.array_to_pose([x, y, 0.0])
+        self.goal.publish(msg)
+
+    def send_frame(self, stamp: float = 1.0, labels_encoding: str = "mono16") -> None:
+        header = conversions.make_header(stamp, "robot_0/camera_optical")
+        tracks = np.zeros(2, TRACK_DTYPE)
+        tracks["track_id"] = [3, 7]
+        tracks["score"] = [0.9, 0.3]  # track 7 is the weak detection
+        tracks["pursuit"] = [0.1, 0.8]
+        tracks["state"] = TRACK_CONFIRMED
+        tracks["detection_index"] = [0, 1]
+        labels = np.zeros((H, W), np.uint16)
+        labels[10:30, 5:12] = 3
+        labels[12:40, 30:36] = 7
+        masks = np.zeros((2, H, W), bool)
+        masks[0, 8:32, 4:14] = True
+        masks[1, 10:44, 28:38] = True
+        self.tracks.publish(conversions.records_to_table(tracks, header))
+        if labels_encoding == "mono16":
+            self.labels.publish(conversions.labels_to_image(labels, header))
+        else:
+            self.labels.publish(conversions.array_to_image(labels.astype(np.uint8), header,
+                                                           labels_encoding))  # fmt: skip
+        self.masks.publish(conversions.masks_to_image(masks, header))
+
+
+def make_node(context, checkpoint, **params) -> PolicyNode:
+    overrides = [Parameter("checkpoint", value=str(checkpoint)), Parameter("rate", value=20.0)]
+    overrides += [Parameter(k, value=v) for k, v in params.items()]
+    node = PolicyNode(context=context, parameter_overrides=overrides)
+    assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+    node.trigger_activate()
+    return node
+
+
+def spin_fresh(executor, spin, probe, condition, timeout=5.0, frame=True):
+    """Keep the inputs fresh (as a running robot would) until ``condition`` holds."""
+
+    def tick():
+        probe.send_state()
+        if frame:
+            probe.send_frame()
+        for _ in range(8):  # drain the callbacks of the messages just sent
+            executor.spin_once(timeout_sec=0.01)
+        return condition()
+
+    return spin(executor, tick, timeout)
+
+
+def test_scan_and_masks_in_twist_out(ros_context, executor, spin, checkpoint):
+    node = make_node(ros_context, checkpoint)
+    probe = Probe(ros_context)
+    executor.add_node(node)
+    executor.add_node(probe.node)
+    assert spin(executor, lambda: node.runtime is not None and probe.goal.get_subscription_count())
+    probe.send_goal()
+    assert spin_fresh(executor, spin, probe, lambda: "tracks" in node.runtime.received)
+    probe.twists.clear()
+    assert spin_fresh(executor, spin, probe, lambda: len(probe.twists) >= 3)
+    twist = probe.twists[-1]
+    assert math.isfinite(twist.linear.x) and 0.0 <= twist.linear.x <= 1.0
+    assert -1.0 <= twist.angular.z <= 1.0
+    assert node.runtime.target == 7  # the weakly detected track with the highest pursuit
+    masks = node.runtime.history.masks(0, np.array([7]))
+    assert masks[0].any() and masks[1].any()  # visible and amodal mask of track 7
+    assert node.last_reason in ("ok", "clamped", "obstacle")
+
+
+def test_obstacle_ahead_and_stale_inputs_stop_the_robot(ros_context, executor, spin,
+                                                        checkpoint):  # fmt: skip
+    node = make_node(ros_context, checkpoint, controller="shortest_path")
+    probe = Probe(ros_context)
+    executor.add_node(node)
+    executor.add_node(probe.node)
+    assert spin(executor, lambda: probe.goal.get_subscription_count() > 0)
+    probe.send_goal(4.0, 0.0)  # straight ahead through free space
+    assert spin_fresh(executor, spin, probe, lambda: any(t.linear.x > 0.1 for t in probe.twists),
+                      frame=False)  # fmt: skip
+
+    def blocked():
+        probe.send_state(range_ahead=0.2)
+        for _ in range(4):
+            executor.spin_once(timeout_sec=0.01)
+        return True
+
+    # An obstacle 0.2 m ahead: no forward motion (the safety layer, or the baseline's own
+    # brake before it; the core tests cover the safety layer alone).
+    assert spin(executor, lambda: blocked() and node.runtime.scan[0][90] < 0.3)
+    probe.twists.clear()
+    assert spin(executor, lambda: blocked() and len(probe.twists) >= 3)
+    assert all(t.linear.x == 0.0 for t in probe.twists[1:])
+    # Inputs stop arriving: after stale_after (0.5 s) the command is zero.
+    assert spin(executor, lambda: node.last_reason.startswith("stale"), timeout=3.0)
+    probe.twists.clear()
+    assert spin(executor, lambda: len(probe.twists) >= 2)
+    assert (probe.twists[-1].linear.x, probe.twists[-1].angular.z) == (0.0, 0.0)
+
+
+def test_nan_scan_gives_zero_and_malformed_labels_are_dropped(ros_context, executor, spin,
+                                                              checkpoint):  # fmt: skip
+    node = make_node(ros_context, checkpoint, controller="shortest_path")
+    probe = Probe(ros_context)
+    executor.add_node(node)
+    executor.add_node(probe.node)
+    assert spin(executor, lambda: probe.goal.get_subscription_count() > 0)
+    probe.send_goal()
+
+    def nan_scan():
+        header = conversions.make_header(1.0, "robot_0/laser")
+        ranges = np.full(BEAMS, 5.0, np.float32)
+        ranges[3] = np.nan
+        probe.scan.publish(conversions.array_to_scan(ranges, header, ANGLE_MIN, INCREMENT,
+                                                     0.05, 6.0))  # fmt: skip
+        probe.send_frame(labels_encoding="mono8")
+        probe.odom.publish(conversions.pose_velocity_to_odometry(
+            [0.0, 0.0, 0.0], [0.0, 0.0], header, "robot_0/base_link"))  # fmt: skip
+        for _ in range(8):
+            executor.spin_once(timeout_sec=0.01)
+        return node.last_reason == "non-finite" and node.counts["malformed"] > 0
+
+    assert spin(executor, nan_scan)
+    probe.twists.clear()
+    assert spin(executor, lambda: nan_scan() and len(probe.twists) >= 2)
+    assert (probe.twists[-1].linear.x, probe.twists[-1].angular.z) == (0.0, 0.0)
+
+
+def test_missing_checkpoint_fails_configure(ros_context, tmp_path):
+    node = PolicyNode(
+        context=ros_context,
+        parameter_overrides=[Parameter("checkpoint", value=str(tmp_path / "x.pt"))],
+    )
+    assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
+    node.destroy_node()
