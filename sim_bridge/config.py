@@ -84,6 +84,9 @@ class CrowdConfig:
     waypoint_tolerance: float = help_field(
         0.4, "distance at which a walker turns to its next waypoint, metres"
     )
+    stuck_timeout: float = help_field(
+        6.0, "seconds without getting 0.1 m closer before a walker skips to its next waypoint"
+    )
     prediction_horizon: float = help_field(
         3.0, "how far ahead people anticipate a closest approach, seconds"
     )
@@ -100,6 +103,8 @@ class CrowdConfig:
             raise ValueError(f"anisotropy must be in [0, 1], got {self.anisotropy}")
         if self.max_speed_factor < 1.0:
             raise ValueError(f"max_speed_factor must be >= 1, got {self.max_speed_factor}")
+        if self.stuck_timeout <= 0.0:
+            raise ValueError(f"stuck_timeout must be > 0 seconds, got {self.stuck_timeout}")
 
 
 @dataclass(frozen=True)

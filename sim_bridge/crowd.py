@@ -74,6 +74,12 @@ class SocialForceCrowd:
         self._neg_inv_range = -inv_range
         self._disc_reach = disc_radii + config.interaction_cutoff  # centre distance cut-off
         self._other_v = np.zeros(n_discs, dtype=complex)
+        self._contact_reach = self._radii + disc_radii  # (P, D) centre distance at contact
+        self._contact_reach[np.arange(n_people), np.arange(n_people)] = -np.inf  # not oneself
+        # Share of an overlap a walker resolves: half against another walker, all otherwise.
+        self._contact_share = np.ones((n_people, n_discs))
+        self._contact_share[:, :n_people][:, self._walking] = 0.5
+        self._max_step = float(self._speed_cap.max(initial=0.0))
         self._seg_start = as_complex(seg_start)
         self._seg_edge = as_complex(seg_end) - self._seg_start
         self._seg_inv_len_sq = 1.0 / np.maximum(np.abs(self._seg_edge) ** 2, 1e-12)
@@ -146,12 +152,31 @@ class SocialForceCrowd:
             u = (to_point * np.conj(self._seg_edge)).real * self._seg_inv_len_sq
             np.clip(u, 0.0, 1.0, out=u)
             away = to_point - u * self._seg_edge
-            dist = np.abs(away) + 1e-9
-            push = self._wall_gain * np.exp(dist * (-1.0 / config.obstacle_range))
-            push[dist > config.interaction_cutoff] = 0.0
-            accel += (away * (push / dist)).sum(axis=1)
+            dist_to_walls = np.abs(away) + 1e-9
+            push = self._wall_gain * np.exp(dist_to_walls * (-1.0 / config.obstacle_range))
+            push[dist_to_walls > config.interaction_cutoff] = 0.0
+            accel += (away * (push / dist_to_walls)).sum(axis=1)
 
         new_v = v + accel * dt
         new_v *= np.minimum(1.0, self._speed_cap / (np.abs(new_v) + 1e-9)) * self._walking
+        new_p = p + new_v * dt
+        # Bodies do not interpenetrate: a walker that ends the step overlapping someone or
+        # something is moved back out along the contact normal (half each between two
+        # walkers). Only near contacts, judged from the start-of-step distances.
+        step_reach = self._max_step * dt
+        if (now_dist < self._contact_reach + step_reach).any():
+            others[:n_people] = new_p
+            rel = new_p[:, None] - others
+            dist = np.abs(rel) + 1e-9
+            overlap = np.maximum(self._contact_reach - dist, 0.0) * self._contact_share
+            new_p += (rel * (overlap / dist)).sum(axis=1) * self._walking
+        if len(self._seg_start) and (dist_to_walls < self._radii + step_reach).any():
+            to_point = new_p[:, None] - self._seg_start
+            u = (to_point * np.conj(self._seg_edge)).real * self._seg_inv_len_sq
+            np.clip(u, 0.0, 1.0, out=u)
+            away = to_point - u * self._seg_edge
+            dist = np.abs(away) + 1e-9
+            overlap = np.maximum(self._radii - dist, 0.0)
+            new_p += (away * (overlap / dist)).sum(axis=1) * self._walking
         new_velocities = new_v.view(np.float64).reshape(-1, 2)
-        return positions + new_velocities * dt, new_velocities
+        return new_p.view(np.float64).reshape(-1, 2), new_velocities

@@ -155,6 +155,8 @@ class World:
         self._person_radii = np.array([p.radius for p in people], dtype=float)
         self._walking = np.array([p.behaviour == "walking" for p in people], dtype=bool)
         self._walker_indices = np.flatnonzero(self._walking).tolist()
+        self._best_target_distance = np.full(len(people), np.inf)
+        self._stalled_for = np.zeros(len(people))
         self._pref_speed = np.array([p.preferred_speed for p in people], dtype=float)
         self._targets = np.array(
             [
@@ -294,7 +296,19 @@ class World:
         headings = np.arctan2(new_vel[:, 1], new_vel[:, 0]).tolist()
         turning = (speeds > 0.05).tolist()  # below this a walker keeps facing the same way
         phase_step = (2.0 * np.pi * dt / _STRIDE_LENGTH * speeds).tolist()
-        reached = np.hypot(*(new_pos - self._targets).T) < self.config.crowd.waypoint_tolerance
+        crowd = self.config.crowd
+        to_target = np.hypot(*(new_pos - self._targets).T)
+        # A walker that has not got 0.1 m closer to its waypoint for stuck_timeout seconds
+        # (blocked by a group, say) gives up on it and heads for the next one.
+        progressed = to_target < self._best_target_distance - 0.1
+        self._best_target_distance = np.where(progressed, to_target, self._best_target_distance)
+        self._stalled_for = np.where(progressed, 0.0, self._stalled_for + dt)
+        reached = (to_target < crowd.waypoint_tolerance) | (
+            self._stalled_for > crowd.stuck_timeout
+        )
+        self._best_target_distance[reached] = np.inf
+        self._stalled_for[reached] = 0.0
+        reached = reached.tolist()
         for i in self._walker_indices:
             person = people[i]
             person.position = new_pos[i]

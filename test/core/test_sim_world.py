@@ -204,3 +204,35 @@ def test_camera_delegates_to_the_renderer_module():
         return
     frame = world.camera(0)
     assert frame.rgb.shape == (world.config.camera.height, world.config.camera.width, 3)
+
+
+def test_people_do_not_interpenetrate_in_a_busy_corridor():
+    world = World.from_scenario(2, seed=0, n_robots=2)  # walkers squeezing past groups
+    radii = np.array([p.radius for p in world.people])
+    worst = np.inf
+    for _ in range(300):
+        world.step(np.zeros((2, 2)))
+        xy = np.array([p.position for p in world.people])
+        gaps = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1)) - radii[:, None] - radii
+        np.fill_diagonal(gaps, np.inf)
+        worst = min(worst, float(gaps.min()))
+    assert worst > -0.03, f"two people overlapped by {-worst:.2f} m"
+
+
+def test_a_blocked_walker_gives_up_on_its_waypoint():
+    # The first waypoint is behind a wall the walker cannot get round: after stuck_timeout
+    # seconds without progress it heads for the next one.
+    wall = Wall((1.0, -3.0), (1.0, 3.0))
+    route = np.array([[3.0, 0.0], [-3.0, 0.0]])
+    walker = Person(0, np.array([0.0, 0.0]), 0.0, radius=0.25, behaviour="walking",
+                    waypoints=route, preferred_speed=1.0)  # fmt: skip
+    world = _world(walls=[wall], people=[walker], robots=[])
+    walker = world.people[0]
+    timeout = world.config.crowd.stuck_timeout
+    for _ in range(round(timeout / 0.1) + 20):
+        world.step(np.zeros((0, 2)))
+        assert walker.position[0] < 1.0 - 0.2  # never through the wall
+        if walker.next_waypoint == 1:
+            break
+    assert walker.next_waypoint == 1
+    assert world.time > timeout - 1.0  # it did try for a while first
