@@ -81,7 +81,7 @@ NECK_THICKNESS = 0.06
 LEG_SWING = 0.35  # hip swing at the peak of the walking cycle
 ARM_SWING = 0.30  # shoulder swing, opposite to the legs
 
-# Part ids painted into the figure buffers; index into a person's colour lookup table.
+# Figure parts: indices into the colour list of a person (see _person_colors).
 PART_TROUSERS, PART_SHIRT, PART_SKIN, PART_HAIR, PART_SHOES = 1, 2, 3, 4, 5
 SHOE_COLOR = (30, 28, 28)
 _SHIFT = 4  # OpenCV sub-pixel bits for figure drawing
@@ -803,19 +803,22 @@ def _figure_points(
 def _draw_figure(
     fixed: np.ndarray,
     part_depth: np.ndarray,
+    colors: list[list[int]],
     px_per_m: float,
     stature: float,
     head_half_width: float,
     facing: float,
     shape: tuple[int, int],
 ) -> np.ndarray:
-    """Paint one figure's part ids into a new (h, w) uint8 buffer.
+    """Paint one figure into a new (h, w) uint32 buffer of packed colours (0 = not figure).
 
     ``fixed``: (21, 2) int32 key points in buffer pixels with ``_SHIFT`` fraction bits;
     ``part_depth``: (21,) their camera depths, to draw the far limbs before the torso and the
-    near ones after it.
+    near ones after it; ``colors``: RGBA (alpha 255) by part id, see ``_person_colors``.
     """
-    buffer = np.zeros(shape, dtype=np.uint8)
+    buffer = np.zeros((*shape, 4), dtype=np.uint8)
+    trousers, shirt, skin = colors[PART_TROUSERS], colors[PART_SHIRT], colors[PART_SKIN]
+    hair, shoes = colors[PART_HAIR], colors[PART_SHOES]
     points = fixed.tolist()
     line, shift = cv2.LINE_8, _SHIFT
     leg_w = max(1, round(LEG_THICKNESS * stature * px_per_m))
@@ -836,25 +839,25 @@ def _draw_figure(
 
     def draw_limb(a: int, b: int, c: int, is_leg: bool) -> None:
         if is_leg:
-            cv2.line(buffer, points[a], points[b], PART_TROUSERS, leg_w, line, shift)
-            cv2.line(buffer, points[b], points[c], PART_SHOES, shoe_w, line, shift)
+            cv2.line(buffer, points[a], points[b], trousers, leg_w, line, shift)
+            cv2.line(buffer, points[b], points[c], shoes, shoe_w, line, shift)
         else:
-            cv2.line(buffer, points[a], points[b], PART_SHIRT, arm_w, line, shift)
-            cv2.line(buffer, points[b], points[c], PART_SKIN, forearm_w, line, shift)
+            cv2.line(buffer, points[a], points[b], shirt, arm_w, line, shift)
+            cv2.line(buffer, points[b], points[c], skin, forearm_w, line, shift)
 
     for depth, a, b, c, is_leg in limbs:
         if depth > centre:
             draw_limb(a, b, c, is_leg)
     cv2.fillConvexPoly(
-        buffer, fixed[[_WAIST_L, _WAIST_R, _CROTCH_R, _CROTCH_L]], PART_TROUSERS, line, shift
+        buffer, fixed[[_WAIST_L, _WAIST_R, _CROTCH_R, _CROTCH_L]], trousers, line, shift
     )
     cv2.fillConvexPoly(
-        buffer, fixed[[_SHIRT_TL, _SHIRT_TR, _WAIST_R, _WAIST_L]], PART_SHIRT, line, shift
+        buffer, fixed[[_SHIRT_TL, _SHIRT_TR, _WAIST_R, _WAIST_L]], shirt, line, shift
     )
     for depth, a, b, c, is_leg in limbs:
         if depth <= centre:
             draw_limb(a, b, c, is_leg)
-    cv2.line(buffer, points[_NECK_LOW], points[_NECK_HIGH], PART_SKIN, neck_w, line, shift)
+    cv2.line(buffer, points[_NECK_LOW], points[_NECK_HIGH], skin, neck_w, line, shift)
     axes = (
         max(1, round(head_half_width * px_per_m * _SCALE)),
         max(1, round(HEAD_HALF_HEIGHT * stature * px_per_m * _SCALE)),
@@ -862,11 +865,11 @@ def _draw_figure(
     head = points[_HEAD]
     if facing > -0.3:
         # Face towards the camera (or in profile): skin, with hair on the upper half.
-        cv2.ellipse(buffer, head, axes, 0.0, 0.0, 360.0, PART_SKIN, -1, line, shift)
-        cv2.ellipse(buffer, head, axes, 0.0, 180.0, 360.0, PART_HAIR, -1, line, shift)
+        cv2.ellipse(buffer, head, axes, 0.0, 0.0, 360.0, skin, -1, line, shift)
+        cv2.ellipse(buffer, head, axes, 0.0, 180.0, 360.0, hair, -1, line, shift)
     else:
-        cv2.ellipse(buffer, head, axes, 0.0, 0.0, 360.0, PART_HAIR, -1, line, shift)
-    return buffer
+        cv2.ellipse(buffer, head, axes, 0.0, 0.0, 360.0, hair, -1, line, shift)
+    return buffer.view(np.uint32)[:, :, 0]
 
 
 def render(
@@ -915,7 +918,7 @@ def render(
 
     people = list(world.people)
     table = np.zeros(len(people), dtype=GT_PERSON_DTYPE)
-    figures: list[tuple[int, tuple[int, int], np.ndarray]] = []  # (row, origin, part buffer)
+    figures: list[tuple[int, tuple[int, int], np.ndarray]] = []  # (row, origin, amodal mask)
     if people:
         figures = _draw_people(people, tables, config, camera_xy, yaw, background, labels, table)
 
@@ -929,12 +932,12 @@ def render(
     # One zeroed block for all masks: untouched pages stay shared zero pages.
     masks = np.zeros((2, len(people), height, width), dtype=bool)
     boxes = np.zeros((len(people), 9), dtype=np.float32)  # amodal, visible box; fraction
-    for row, (u0, v0), buffer in figures:
+    for row, (u0, v0), figure_mask in figures:
         label = people[row].id + 1
-        h, w = buffer.shape
+        h, w = figure_mask.shape
         if remap is None:
             amodal = masks[1, row, v0 : v0 + h, u0 : u0 + w]
-            np.not_equal(buffer, 0, out=amodal)
+            amodal[:] = figure_mask
             x0, y0 = u0, v0
         else:
             # Resample only the output box that sees the figure's level box.
@@ -946,7 +949,7 @@ def render(
                 continue
             np.not_equal(
                 cv2.remap(
-                    buffer,
+                    figure_mask.view(np.uint8),
                     remap.map_x[y0:y1, x0:x1] - np.float32(u0),
                     remap.map_y[y0:y1, x0:x1] - np.float32(v0),
                     cv2.INTER_NEAREST,
@@ -1003,8 +1006,7 @@ def _draw_people(
     """Draw the figures far to near into ``background.image`` and ``labels`` (level camera).
 
     Fills the position columns of ``table`` and returns, for each figure with pixels in the
-    image, its row in ``people``, the top-left pixel of its box and its part-id buffer (the
-    amodal figure).
+    image, its row in ``people``, the top-left pixel of its box and its amodal mask there.
     """
     focal, level_w, level_h = tables.focal, tables.level_width, tables.level_height
     fx, fy = math.cos(yaw), math.sin(yaw)
@@ -1033,8 +1035,7 @@ def _draw_people(
         (depth.min(axis=1) > NEAR_CLIP) & (centre_depth < config.range_max) & (u0 < u1) & (v0 < v1)
     )
     fixed = np.rint(np.stack([u_all, v_all], axis=-1) * _SCALE).astype(np.int32)  # (N, 21, 2)
-    # (N, 256, 1) int32 lookup tables part id -> packed colour, for cv2.LUT.
-    palettes = _person_palettes(people, centre_depth, config)
+    colors = _person_colors(people, centre_depth, config)
     rows = tables.rows_column
     nearest = background.depth[0] if len(background.depth) else None
     figures = []
@@ -1045,22 +1046,23 @@ def _draw_people(
         buffer = _draw_figure(
             fixed[row] - np.array([x0 << _SHIFT, y0 << _SHIFT], dtype=np.int32),
             depth[row],
+            colors[row],
             float(px_per_m[row]),
             float(stature[row]),
             float(figure["head_half_width"][row]),
             float(figure["facing"][row]),
             (y1 - y0, x1 - x0),
         )
-        visible = buffer != 0
+        amodal = buffer != 0
+        visible = amodal
         if nearest is not None and nearest[x0:x1].min() < centre_depth[row]:
             # Rows at or below the top edge of any nearer background layer are hidden.
             nearer = background.depth[:, x0:x1] < centre_depth[row]
             cover = np.where(nearer, background.top_row[:, x0:x1], level_h).min(axis=0)
-            visible &= rows[y0:y1] < cover
-        colors = cv2.LUT(buffer, palettes[row]).view(np.uint32)
-        np.copyto(background.image[y0:y1, x0:x1], colors, where=visible)
+            visible = amodal & (rows[y0:y1] < cover)
+        np.copyto(background.image[y0:y1, x0:x1], buffer, where=visible)
         np.copyto(labels[y0:y1, x0:x1], people[row].id + 1, where=visible)
-        figures.append((row, (x0, y0), buffer))
+        figures.append((row, (x0, y0), amodal))
     return figures
 
 
@@ -1082,11 +1084,8 @@ def _image_box(
     )
 
 
-def _person_palettes(people: list[Any], depth: np.ndarray, config: CameraConfig) -> np.ndarray:
-    """(N, 256, 1) int32 (packed colour bits) by part id (0 unused), lit and fogged by depth.
-
-    256 entries so that ``cv2.LUT`` maps a part-id buffer to colours in one call.
-    """
+def _person_colors(people: list[Any], depth: np.ndarray, config: CameraConfig) -> list[Any]:
+    """Per person, RGBA colours (alpha 255) by part id (0 unused), lit and fogged by depth."""
     colors = np.array(
         [
             [(0, 0, 0), look.trousers, look.shirt, look.skin, look.hair, SHOE_COLOR]
@@ -1095,6 +1094,6 @@ def _person_palettes(people: list[Any], depth: np.ndarray, config: CameraConfig)
         dtype=float,
     )
     shade = (1.0 - FOG * np.clip(depth / config.range_max, 0.0, 1.0)) * config.lighting
-    palettes = np.zeros((len(people), 256, 1), dtype=np.uint32)
-    palettes[:, : colors.shape[1], 0] = _pack(colors * shade[:, None, None])
-    return palettes.view(np.int32)
+    rgba = np.full((*colors.shape[:2], 4), 255, dtype=np.int64)
+    rgba[..., :3] = np.clip(colors * shade[:, None, None] + 0.5, 0, 255)
+    return rgba.tolist()
