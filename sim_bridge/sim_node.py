@@ -117,8 +117,7 @@ class SimNodeConfig:
     ground_truth: bool = help_field(
         True, "publish ground_truth/* topics (instances, people, amodal masks, odom)"
     )
-    # SimConfig is frozen, so one shared default instance is safe (RUF009 guards mutables).
-    sim: SimConfig = help_field(SimConfig(), "the simulated world (dt, sensors, crowd)")  # noqa: RUF009
+    sim: SimConfig = help_field(SimConfig(), "the simulated world (dt, sensors, crowd)")
 
     def __post_init__(self) -> None:
         if self.robots < 1:
