@@ -1,0 +1,21 @@
+# Parameters of the policy node:
+#   seeknet_policy --ros-args --params-file config/policy.yaml
+# Fields of seeknet_core.policy.runtime.PolicyNodeConfig (docs/policy.md explains each).
+# Floating-point parameters need a decimal point ("1.0", not "1").
+seeknet_policy:
+  ros__parameters:
+    checkpoint: ""  # empty = seeknet_core/checkpoints/policy_default.pt
+    controller: policy  # policy | passive | random | shortest_path (local map from the scan)
+    confidence_threshold: 0.5  # lambda: tracks detected below this are pursued
+    rate: 10.0  # Hz; the policy was trained with 0.1 s steps
+    range_max: 6.0  # metres; the simulator LiDAR's range (scan normalisation)
+    deterministic: true  # most likely action, no sampling
+    seed: 0  # random baseline only
+    autostart: true  # configure and activate at start-up
+    safety:
+      stale_after: 0.5  # seconds without scan/odom/tracks -> zero velocity
+      safety_radius: 0.35  # metres ahead of the robot centre that must be free to drive
+      sector_half_width: 0.5  # metres either side of the heading that are checked
+      lookahead_time: 0.0  # seconds of travel added to the checked distance (v * t)
+      v_limits: [0.0, 1.0]  # m/s (paper's action space)
+      w_limits: [-1.0, 1.0]  # rad/s (paper's action space)

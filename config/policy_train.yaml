@@ -1,0 +1,32 @@
+# Training of the default policy (TrainConfig of seeknet_core.policy.train):
+#   seeknet train-policy --config config/policy_train.yaml --out runs/policy
+# Deviations from the paper, with the evidence in docs/policy.md: learning rate 3e-4 instead
+# of 4e-5 (RMSProp and eps = 5e-5 kept), r_h against the best confidence so far in a pursuit.
+train:
+  n_worlds: 8  # worlds stepped together (one robot each)
+  total_steps: 500000  # robot transitions; the time budget usually ends the run first
+  time_budget_s: 2400.0  # seconds of wall clock for this session (resume continues)
+  n_steps: 128  # per world per rollout
+  batch_size: 256
+  n_epochs: 3
+  learning_rate: 0.0003  # paper: 0.00004 (too slow for a 40-minute CPU budget, docs/policy.md)
+  rmsprop_eps: 0.00005  # paper
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  curriculum: [0.0, 0.15, 0.3, 0.5]  # progress at which families 1, 2, 3, 4 join
+  checkpoint_every: 20000
+  seed: 0
+  threads: 1
+  env:
+    families: [1, 2, 3, 4]
+    n_robots: 1
+    max_steps: 400  # 40 s at dt = 0.1 s
+    camera_width: 64  # rendered for the masks and the surrogate's visible fraction
+    camera_height: 48
+    policy:
+      mask_size: 32  # paper: 244 (configurable; 32 for CPU training throughput)
+      human_channels: [8, 16, 16, 16]
+    rewards:
+      confidence_reference: best  # paper: previous (farmable by wiggling, docs/policy.md)
