@@ -105,3 +105,16 @@ def test_seeknet_sim_writes_a_png_and_a_gif(tmp_path, capsys):
 def test_seeknet_sim_bad_input_exits_2_with_a_message(argv, message, tmp_path, capsys):
     assert seeknet_main(["sim", "--out", str(tmp_path), *argv]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_seeknet_sim_reads_a_sim_config_and_names_bad_fields(tmp_path, capsys):
+    good = tmp_path / "sim.yaml"
+    good.write_text("dt: 0.05\nlidar: {beams: 90, fov: 6.283185307179586, range_max: 8.0}\n")
+    args = ["sim", "--steps", "4", "--no-gif", "--out", str(tmp_path), "--config", str(good)]
+    assert seeknet_main(args) == 0
+    assert "0.2 s simulated" in capsys.readouterr().out  # 4 steps of 0.05 s
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("lidar: {beams: many}\n")
+    args[-1] = str(bad)
+    assert seeknet_main(args) == 2
+    assert "lidar.beams: expected an integer" in capsys.readouterr().err
