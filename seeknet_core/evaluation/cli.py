@@ -190,9 +190,9 @@ def trajectory_runs(results: Sequence[EpisodeResult], config: EvalConfig) -> lis
         index = list(range(0, len(result.trajectory), every))
         runs.append({
             "label": f"{result.training}/{testing} (family {result.family}, seed {result.seed})",
-            "family": result.family, "seed": result.seed, "trajectory": result.trajectory,
-            "viewpoints": result.trajectory[index],
-            "confidences": result.target_confidence[index],
+            "family": result.family, "seed": result.seed, "trajectories": [result.trajectory],
+            "viewpoints": [result.trajectory[index]],
+            "confidences": [result.target_confidence[index]],
         })  # fmt: skip
     return runs
 

@@ -102,20 +102,23 @@ def map_extent(bounds: Sequence[float], image_shape: Sequence[int], scale: float
     return (x_min - margin_x, x_max + margin_x, y_min - margin_y, y_max + margin_y)
 
 
+ROBOT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red")  # the paper: blue, orange
+
+
 def plot_trajectories(
     path: Path, runs: Sequence[Mapping[str, Any]], scale: float = 30.0, columns: int = 3
 ) -> Path:
-    """Each run's path on its world's top-down picture, with viewpoints and confidences.
+    """Each run's robot paths on its world's top-down picture, with viewpoints and confidences.
 
-    Like the paper's result figure: the trajectory in the robot's colour, viewpoints as yellow
-    dots, each labelled with the mean detection confidence of the recognition targets seen
-    from there.
+    Like the paper's result figure: each robot's trajectory in its colour (robot 1 blue, robot
+    2 orange), viewpoints as yellow dots, each labelled with the confidence seen from there.
 
     Args:
         path: PNG to write.
-        runs: mappings with ``label``, ``family``, ``seed`` (the world, drawn at its start),
-            ``trajectory`` (T, 2) metres, ``viewpoints`` (V, 2) metres and
-            ``confidences`` (V,) in [0, 1] (NaN: no target in view).
+        runs: mappings with ``label``; ``family``, ``seed`` and optionally ``layout_robots``
+            (the world, drawn at its start as ``World.from_scenario(family, seed,
+            n_robots=layout_robots)``); per robot, lists of ``trajectories`` (T, 2) metres,
+            ``viewpoints`` (V, 2) metres and ``confidences`` (V,) in [0, 1] (NaN: none).
         scale: pixels per metre of the background.
         columns: subplots per row.
     """
@@ -128,17 +131,23 @@ def plot_trajectories(
     for axis in axes:
         axis.axis("off")
     for axis, run in zip(axes, runs, strict=False):
-        world = World.from_scenario(int(run["family"]), int(run["seed"]))
+        world = World.from_scenario(
+            int(run["family"]), int(run["seed"]), n_robots=int(run.get("layout_robots", 1))
+        )
         image = render_topdown(world, scale=scale)
         axis.imshow(image, extent=map_extent(world.spec.bounds, image.shape, scale))
-        trajectory = np.asarray(run["trajectory"], float).reshape(-1, 2)
-        axis.plot(trajectory[:, 0], trajectory[:, 1], color="tab:blue", linewidth=2.0)
-        points = np.asarray(run["viewpoints"], float).reshape(-1, 2)
-        axis.scatter(points[:, 0], points[:, 1], s=28, color="gold", edgecolor="black", zorder=3)
-        for (x, y), confidence in zip(points, run["confidences"], strict=True):
-            if np.isfinite(confidence):
-                axis.annotate(f"{confidence:.2f}", (x, y), textcoords="offset points",
-                              xytext=(4, 4), fontsize=7)  # fmt: skip
+        paths = zip(run["trajectories"], run["viewpoints"], run["confidences"], strict=True)
+        for robot, (trajectory, viewpoints, confidences) in enumerate(paths):
+            trajectory = np.asarray(trajectory, float).reshape(-1, 2)
+            colour = ROBOT_COLOURS[robot % len(ROBOT_COLOURS)]
+            axis.plot(trajectory[:, 0], trajectory[:, 1], color=colour, linewidth=2.0)
+            points = np.asarray(viewpoints, float).reshape(-1, 2)
+            axis.scatter(points[:, 0], points[:, 1], s=28, color="gold", edgecolor="black",
+                         zorder=3)  # fmt: skip
+            for (x, y), confidence in zip(points, confidences, strict=True):
+                if np.isfinite(confidence):
+                    axis.annotate(f"{confidence:.2f}", (x, y), textcoords="offset points",
+                                  xytext=(4, 4), fontsize=7, color=colour)  # fmt: skip
         axis.set_title(str(run["label"]), fontsize=9)
     figure.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -100,6 +100,10 @@ def _paper_range(table: Mapping[tuple[str, str], Mapping[str, float | None]], co
     return (min(values), max(values)) if values else (math.nan, math.nan)
 
 
+def _span(low: float, high: float) -> str:
+    return f"{low:.1f}" if round(low, 1) == round(high, 1) else f"{low:.1f}-{high:.1f}"
+
+
 def _comparison_lines(
     rows: Sequence[Mapping[str, Any]],
     table: Mapping[tuple[str, str], Mapping[str, float | None]],
@@ -112,8 +116,8 @@ def _comparison_lines(
         if math.isnan(ours[0]) or math.isnan(theirs[0]):
             continue
         lines.append(
-            f"- {column}: ours {ours[0]:.1f}-{ours[1]:.1f} across rows, the paper's "
-            f"{theirs[0]:.1f}-{theirs[1]:.1f}."
+            f"- {column_title(column)}: ours {_span(*ours)} across rows, the paper's "
+            f"{_span(*theirs)}."
         )
     return lines
 
@@ -145,18 +149,24 @@ def side_by_side(
 
 
 def _best_line(rows: Sequence[Mapping[str, Any]], column: str) -> str | None:
+    """Which row is highest in ``column`` and which rows' intervals overlap it."""
     valid = [r for r in rows if not math.isnan(float(r[column]))]
     if len(valid) < 2:
         return None
-    best = max(valid, key=lambda r: float(r[column]))
+    top = max(round(float(r[column]), 1) for r in valid)
+    best = [r for r in valid if round(float(r[column]), 1) == top]
+    names = ", ".join(f"{r['training']}/{r['testing']}" for r in best)
+    if len(best) > 1:
+        return f"- Highest {column_title(column)}: a tie at {top:.1f} between {names}."
+    lead = best[0]
     overlapping = [
         f"{r['training']}/{r['testing']}"
         for r in valid
-        if r is not best and float(r[f"{column}_hi"]) >= float(best[f"{column}_lo"])
+        if r is not lead and float(r[f"{column}_hi"]) >= float(lead[f"{column}_lo"])
     ]
-    text = f"- Highest {column}: {best['training']}/{best['testing']} ({float(best[column]):.1f})"
+    text = f"- Highest {column_title(column)}: {names} ({top:.1f})"
     if overlapping:
-        text += "; its interval overlaps " + ", ".join(overlapping)
+        text += "; its 95% interval overlaps those of " + ", ".join(overlapping)
     return text + "."
 
 
@@ -219,12 +229,25 @@ def build_report(results: Path, docs_path: Path) -> str:
         out += [markdown_table(table2, columns2), "", "The paper's Table II:", ""]
         out += [paper_markdown_table(paper.TABLE2, [c for c in columns2 if c in _paper_columns()])]
         out += ["", *_comparison_lines(table2, paper.TABLE2, columns2), ""]
-    screening_path = results / "screening.csv"
-    if screening_path.is_file():
+    screening_md = results / "screening.md"
+    if screening_md.is_file():
         out += ["## Multi-robot screening", ""]
-        out += [screening_path.read_text().strip().join(["```\n", "\n```"]), ""]
-        if (results / "screening.md").is_file():
-            out += [(results / "screening.md").read_text().strip(), ""]
+        run_file = results / "screening_run.json"
+        if run_file.is_file():
+            info = json.loads(run_file.read_text())
+            out += [
+                f"- Command: `{info['command']}`; wall time {info['wall_time_s']:.0f} s; people "
+                f"found by the `{info['detector']}` detector; step {info['dt']} s.",
+                "",
+            ]
+        out += [
+            "Percent of the crowd screened with confidence > lambda at the given times, and "
+            "Acc_C19 at the end (mean ± 95% CI over episodes; every robot count screens the "
+            "same crowds):",
+            "",
+            screening_md.read_text().strip(),
+            "",
+        ]
     out += [WHY_DIFFERENT, "## Figures", ""]
     for name, caption in (
         ("accuracy_over_time.png", "Classification accuracy of the first frame's people over "
@@ -232,6 +255,9 @@ def build_report(results: Path, docs_path: Path) -> str:
         ("trajectories.png", "Trajectories with viewpoints and detection confidences"),
         ("scenarios.png", "The six scenario families (5 and 6 held out)"),
         ("screening_over_time.png", "Fraction of the crowd screened with confidence > lambda"),
+        ("screening_trajectories.png", "Two robots sharing the screening of a crowd: robot 1 "
+         "blue, robot 2 orange, viewpoints with the mean screening confidence of the people "
+         "each robot detects"),
     ):  # fmt: skip
         figure = _figure(results, docs_path.parent, name, caption)
         if figure:

@@ -8,7 +8,10 @@ the crowd screened with confidence > lambda and Acc_C19 so far. Outputs (``write
 - ``screening.csv``: per method and robot count, the fraction screened at a few times and
   Acc_C19 at the end, each with a 95% CI over episodes;
 - ``screening_curves.csv``: the fraction screened at every step (mean, lo, hi);
-- ``screening_over_time.png``: those curves with CI bands.
+- ``screening_over_time.png``: those curves with CI bands;
+- ``screening_trajectories.png``: one episode per method with the most robots: each robot's
+  path (robot 1 blue, robot 2 orange) and viewpoints labelled with the mean screening
+  confidence of the people that robot detects there.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from seeknet_core.config import help_field
-from seeknet_core.evaluation.plots import plot_curves
+from seeknet_core.evaluation.plots import plot_curves, plot_trajectories
 from seeknet_core.evaluation.stats import PERCENT, mean_ci, mean_ci_curve
 from seeknet_core.screening.ensemble import ScreeningConfig
 
@@ -68,11 +71,23 @@ class ScreeningEpisode:
     screened: np.ndarray  # (T,) fraction of the crowd
     acc_c19: np.ndarray  # (T,)
     people: int
+    trajectories: np.ndarray  # (T, R, 2) robot positions, metres
+    view_confidence: np.ndarray  # (T, R) mean screening confidence of the people each robot
+    # detects (NaN: nobody detected)
 
 
 # (method, n_robots) -> an object with ``env`` (EmbodiedRecognitionEnv whose view is a
 # ScreeningView), ``reset(seed, family) -> obs`` and ``act(obs) -> (R, 2)`` velocities.
 RunnerFactory = Callable[[str, int], Any]
+
+
+def _robot_records(env: Any) -> tuple[np.ndarray, np.ndarray]:
+    positions = np.array([robot.pose[:2] for robot in env.world.robots], float)
+    confidence = np.array([
+        float(np.mean(view.confidence[view.in_view])) if np.any(view.in_view) else np.nan
+        for view in env.views
+    ])  # fmt: skip
+    return positions, confidence
 
 
 def run_episode(runner: Any, method: str, robots: int, family: int, seed: int,
@@ -81,19 +96,24 @@ def run_episode(runner: Any, method: str, robots: int, family: int, seed: int,
     obs = runner.reset(seed, family)
     env = runner.env
     dt = env.world.config.dt
-    times, screened, accuracy = [0.0], [], []
-    state = env.view.state
-    screened.append(float(state.screened().mean()) if len(state.person_ids) else np.nan)
-    accuracy.append(state.acc_c19())
-    for k in range(steps):
-        obs, *_ = env.step(runner.act(obs))
+    times, screened, accuracy, positions, confidences = [], [], [], [], []
+
+    def record(time: float) -> None:
         state = env.view.state
-        times.append((k + 1) * dt)
+        times.append(time)
         screened.append(float(state.screened().mean()) if len(state.person_ids) else np.nan)
         accuracy.append(state.acc_c19())
+        position, confidence = _robot_records(env)
+        positions.append(position)
+        confidences.append(confidence)
+
+    record(0.0)
+    for k in range(steps):
+        obs, *_ = env.step(runner.act(obs))
+        record((k + 1) * dt)
     return ScreeningEpisode(
         method, robots, family, seed, np.array(times), np.array(screened), np.array(accuracy),
-        len(state.person_ids),
+        len(env.view.state.person_ids), np.array(positions), np.array(confidences),
     )  # fmt: skip
 
 
@@ -173,6 +193,29 @@ def _write(path: Path, rows: Sequence[dict[str, Any]]) -> None:
             )
 
 
+def trajectory_runs(
+    episodes: Sequence[ScreeningEpisode], layout_robots: int, viewpoints: int = 6
+) -> list[dict[str, Any]]:
+    """For ``plots.plot_trajectories``: the first episode of each method with the most robots,
+    ``viewpoints`` evenly spaced viewpoints per robot with its view's screening confidence."""
+    most = max(e.robots for e in episodes)
+    chosen: dict[str, ScreeningEpisode] = {}
+    for episode in episodes:
+        if episode.robots == most:
+            chosen.setdefault(episode.method, episode)
+    runs = []
+    for method, episode in chosen.items():
+        index = np.linspace(0, len(episode.times) - 1, viewpoints).round().astype(int)
+        runs.append({
+            "label": f"{_label(method, most)} (family {episode.family}, seed {episode.seed})",
+            "family": episode.family, "seed": episode.seed, "layout_robots": layout_robots,
+            "trajectories": [episode.trajectories[:, r] for r in range(most)],
+            "viewpoints": [episode.trajectories[index, r] for r in range(most)],
+            "confidences": [episode.view_confidence[index, r] for r in range(most)],
+        })  # fmt: skip
+    return runs
+
+
 def write_outputs(
     out_dir: Path, episodes: Sequence[ScreeningEpisode], config: ScreeningExperimentConfig
 ) -> list[Path]:
@@ -188,5 +231,10 @@ def write_outputs(
         "screened (% of the crowd)",
         marks=config.report_times,
     )
-    return [out_dir / n for n in ("screening.csv", "screening_curves.csv",
-                                  "screening_over_time.png")]  # fmt: skip
+    plot_trajectories(
+        out_dir / "screening_trajectories.png", trajectory_runs(episodes, max(config.robots)),
+        columns=2,
+    )  # fmt: skip
+    names = ("screening.csv", "screening_curves.csv", "screening_over_time.png",
+             "screening_trajectories.png")  # fmt: skip
+    return [out_dir / name for name in names]

@@ -81,8 +81,8 @@ def test_trajectory_runs_pick_one_episode_per_testing_path():
     # The ShortestPath-trained cell is preferred; seed 1 is not the first seed.
     assert [r["label"].split(" ")[0] for r in runs] == ["ShortestPath/SeekNet",
                                                          "ShortestPath/Passive"]  # fmt: skip
-    assert len(runs[0]["viewpoints"]) == 3  # t = 0, 1, 2 s
-    np.testing.assert_allclose(runs[0]["confidences"], np.linspace(0.2, 0.9, n)[[0, 25, 50]])
+    assert len(runs[0]["viewpoints"][0]) == 3  # one robot; t = 0, 1, 2 s
+    np.testing.assert_allclose(runs[0]["confidences"][0], np.linspace(0.2, 0.9, n)[[0, 25, 50]])
 
 
 def test_notes_say_when_training_paths_share_a_checkpoint():

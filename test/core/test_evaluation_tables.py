@@ -90,7 +90,7 @@ def test_report_is_built_from_files(tmp_path):
     assert "seeknet eval --seed 3" in text
     assert "| Passive | Passive | 2 | 70.0 [0.0, 100.0] |" in text
     assert "87.5" in text  # the paper's Passive/Passive Acc_cls beside ours
-    assert "acc_cls: ours 70.0-70.0 across rows, the paper's 87.4-87.7." in text
+    assert "Acc_cls: ours 70.0 across rows, the paper's 87.4-87.7." in text
     (tmp_path / "run.json").unlink()
     with pytest.raises(UserError, match=r"run\.json"):
         build_report(tmp_path, tmp_path / "results.md")
@@ -122,3 +122,18 @@ def test_side_by_side_falls_back_to_the_papers_shortestpath_row():
     assert "| Default/Passive | ShortestPath/Passive | 61.2 / 87.4 | - / 87.6 |" in text
     assert "| SeekNet/SeekNet | SeekNet/SeekNet | 70.0 / 87.6 | 71.0 / 88.3 |" in text
     assert "| Default/Greedy | none | 50.0 / - | 50.0 / - |" in text
+
+
+def test_best_line_reports_ties_and_overlaps():
+    from seeknet_core.evaluation.report import _best_line
+
+    def row(name, mean, lo, hi):
+        return {"training": "T", "testing": name, "acc_cls": mean, "acc_cls_lo": lo,
+                "acc_cls_hi": hi}  # fmt: skip
+
+    assert "a tie at 50.0 between T/a, T/b" in _best_line(
+        [row("a", 50.0, 40, 60), row("b", 50.0, 45, 55)], "acc_cls"
+    )
+    text = _best_line([row("a", 70.0, 65, 75), row("b", 60.0, 50, 66), row("c", 40.0, 30, 50)],
+                      "acc_cls")  # fmt: skip
+    assert text == "- Highest Acc_cls: T/a (70.0); its 95% interval overlaps those of T/b."

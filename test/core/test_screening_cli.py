@@ -34,6 +34,7 @@ def test_short_screening_run_writes_summary_curves_and_figure(tmp_path):
     curves = list(csv.DictReader((out / "screening_curves.csv").open()))
     assert len(curves) == 4 * 21  # 0..2 s at 0.1 s, per cell
     assert (out / "screening_over_time.png").stat().st_size > 1000
+    assert (out / "screening_trajectories.png").stat().st_size > 1000
     run = json.loads((out / "screening_run.json").read_text())
     assert run["detector"] == "ground-truth" and "--detector ground-truth" in run["command"]
     assert "| Passive | 2 | 2 |" in (out / "screening.md").read_text()
