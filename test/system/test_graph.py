@@ -107,7 +107,7 @@ class Probe:
 
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory):
-    from seeknet_ros.launch import Launcher
+    from seeknet_ros.launch import Launcher, remove_stale_shm
 
     bag = tmp_path_factory.mktemp("graph") / "bag"
     description, base_dir = demo_description(1, SCENARIO, SEED, bag, [])
@@ -122,6 +122,9 @@ def graph(tmp_path_factory):
         probe.close()
         if not state["stopped"]:
             launcher.stop()
+        # Port segments that the children shared with this test's probe were still in use
+        # when the launcher stopped; with the probe gone they can go too.
+        remove_stale_shm(set().union(*(p.shm_names for p in launcher.processes)))
 
 
 def _moving(command) -> bool:
