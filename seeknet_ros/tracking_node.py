@@ -79,7 +79,7 @@ class TrackingNodeConfig:
         0.2, "seconds between a frame and the nearest odom message for it to be used"
     )
     marker_lifetime: float = help_field(0.5, "seconds a published marker stays without update")
-    tracker: TrackerConfig = help_field(TrackerConfig(), "the tracker")  # noqa: RUF009 (frozen)
+    tracker: TrackerConfig = help_field(TrackerConfig(), "the tracker")
 
     def __post_init__(self) -> None:
         if self.queue_size < 1:
