@@ -112,9 +112,9 @@ class SimConfig:
     """The whole simulated world: time step, sensors, people motion and collision handling."""
 
     dt: float = help_field(0.1, "simulation step, seconds (Stage's default interval is 0.1 s)")
-    lidar: LidarConfig = help_field(LidarConfig(), "the 2D LiDAR of every robot")  # noqa: RUF009 (frozen: safe to share)
-    camera: CameraConfig = help_field(CameraConfig(), "the RGB camera of every robot")  # noqa: RUF009 (frozen: safe to share)
-    crowd: CrowdConfig = help_field(CrowdConfig(), "people motion")  # noqa: RUF009 (frozen: safe to share)
+    lidar: LidarConfig = help_field(LidarConfig(), "the 2D LiDAR of every robot")
+    camera: CameraConfig = help_field(CameraConfig(), "the RGB camera of every robot")
+    crowd: CrowdConfig = help_field(CrowdConfig(), "people motion")
     stop_on_collision: bool = help_field(
         True, "a robot that would collide stays at its previous pose with zero velocity"
     )

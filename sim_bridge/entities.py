@@ -54,7 +54,9 @@ class Obstacle:
     def corners(self) -> np.ndarray:
         """(4, 2) corners of a square/rectangle in the world frame, counter-clockwise."""
         half_l, half_w = 0.5 * self.size[0], 0.5 * self.size[1]
-        local = np.array([[half_l, half_w], [-half_l, half_w], [-half_l, -half_w], [half_l, -half_w]])
+        local = np.array(
+            [[half_l, half_w], [-half_l, half_w], [-half_l, -half_w], [half_l, -half_w]]
+        )
         c, s = np.cos(self.yaw), np.sin(self.yaw)
         return local @ np.array([[c, s], [-s, c]]) + np.asarray(self.center)
 

@@ -25,8 +25,6 @@ Errors read like ``world.yaml: obstacles[2].shape: expected one of ['square', 'r
 'round'], got 'triangle'``. Relative ``map`` paths are relative to the world file.
 """
 
-# help_field returns a dataclasses.field (a default_factory for lists): RUF009 does not apply.
-# ruff: noqa: RUF009
 from __future__ import annotations
 
 import copy
