@@ -82,7 +82,7 @@ class EvalConfig:
     policy_checkpoint: str = help_field("", "SeekNet policy checkpoint ('' = packaged default)")
     camera_width: int = help_field(320, "camera width, pixels")
     camera_height: int = help_field(240, "camera height, pixels")
-    screening: ScreeningConfig = help_field(ScreeningConfig(), "Table II screeners and lambda")  # noqa: RUF009 (frozen: safe to share)
+    screening: ScreeningConfig = help_field(ScreeningConfig(), "Table II screeners and lambda")
     score_threshold: float = help_field(
         0.5, "operating threshold: a person is recognised by a detection this confident"
     )

@@ -45,7 +45,7 @@ class ScreeningExperimentConfig:
     report_times: tuple[float, ...] = help_field(
         (5.0, 10.0, 20.0, 30.0), "times at which screening.csv reports the fraction, seconds"
     )
-    screening: ScreeningConfig = help_field(ScreeningConfig(), "screeners, fusion and lambda")  # noqa: RUF009 (frozen: safe to share)
+    screening: ScreeningConfig = help_field(ScreeningConfig(), "screeners, fusion and lambda")
 
     def __post_init__(self) -> None:
         unknown = [m for m in self.methods if m not in METHODS]
