@@ -8,6 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from seeknet_core.config import ConfigError
 from seeknet_core.errors import UserError
 from sim_bridge.camera import render
 from sim_bridge.config import CameraConfig
@@ -347,3 +348,26 @@ def test_a_row_of_low_boxes_does_not_drop_the_wall_behind():
     cx, cy = round(frame.K[0, 2]), round(frame.K[1, 2])
     r, g, b = frame.rgb[cy, cx].astype(int)  # the horizon row sees the wall above the boxes
     assert r > 2 * g and r > 2 * b
+
+
+def test_person_at_the_image_edge_is_clipped_not_occluded():
+    f = CONFIG.focal_px
+    # Centre just inside the left edge: half the figure is outside the image.
+    lateral = 4.0 * (0.5 * CONFIG.width) / f
+    frame = render(scene([person(0, 4.0, lateral)]), 0, CONFIG)
+    record = row(frame, 0)
+    assert record["x_min"] == 0.0 and 0.0 < record["x_max"] < 20.0
+    assert record["visible_fraction"] == 1.0  # clipped by the image, not hidden
+    assert frame.amodal_masks[0][:, 0].any()
+
+
+def test_people_beyond_range_are_not_drawn():
+    config = CameraConfig(range_max=5.0)
+    frame = render(scene([person(0, 4.0, 0.0), person(1, 6.0, 0.5)]), 0, config)
+    assert frame.amodal_masks[0].any() and not frame.amodal_masks[1].any()
+    assert row(frame, 1)["distance"] == pytest.approx(math.hypot(6.0, 0.5))
+
+
+def test_unsupported_pitch_is_a_config_error():
+    with pytest.raises(ConfigError, match=r"camera\.pitch"):
+        render(scene(), 0, CameraConfig(pitch=math.radians(60.0)))
