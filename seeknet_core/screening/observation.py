@@ -41,7 +41,7 @@ class ScreenerConfig:
     """One screener of the ensemble: which marker, when it can see it, and how noisy it is."""
 
     name: str = help_field("screener", "a unique name, used in tables and logs")
-    marker: str = help_field("cough", "the marker it scores: cough, flush or mask_worn")
+    marker: MarkerName = help_field("cough", "the marker it scores: cough, flush or mask_worn")
     region_top: float = help_field(
         1.0, "fraction of the amodal box height, from the top, whose visible pixels count (0, 1]"
     )
