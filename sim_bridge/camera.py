@@ -966,10 +966,13 @@ def render(
         if aw == 0:
             continue
         boxes[row, :4] = (x0 + ax, y0 + ay, x0 + ax + aw, y0 + ay + ah)
-        vx, vy, vw, vh = cv2.boundingRect(visible.view(np.uint8))
-        if vw:
+        n_visible, n_amodal = np.count_nonzero(visible), np.count_nonzero(amodal)
+        boxes[row, 8] = n_visible / n_amodal
+        if n_visible == n_amodal:  # visible is inside amodal: the same mask, the same box
+            boxes[row, 4:8] = boxes[row, :4]
+        elif n_visible:
+            vx, vy, vw, vh = cv2.boundingRect(visible.view(np.uint8))
             boxes[row, 4:8] = (x0 + vx, y0 + vy, x0 + vx + vw, y0 + vy + vh)
-        boxes[row, 8] = np.count_nonzero(visible) / np.count_nonzero(amodal)
     for column, name in enumerate(GT_BOX_FIELDS):
         table[name] = boxes[:, column]
     visible_masks = {person.id: masks[0, k] for k, person in enumerate(people)}

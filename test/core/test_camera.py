@@ -197,6 +197,10 @@ def test_instance_labels_agree_with_masks_in_a_crowd():
             ys, xs = np.nonzero(amodal)
             assert (record["x_min"], record["y_min"]) == (xs.min(), ys.min())
             assert (record["x_max"], record["y_max"]) == (xs.max() + 1, ys.max() + 1)
+        if visible.any():
+            ys, xs = np.nonzero(visible)
+            box = [record[f"visible_{k}"] for k in ("x_min", "y_min", "x_max", "y_max")]
+            assert box == [xs.min(), ys.min(), xs.max() + 1, ys.max() + 1]
         seen += visible.any()
     np.testing.assert_array_equal(union, frame.instance_labels > 0)
     assert seen >= 3
