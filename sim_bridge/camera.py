@@ -423,8 +423,8 @@ def _occluders(
     for k, robot in enumerate(others, start=len(static.circle_radius)):
         circle_center[k] = robot.pose[:2]
     # Cull primitives whose bounding circle lies entirely beyond range or outside the view
-    # wedge (a circle misses the wedge when its centre is farther than its radius from both
-    # edge lines' inner sides). Robots have an infinite radius: never culled here.
+    # wedge: more than its radius outside an edge line of the wedge, or behind the camera.
+    # Robots have an infinite radius: never culled here.
     radius = scene.bound_radius
     gap_x = scene.bound_center[:, 0] - camera_xy[0]
     gap_y = scene.bound_center[:, 1] - camera_xy[1]
