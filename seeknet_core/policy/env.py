@@ -8,9 +8,12 @@ CrowdMove style: every robot is one PPO "agent" with the same parameters). Each 
    :class:`GroundTruthView` (camera ground-truth masks, confidence from the surrogate) for
    training, or :class:`NetworkView` (the real perception network's detections and amodal
    masks, matched to ground-truth people) for evaluation;
-3. people in a robot's view with confidence below lambda are candidate targets; robots keep
-   their target while it stays a candidate, free robots get one by the Hungarian method
-   (``targets.assign_targets``), no person is pursued by two robots;
+3. people in a robot's view with confidence below lambda are candidate targets; free robots
+   get one by the Hungarian method (``targets.assign_targets``), no person is pursued by two
+   robots. A robot keeps its target while the confidence stays below lambda and the person
+   within range, even out of view (looking away does not end a pursuit, or the r_n penalty),
+   for at most ``targets.pursuit_timeout`` seconds; then it gives up on that person for the
+   episode;
 4. reward per robot ``r = r_g + r_c + r_w + r_h`` (``rewards.py``, the paper's constants);
 5. a robot that reaches its goal or collides terminates; that ends the world's episode: the
    other robots are truncated (PPO bootstraps their value), as they all are after
@@ -51,9 +54,9 @@ class EnvConfig:
     camera_width: int = help_field(64, "rendered camera width, pixels (320 = full simulator)")
     camera_height: int = help_field(48, "rendered camera height, pixels")
     # The nested configs are frozen, so sharing one default instance is safe.
-    policy: PolicyConfig = help_field(PolicyConfig(), "the policy network's inputs")  # noqa: RUF009
-    rewards: RewardConfig = help_field(RewardConfig(), "reward constants")  # noqa: RUF009
-    targets: TargetConfig = help_field(TargetConfig(), "target selection")  # noqa: RUF009
+    policy: PolicyConfig = help_field(PolicyConfig(), "the policy network's inputs")
+    rewards: RewardConfig = help_field(RewardConfig(), "reward constants")
+    targets: TargetConfig = help_field(TargetConfig(), "target selection")
 
     def __post_init__(self) -> None:
         if not self.families or any(f not in range(1, 7) for f in self.families):
@@ -209,6 +212,8 @@ class EmbodiedRecognitionEnv:
         self.done = False
         self.history.reset()
         self.targets[:] = -1
+        self._pursuit_steps = np.zeros_like(self.targets)
+        self.given_up: list[set[int]] = [set() for _ in range(self.config.n_robots)]
         self.views = self._observe_people()
         self._update_targets()
         self._best = self._target_confidence(self.targets[:, 0])
@@ -305,13 +310,26 @@ class EmbodiedRecognitionEnv:
         return np.array([p.position for p in self.world.people], dtype=float).reshape(-1, 2)
 
     def _update_targets(self) -> None:
-        """Keep targets that are still candidates; fill free slots by the Hungarian method."""
+        """Keep pursuits that still qualify; fill free slots by the Hungarian method."""
+        cfg = self.config.targets
         candidates = self.candidates()
+        timeout = round(cfg.pursuit_timeout / self.world.config.dt)
+        people_xy = self.people_xy()
         keep = np.zeros_like(self.targets, dtype=bool)
-        for i in range(self.config.n_robots):
+        for i, robot in enumerate(self.world.robots):
             for slot, person in enumerate(self.targets[i]):
-                keep[i, slot] = person >= 0 and candidates[i, person]
+                if person < 0:
+                    continue
+                near = np.hypot(*(people_xy[person] - robot.pose[:2])) <= cfg.max_range
+                weak = self.views[i].confidence[person] < cfg.confidence_threshold
+                fresh = self._pursuit_steps[i, slot] < timeout
+                keep[i, slot] = near and weak and fresh
+                if near and weak and not fresh:
+                    self.given_up[i].add(int(person))
+        self._pursuit_steps = np.where(keep, self._pursuit_steps + 1, 0)
         self.targets[~keep] = -1
+        for i, given_up in enumerate(self.given_up):
+            candidates[i, list(given_up)] = False
         free = np.flatnonzero((~keep).any(axis=1))
         if free.size == 0 or not candidates[free].any():
             return
@@ -321,9 +339,9 @@ class EmbodiedRecognitionEnv:
         robot_xy = np.array([self.world.robots[i].pose[:2] for i in free])
         assigned = assign_targets(
             robot_xy,
-            self.people_xy(),
+            people_xy,
             confidence,
-            self.config.targets,
+            cfg,
             self.config.policy.targets_per_robot,
             eligible=eligible,
         )

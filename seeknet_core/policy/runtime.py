@@ -55,7 +55,7 @@ class PolicyNodeConfig:
     range_max: float = help_field(6.0, "LiDAR range that normalises the scan input, metres")
     deterministic: bool = help_field(True, "take the most likely action instead of sampling")
     seed: int = help_field(0, "seed of the random baseline")
-    safety: SafetyConfig = help_field(  # noqa: RUF009 (frozen: safe to share)
+    safety: SafetyConfig = help_field(
         SafetyConfig(), "safety layer: stale inputs, obstacle ahead, limits"
     )
     autostart: bool = help_field(

@@ -32,6 +32,11 @@ class TargetConfig:
         " at 1.2 m)",
     )
     max_range: float = help_field(8.0, "people farther than this from a robot are not pursued, m")
+    pursuit_timeout: float = help_field(
+        5.0,
+        "seconds a robot pursues one person (in view or not) before giving up on them for the"
+        " episode",
+    )
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.confidence_threshold <= 1.0:
@@ -40,6 +45,8 @@ class TargetConfig:
             )
         if self.social_distance < 0.0 or self.max_range <= 0.0:
             raise ConfigError("social_distance must be >= 0 and max_range > 0 metres")
+        if self.pursuit_timeout <= 0.0:
+            raise ConfigError(f"pursuit_timeout: must be > 0 seconds, got {self.pursuit_timeout}")
 
 
 def candidate_targets(confidence: np.ndarray, threshold: float) -> np.ndarray:

@@ -51,7 +51,7 @@ TRAINING_POLICY = PolicyConfig(mask_size=32, human_channels=(8, 16, 16, 16))
 class TrainConfig:
     """PPO training settings (defaults: the committed default policy's run)."""
 
-    env: EnvConfig = help_field(  # noqa: RUF009 (frozen: safe to share)
+    env: EnvConfig = help_field(
         EnvConfig(policy=TRAINING_POLICY, rewards=RewardConfig(confidence_reference="best")),
         "the environment (its policy field shapes the network)",
     )

@@ -78,3 +78,22 @@ def test_observation_helpers():
     state = robot_state(np.array([0.5, 0.1]), np.array([0.0, 0.0, np.pi / 2]),
                         np.array([0.0, 4.0]), 10.0)  # fmt: skip
     np.testing.assert_allclose(state[:4], [0.5, 0.1, 0.4, 0.0], atol=1e-6)  # goal straight ahead
+
+
+def test_pursuit_survives_looking_away_and_times_out():
+    from seeknet_core.policy.targets import TargetConfig
+
+    env = make_env(targets=TargetConfig(pursuit_timeout=0.5))
+    for seed in range(10):
+        env.reset(seed=seed)
+        if env.targets[0, 0] >= 0:
+            break
+    target = int(env.targets[0, 0])
+    assert target >= 0
+    env.step(np.array([[0.0, 1.0]]))  # turn away: the pursuit goes on
+    env.step(np.array([[0.0, 1.0]]))
+    assert env.targets[0, 0] == target or env.views[0].confidence[target] >= 0.5
+    for _ in range(5):
+        env.step(np.zeros((1, 2)))
+    assert env.targets[0, 0] != target  # given up after 0.5 s
+    assert target in env.given_up[0] or env.views[0].confidence[target] >= 0.5
