@@ -74,6 +74,8 @@ class SocialForceCrowd:
         self._neg_inv_range = -inv_range
         self._disc_reach = disc_radii + config.interaction_cutoff  # centre distance cut-off
         self._other_v = np.zeros(n_discs, dtype=complex)
+        self._aniso_half = 0.5 * (1.0 - config.anisotropy)
+        self._aniso_mean = config.anisotropy + self._aniso_half
         self._contact_reach = self._radii + disc_radii  # (P, D) centre distance at contact
         self._contact_reach[np.arange(n_people), np.arange(n_people)] = -np.inf  # not oneself
         # Share of an overlap a walker resolves: half against another walker, all otherwise.
@@ -133,7 +135,7 @@ class SocialForceCrowd:
         other_v[n_people : self._n_moving] = as_complex(robot_velocities)
         rel = p[:, None] - others  # (P, D), from the other to me
         rel_v = v[:, None] - other_v
-        closing = rel_v.real**2 + rel_v.imag**2 + 1e-9
+        closing = (rel_v * np.conj(rel_v)).real + 1e-9  # |u|^2
         t_star = -(rel * np.conj(rel_v)).real / closing
         np.clip(t_star, 0.0, config.prediction_horizon, out=t_star)
         # Ties (exactly head on) break to each walker's right: a tiny offset along -i * u.
@@ -141,8 +143,9 @@ class SocialForceCrowd:
         predicted_dist = np.abs(predicted) + 1e-9
         now_dist = np.abs(rel) + 1e-9
         magnitude = self._disc_gain * np.exp(predicted_dist * self._neg_inv_range)
-        cos_phi = -(rel * np.conj(heading)[:, None]).real / now_dist  # 1 when the other is ahead
-        magnitude *= config.anisotropy + (1.0 - config.anisotropy) * 0.5 * (1.0 + cos_phi)
+        # w(phi) = lambda + (1 - lambda)(1 + cos phi) / 2, cos phi = -rel . heading / |rel|.
+        ahead = (rel * np.conj(heading)[:, None]).real
+        magnitude *= self._aniso_mean - ahead * (self._aniso_half / now_dist)
         magnitude[now_dist > self._disc_reach] = 0.0
         accel += (predicted * (magnitude / predicted_dist)).sum(axis=1)
 
