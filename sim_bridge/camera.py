@@ -893,7 +893,8 @@ def render(
         intrinsics and camera pose (see ``CameraFrame``).
 
     Raises:
-        UserError: ``robot_index`` is out of range, or noise is asked for without an ``rng``.
+        UserError: ``robot_index`` is out of range, noise is asked for without an ``rng``, or
+            person ids are repeated or outside [0, 65534].
         ConfigError: the pitch leaves the supported range.
     """
     robots = world.robots
@@ -906,6 +907,8 @@ def render(
     ids = [person.id for person in world.people]
     if len(set(ids)) != len(ids):
         raise UserError(f"person ids must be unique (they key the masks), got {ids}")
+    if ids and not 0 <= min(ids) <= max(ids) < 65535:
+        raise UserError(f"person ids must be in [0, 65534] (labels are uint16 id + 1), got {ids}")
     tables = _tables(config)
     pose = np.asarray(robots[robot_index].pose, dtype=float)
     camera_xy = pose[:2].copy()

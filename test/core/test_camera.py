@@ -318,9 +318,11 @@ def test_full_turn_in_a_room_keeps_the_ground_truth_consistent(pitch):
     assert len(seen) >= 6  # turning around, most people come into view
 
 
-def test_duplicate_person_ids_are_a_clear_error():
+def test_bad_person_ids_are_a_clear_error():
     with pytest.raises(UserError, match="unique"):
         render(scene([person(1, 3.0, 0.0), person(1, 4.0, 1.0)]), 0, CONFIG)
+    with pytest.raises(UserError, match="65534"):
+        render(scene([person(65535, 3.0, 0.0)]), 0, CONFIG)
 
 
 def test_other_robots_are_drawn_as_solid_cylinders():
