@@ -7,8 +7,9 @@
    fairly, provided the pixel lies inside that box grown by ``BOX_MARGIN``; otherwise it is left
    as background. The pixels of a detection are its visible mask.
 3. The amodal mask of a detection is its visible mask united with the amodal shape prior (the
-   mean training amodal mask in box-normalised coordinates, stored with the checkpoint) placed
-   in its amodal box; masks of different people may overlap.
+   mean training amodal mask of people seen whole, in box-normalised coordinates, stored with
+   the checkpoint) placed in its amodal box; a box cut by the image border is first grown to
+   the median whole-figure aspect ratio on the cut side. Masks of different people may overlap.
 4. Detections with fewer than ``min_mask_pixels`` visible pixels are dropped; the rest are
    numbered 0..N-1 in descending score, and the label image carries index + 1.
 
@@ -24,6 +25,7 @@ import numpy as np
 from seeknet_core.records import DETECTION_DTYPE
 
 BOX_MARGIN = 0.1  # fraction of box width/height a pixel may lie outside its box and still join
+BORDER_TOLERANCE = 2.0  # pixels: a box edge this close to the image border is cut by it
 
 
 def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -106,15 +108,46 @@ def assign_pixels(foreground: np.ndarray, offsets: np.ndarray, boxes: np.ndarray
     return labels
 
 
+def full_extent(box: np.ndarray, width: int, height: int, aspect: float) -> np.ndarray:
+    """Extend a box cut by the image border to the whole figure, from the typical aspect ratio.
+
+    A box touching the bottom (top) border, but not both, is grown downwards (upwards) to height
+    ``box width / aspect``; then a box touching the left (right) border is grown to width
+    ``height * aspect``. A box is only ever grown. ``aspect <= 0`` returns the box unchanged.
+
+    Args:
+        box: ``(4,)`` box, pixels.
+        width: image width, pixels.
+        height: image height, pixels.
+        aspect: median width / height of whole figures.
+    """
+    x0, y0, x1, y1 = (float(v) for v in box)
+    if aspect <= 0.0:
+        return np.array([x0, y0, x1, y1])
+    tol = BORDER_TOLERANCE
+    top, bottom = y0 <= tol, y1 >= height - tol
+    left, right = x0 <= tol, x1 >= width - tol
+    if top != bottom:
+        full_h = max(y1 - y0, (x1 - x0) / aspect)
+        y0, y1 = (y1 - full_h, y1) if top else (y0, y0 + full_h)
+    if left != right:
+        full_w = max(x1 - x0, (y1 - y0) * aspect)
+        x0, x1 = (x1 - full_w, x1) if left else (x0, x0 + full_w)
+    return np.array([x0, y0, x1, y1])
+
+
 def amodal_masks(
-    boxes: np.ndarray, template: np.ndarray, visible_labels: np.ndarray
+    boxes: np.ndarray, template: np.ndarray, visible_labels: np.ndarray, aspect: float = 0.0
 ) -> np.ndarray:
     """Amodal masks: visible mask of each detection united with the shape prior in its box.
 
     Args:
         boxes: ``(K, 4)`` amodal boxes, pixels of the label image.
-        template: ``(th, tw)`` float in [0, 1], mean amodal mask in box-normalised coordinates.
+        template: ``(th, tw)`` float in [0, 1], mean amodal mask of whole figures in
+            box-normalised coordinates.
         visible_labels: ``(H, W)`` detection index + 1 per visible pixel.
+        aspect: median width / height of whole figures; boxes cut by the image border are
+            grown to it (:func:`full_extent`) before the prior is placed. 0 = do not grow.
 
     Returns:
         ``(K, H, W)`` bool, clipped to the image; overlaps between people allowed.
@@ -122,6 +155,7 @@ def amodal_masks(
     h, w = visible_labels.shape
     out = np.zeros((len(boxes), h, w), bool)
     for k, box in enumerate(np.asarray(boxes, np.float64)):
+        box = full_extent(box, w, h, aspect)
         x0, y0 = int(np.floor(box[0])), int(np.floor(box[1]))
         x1, y1 = int(np.ceil(box[2])), int(np.ceil(box[3]))
         if x1 - x0 >= 1 and y1 - y0 >= 1:

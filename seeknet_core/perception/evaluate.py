@@ -223,8 +223,7 @@ def evaluate(detector, frames, min_visible_pixels: int = 16, progress=None) -> d
     acc = MetricAccumulator(min_visible_pixels)
     for frame in frames:
         sample = frame.sample
-        result = detector(sample.image)
-        scored = detector.detect_boxes(sample.image, 0.05)
+        result, scored = detector.result_and_boxes(sample.image, 0.05)
         acc.add(result, sample, frame.people, scored)
         if progress is not None:
             progress(1)

@@ -46,7 +46,7 @@ class HogDetector:
         self.hog = cv2.HOGDescriptor()
         self.hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
 
-    def detect_boxes(self, image: np.ndarray, score_threshold: float) -> np.ndarray:
+    def _detect(self, image: np.ndarray, score_threshold: float) -> np.ndarray:
         """``(K, 5)`` float32 (x_min, y_min, x_max, y_max, score) after NMS, source pixels."""
         c = self.config
         grey = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
@@ -71,8 +71,20 @@ class HogDetector:
 
     def __call__(self, image: np.ndarray) -> SegmentationResult:
         """Detect people in an ``(H, W, 3)`` uint8 RGB image (any size)."""
+        return self.result_and_boxes(image, self.config.score_threshold)[0]
+
+    def result_and_boxes(
+        self, image: np.ndarray, low_threshold: float
+    ) -> tuple[SegmentationResult, np.ndarray]:
+        """The result at the score threshold and all boxes down to ``low_threshold`` (one scan).
+
+        Returns:
+            the result and ``(K, 5)`` float32 (x_min, y_min, x_max, y_max, score) rows.
+        """
         h, w = image.shape[:2]
-        found = self.detect_boxes(image, self.config.score_threshold)
+        found = self._detect(image, min(low_threshold, self.config.score_threshold))
+        scored = found[found[:, 4] >= low_threshold]
+        found = found[found[:, 4] >= self.config.score_threshold]
         boxes, scores = found[:, :4], found[:, 4]
         labels = np.zeros((h, w), np.uint16)
         amodal = np.zeros((len(boxes), h, w), bool)
@@ -81,4 +93,5 @@ class HogDetector:
             x1, y1 = min(int(np.ceil(boxes[k, 2])), w), min(int(np.ceil(boxes[k, 3])), h)
             labels[y0:y1, x0:x1] = k + 1
             amodal[k, y0:y1, x0:x1] = True
-        return SegmentationResult(make_detections(boxes, scores, labels, amodal), labels, amodal)
+        result = SegmentationResult(make_detections(boxes, scores, labels, amodal), labels, amodal)
+        return result, scored

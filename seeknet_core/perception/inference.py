@@ -155,6 +155,7 @@ class Segmenter:
             self.net.priors.numpy(), self.net.prior_level.numpy(), width, height
         )
         self.template = self.net.amodal_template.numpy().astype(np.float32)
+        self.aspect = float(self.net.amodal_aspect)
         self._letterboxes: dict[tuple[int, int], Letterbox] = {}
         torch.set_num_threads(config.threads)
         self._session = None
@@ -214,17 +215,6 @@ class Segmenter:
         batch = lb.image(image).transpose(2, 0, 1)[None].astype(np.float32) * (1.0 / 255.0)
         return batch, lb
 
-    def detect_boxes(self, image: np.ndarray, score_threshold: float) -> np.ndarray:
-        """Boxes only (no masks) after NMS at ``score_threshold``: for AP over all scores.
-
-        Returns:
-            ``(K, 5)`` float32 rows (x_min, y_min, x_max, y_max, score), source pixels.
-        """
-        batch, lb = self._prepare(image)
-        _, _, deltas, logits = self.forward(batch)
-        boxes, scores = self._boxes(deltas[0], logits[0], score_threshold)
-        return np.concatenate([lb.boxes_to_source(boxes), scores[:, None]], 1).astype(np.float32)
-
     def _boxes(self, deltas: np.ndarray, logits: np.ndarray, threshold: float):
         scores = 1.0 / (1.0 + np.exp(-logits))
         candidates = np.flatnonzero(scores >= threshold)
@@ -239,17 +229,37 @@ class Segmenter:
         Args:
             image: ``(H, W, 3)`` uint8 RGB (or ``(H, W)`` uint8 grey), any size.
         """
+        return self.result_and_boxes(image, self.config.score_threshold)[0]
+
+    def result_and_boxes(
+        self, image: np.ndarray, low_threshold: float
+    ) -> tuple[SegmentationResult, np.ndarray]:
+        """The result at the operating threshold and, from the same pass, all boxes down to
+        ``low_threshold`` (for average precision).
+
+        Greedy NMS never lets a lower score suppress a higher one, so the detections above the
+        operating threshold are the same as when NMS runs on them alone.
+
+        Returns:
+            the result and ``(K, 5)`` float32 rows (x_min, y_min, x_max, y_max, score) after NMS,
+            source pixels.
+        """
         batch, lb = self._prepare(image)
         semantic, offsets, deltas, logits = self.forward(batch)
-        boxes, scores = self._boxes(deltas[0], logits[0], self.config.score_threshold)
+        threshold = self.config.score_threshold
+        boxes, scores = self._boxes(deltas[0], logits[0], min(low_threshold, threshold))
+        low = scores >= low_threshold
+        scored = np.concatenate([lb.boxes_to_source(boxes[low]), scores[low, None]], 1)
+        keep = scores >= threshold
+        boxes, scores = boxes[keep], scores[keep]
         foreground = semantic[0, 1] > semantic[0, 0]
         labels = assembly.assign_pixels(foreground, offsets[0] * self.offset_scale, boxes)
         labels, kept = assembly.drop_small(labels, self.config.min_mask_pixels, len(boxes))
         boxes_src = lb.boxes_to_source(boxes[kept])
         labels_src = lb.labels_to_source(labels.astype(np.uint16))
-        amodal = assembly.amodal_masks(boxes_src, self.template, labels_src)
+        amodal = assembly.amodal_masks(boxes_src, self.template, labels_src, self.aspect)
         detections = assembly.make_detections(boxes_src, scores[kept], labels_src, amodal)
-        return SegmentationResult(detections, labels_src, amodal)
+        return SegmentationResult(detections, labels_src, amodal), scored.astype(np.float32)
 
     def camera_frame(self, frame) -> tuple[SegmentationResult, np.ndarray]:
         """Segment a ``sim_bridge.camera.CameraFrame`` and match the result to its ground truth.

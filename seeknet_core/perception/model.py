@@ -208,8 +208,11 @@ class Box2PixNet(nn.Module):
         assignment = assign_priors_to_levels(priors, [self.level_rf[s] for s in BOX_LEVEL_STRIDES])
         self.register_buffer("priors", torch.from_numpy(priors))
         self.register_buffer("prior_level", torch.from_numpy(assignment.astype(np.int64)))
-        # Filled from the training amodal masks by the trainer; used by the assembly only.
+        # Data statistics set by the trainer, used by the assembly only: the mean amodal mask of
+        # people seen whole, in box-normalised coordinates, and their median box width / height
+        # (0 = unknown: boxes cut by the image border are then not extended).
         self.register_buffer("amodal_template", torch.zeros(TEMPLATE_SIZE))
+        self.register_buffer("amodal_aspect", torch.zeros(()))
         self.box_heads = nn.ModuleList()
         self.cls_heads = nn.ModuleList()
         for level, stride in enumerate(BOX_LEVEL_STRIDES):

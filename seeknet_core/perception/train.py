@@ -59,7 +59,7 @@ from seeknet_core.perception.priors import (
 class TrainConfig:
     """Training settings (YAML via ``--config``; flags override)."""
 
-    network: NetworkConfig = help_field(NetworkConfig(), "architecture")  # noqa: RUF009 (frozen)
+    network: NetworkConfig = help_field(NetworkConfig(), "architecture")
     input_width: int = help_field(192, "network input width, pixels (multiple of 32)")
     input_height: int = help_field(160, "network input height, pixels (multiple of 32)")
     data: str = help_field("", "synthetic dataset folder (seeknet make-perception-data)")
@@ -117,39 +117,45 @@ def letterbox_sample(sample: Sample, lb: Letterbox) -> Sample:
     )
 
 
-def accumulate_template(sum_: np.ndarray, count: list[int], sample: Sample) -> None:
-    """Add the box-normalised amodal masks of a sample's people to a running sum."""
+def accumulate_template(sum_: np.ndarray, aspects: list[float], sample: Sample) -> None:
+    """Add the box-normalised amodal masks of a sample's whole figures to a running sum.
+
+    Only people whose amodal box does not touch the image border (seen whole, though maybe
+    occluded) count; their box width / height goes to ``aspects``.
+    """
     if sample.amodal_masks is None:
         return
     th, tw = TEMPLATE_SIZE
+    h, w = sample.image.shape[:2]
     for k, box in enumerate(sample.boxes):
         if sample.ignore[k]:
             continue
         x0, y0 = int(np.floor(box[0])), int(np.floor(box[1]))
         x1, y1 = int(np.ceil(box[2])), int(np.ceil(box[3]))
-        if y1 - y0 < 12 or x1 - x0 < 3:
+        if y1 - y0 < 12 or x1 - x0 < 3 or x0 <= 0 or y0 <= 0 or x1 >= w or y1 >= h:
             continue
         crop = sample.amodal_masks[k, y0:y1, x0:x1].astype(np.float32)
         sum_ += cv2.resize(crop, (tw, th), interpolation=cv2.INTER_AREA)
-        count[0] += 1
+        aspects.append((box[2] - box[0]) / (box[3] - box[1]))
 
 
-def load_training_samples(config: TrainConfig) -> tuple[list[Sample], np.ndarray]:
-    """All training samples at the input resolution, and the amodal shape prior."""
+def load_training_samples(config: TrainConfig) -> tuple[list[Sample], np.ndarray, float]:
+    """All training samples at the input resolution, the amodal shape prior ``(48, 24)`` and
+    the median width / height of whole figures (0 without amodal masks)."""
     from seeknet_core.perception.datasets.coco import CocoPersons
     from seeknet_core.perception.datasets.jta import JtaSequence
     from seeknet_core.perception.datasets.synthetic import SyntheticDataset
 
     samples: list[Sample] = []
     template_sum = np.zeros(TEMPLATE_SIZE, np.float64)
-    count = [0]
+    aspects: list[float] = []
     cache: dict[tuple[int, int], Letterbox] = {}
 
     def add(sample: Sample) -> None:
         h, w = sample.image.shape[:2]
         if (w, h) not in cache:
             cache[(w, h)] = Letterbox.fit(w, h, config.input_width, config.input_height)
-        accumulate_template(template_sum, count, sample)
+        accumulate_template(template_sum, aspects, sample)
         samples.append(letterbox_sample(sample, cache[(w, h)]))
 
     if config.data:
@@ -165,9 +171,10 @@ def load_training_samples(config: TrainConfig) -> tuple[list[Sample], np.ndarray
             add(jta[i])
     if not samples:
         raise UserError("no training data: give --data (and/or coco_/jta_ files in the config)")
-    template = template_sum / max(count[0], 1)
+    template = template_sum / max(len(aspects), 1)
     template = 0.5 * (template + template[:, ::-1])  # mirroring is an augmentation
-    return samples, template.astype(np.float32)
+    aspect = float(np.median(aspects)) if aspects else 0.0
+    return samples, template.astype(np.float32), aspect
 
 
 def make_batch(
@@ -231,11 +238,10 @@ class Trainer:
         torch.set_num_threads(config.threads)
         torch.manual_seed(config.seed)
         self.rng = np.random.default_rng(config.seed)
-        self.samples, self.template = load_training_samples(config)
+        self.samples, self.template, self.aspect = load_training_samples(config)
         self.priors = self._priors()
         self.net = Box2PixNet(config.network, self.priors)
-        with torch.no_grad():
-            self.net.amodal_template.copy_(torch.from_numpy(self.template))
+        self._set_data_statistics()
         self.weighting = UncertaintyWeighting()
         params = list(self.net.parameters()) + list(self.weighting.parameters())
         self.optimizer = torch.optim.Adam(params, lr=config.learning_rate, betas=(0.9, 0.999))
@@ -244,6 +250,11 @@ class Trainer:
         )
         self.step = 0
         self.train_seconds = 0.0
+
+    def _set_data_statistics(self) -> None:
+        with torch.no_grad():
+            self.net.amodal_template.copy_(torch.from_numpy(self.template))
+            self.net.amodal_aspect.fill_(self.aspect)
 
     def _priors(self) -> np.ndarray:
         k = self.config.network.num_priors
@@ -291,7 +302,17 @@ class Trainer:
         if not self.state_path.is_file():
             raise UserError(f"{self.state_path}: no training state to resume from")
         state = torch.load(self.state_path, map_location="cpu", weights_only=True)
-        self.net.load_state_dict(state["net"])
+        # The shape prior and aspect are statistics of the data, recomputed from it at start-up
+        # (so a state saved before they existed still resumes); everything else must match.
+        statistics = {"amodal_template", "amodal_aspect"}
+        weights = {k: v for k, v in state["net"].items() if k not in statistics}
+        missing, unexpected = self.net.load_state_dict(weights, strict=False)
+        if set(missing) - statistics or unexpected:
+            raise UserError(
+                f"{self.state_path}: does not match the network (missing {missing}, "
+                f"unexpected {unexpected})"
+            )
+        self._set_data_statistics()
         self.weighting.load_state_dict(state["weighting"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.step = int(state["step"])
@@ -305,6 +326,7 @@ class Trainer:
             "network": to_dict(c.network),
             "input_size": [c.input_width, c.input_height],
             "priors": np.asarray(self.priors, np.float64).round(2).tolist(),
+            "amodal_aspect": round(self.aspect, 4),
             "prior_level_rf": {str(k): v for k, v in self.net.level_rf.items()},
             "training": {
                 "data": c.data,

@@ -8,6 +8,7 @@ from seeknet_core.perception.assembly import (
     assign_pixels,
     box_iou,
     drop_small,
+    full_extent,
     make_detections,
     nms,
 )
@@ -81,6 +82,24 @@ def test_amodal_masks_overlap_and_contain_visible_masks():
     np.testing.assert_array_equal(masks[0], labels == 1)
     masks = amodal_masks(np.array([[50, 30, 70, 50]], np.float32), np.ones((8, 4)), labels)
     assert masks[0].sum() == 10 * 10  # the part of the box inside the 60 x 40 image
+
+
+def test_boxes_cut_by_the_border_are_grown_to_the_figure_aspect():
+    # A 20 px wide figure cut by the bottom border of a 60 x 40 image, aspect 0.25: 80 px tall.
+    np.testing.assert_allclose(full_extent(np.array([10, 20, 30, 40]), 60, 40, 0.25),
+                               [10, 20, 30, 100])  # fmt: skip
+    # Cut on the left: grown leftwards to height * aspect.
+    np.testing.assert_allclose(full_extent(np.array([0, 5, 4, 37]), 60, 40, 0.25), [-4, 5, 4, 37])
+    # Whole, cut on both top and bottom, or aspect unknown: unchanged.
+    for box, aspect in (([10, 5, 20, 35], 0.25), ([10, 0, 20, 40], 0.25), ([0, 0, 5, 9], 0.0)):
+        np.testing.assert_allclose(full_extent(np.array(box, float), 60, 40, aspect), box)
+    # The amodal mask then holds only the top of the template: its upper half here.
+    template = np.zeros((8, 4), np.float32)
+    template[:4] = 1.0
+    masks = amodal_masks(np.array([[10, 20, 30, 40]]), template, np.zeros((40, 60)), 0.25)
+    assert masks[0, 20:40, 10:30].all() and masks.sum() == 400  # rows 20..60 of 20..100
+    masks = amodal_masks(np.array([[10, 20, 30, 40]]), template, np.zeros((40, 60)), 0.0)
+    assert masks[0, 20:30, 10:30].all() and not masks[0, 30:].any()  # squashed into the box
 
 
 def test_drop_small_and_detection_table():

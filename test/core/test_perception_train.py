@@ -53,6 +53,7 @@ def test_short_training_run_lowers_the_loss(dataset, tmp_path):
     net, card = load_network(tmp_path / "m.pt")
     assert card["training"]["steps"] == 40 and card["training"]["seed"] == 0
     assert net.amodal_template.max().item() > 0.5  # shape prior learnt from the amodal masks
+    assert 0.15 < net.amodal_aspect.item() < 0.8  # width / height of whole figures
     result = Segmenter(SegmenterConfig(checkpoint=str(tmp_path / "m.pt")))(
         np.zeros((240, 320, 3), np.uint8)
     )
