@@ -19,7 +19,7 @@ seeknet_tracking:
       new_track_score: 0.6  # an unmatched detection starts a track at or above this
       low_iou_gate: 0.5  # smallest IoU for a low-confidence match
       min_hits: 2  # matched frames in a row before a track is confirmed
-      max_lost_time: 4.0  # seconds a hidden person keeps their id
+      max_lost_time: 8.0  # seconds a hidden person keeps their id
       frame_period: 0.1  # seconds between frames (camera_rate 10 Hz in config/sim.yaml)
       motion_weight: 1.0
       mask_weight: 1.0  # 0.0 disables the mask-overlap cue

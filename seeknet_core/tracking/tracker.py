@@ -80,7 +80,7 @@ class TrackerConfig:
     )
     min_hits: int = help_field(2, "matched frames in a row before a track is confirmed")
     max_lost_time: float = help_field(
-        4.0, "seconds a confirmed track is kept unseen (hidden) before it is removed"
+        8.0, "seconds a confirmed track is kept unseen (hidden) before it is removed"
     )
     frame_period: float = help_field(
         0.1, "seconds between frames, to turn times into frames (simulator dt: 0.1 s)"
