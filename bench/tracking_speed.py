@@ -10,8 +10,10 @@ Prints one JSON line:
 - ``association_ms_50``: mean milliseconds of one frame's cost matrices and Hungarian
   assignment at 50 people (the stage-1 fused cost and its ``linear_sum_assignment``).
 
-The frames are rendered before timing (``seeknet_core.tracking.synthetic``); each figure is the
-best of ``--repeats`` passes over ``--frames`` frames, so a busy machine slows it less.
+The frames are rendered before timing (``seeknet_core.tracking.synthetic``). Time is the
+process's CPU time (``time.process_time``) with every library held to one thread, i.e. updates
+per second of one core, which a machine shared with other jobs does not distort the way wall
+time does; each figure is the best of ``--repeats`` passes over ``--frames`` frames.
 
     .venv/bin/python bench/tracking_speed.py [--frames 200] [--repeats 3]
 """
@@ -56,13 +58,13 @@ def rate(make_tracker, frames: list, full: bool, repeats: int) -> float:
     best = 0.0
     for _ in range(repeats):
         tracker = make_tracker()
-        start = time.perf_counter()
+        start = time.process_time()
         for frame in frames:
             if full:
                 tracker.update(frame.detections, frame.labels, None, frame.image)
             else:
                 tracker.update(frame.detections)
-        best = max(best, len(frames) / (time.perf_counter() - start))
+        best = max(best, len(frames) / (time.process_time() - start))
     return best
 
 
@@ -80,10 +82,10 @@ def association_ms(frames: list, repeats: int) -> float:
     rows = np.arange(len(boxes))
     best = float("inf")
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = time.process_time()
         for _ in range(50):
             assign(tracker._fused_cost(pool, rows, boxes, crops, histograms, valid, True))
-        best = min(best, (time.perf_counter() - start) / 50 * 1e3)
+        best = min(best, (time.process_time() - start) / 50 * 1e3)
     return best
 
 
