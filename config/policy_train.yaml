@@ -1,7 +1,7 @@
 # Training of the default policy (TrainConfig of seeknet_core.policy.train):
 #   seeknet train-policy --config config/policy_train.yaml --out runs/policy
-# Deviations from the paper, with the evidence in docs/policy.md: learning rate 3e-4 instead
-# of 4e-5 (RMSProp and eps = 5e-5 kept), r_h against the best confidence so far in a pursuit.
+# Deviations from the paper, with the evidence in docs/policy.md: a warm start by imitating the
+# ShortestPath baseline before PPO; r_h against the best confidence so far in a pursuit.
 train:
   n_worlds: 8  # worlds stepped together (one robot each)
   total_steps: 500000  # robot transitions; the time budget usually ends the run first
@@ -9,7 +9,7 @@ train:
   n_steps: 128  # per world per rollout
   batch_size: 256
   n_epochs: 3
-  learning_rate: 0.0003  # paper: 0.00004 (too slow for a 40-minute CPU budget, docs/policy.md)
+  learning_rate: 0.00004  # paper (RMSProp)
   rmsprop_eps: 0.00005  # paper
   gamma: 0.99
   gae_lambda: 0.95
@@ -19,6 +19,9 @@ train:
   checkpoint_every: 20000
   seed: 0
   threads: 1
+  pretrain_samples: 16000  # ShortestPath transitions imitated before PPO (warm start)
+  pretrain_epochs: 4
+  pretrain_learning_rate: 0.001  # Adam, warm start only
   env:
     families: [1, 2, 3, 4]
     n_robots: 1

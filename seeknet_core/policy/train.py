@@ -81,6 +81,13 @@ class TrainConfig:
     time_budget_s: float = help_field(
         0.0, "stop after this many wall-clock seconds this session (0 = no limit); resumable"
     )
+    pretrain_samples: int = help_field(
+        0,
+        "warm start: robot transitions of the ShortestPath baseline imitated (behaviour"
+        " cloning of its actions, value regression on its returns) before PPO; 0 = none",
+    )
+    pretrain_epochs: int = help_field(4, "passes over the warm-start samples")
+    pretrain_learning_rate: float = help_field(1e-3, "Adam learning rate of the warm start")
 
     def __post_init__(self) -> None:
         if self.total_steps < 1 or self.n_worlds < 1 or self.n_steps < 1:
@@ -279,6 +286,92 @@ class TrainingCallback(BaseCallback):
         self._file.close()
 
 
+def expert_samples(config: TrainConfig, env: RecognitionVecEnv, samples: int, seed: int):
+    """Roll the ShortestPath baseline, its commands snapped to the action grid, in ``env``.
+
+    Returns:
+        ``(observations dict of (N, ...) arrays, (N,) grid action indices, (N,) discounted
+        returns)``; a return is cut (bootstrapped with 0) where a world's episode ended.
+    """
+    from seeknet_core.policy.baselines import GridMap, ShortestPath, context_from_env
+
+    grid_actions = env.policy_config.action_grid()
+    experts, maps = [], []
+    obs = env.reset()
+    for k, world in enumerate(env.worlds):
+        experts.append(ShortestPath())
+        experts[-1].reset(world.config.n_robots, seed + k)
+        maps.append(GridMap.from_world(world.world))
+    observations, actions, rewards, dones = [], [], [], []
+    r = env.n_robots
+    while len(actions) * env.num_envs < samples:
+        commands = np.concatenate(
+            [
+                experts[k].act(None, context_from_env(world, maps[k]))
+                for k, world in enumerate(env.worlds)
+            ]
+        )
+        scale = np.array([1.0, 0.5])  # a w step of the grid is about twice a v step
+        index = np.argmin(
+            np.linalg.norm((commands[:, None] - grid_actions[None]) * scale, axis=-1), axis=1
+        )
+        observations.append({key: value.copy() for key, value in obs.items()})
+        obs, reward, done, _ = env.step(index)
+        actions.append(index)
+        rewards.append(reward)
+        dones.append(done)
+        for k, world in enumerate(env.worlds):
+            if done[k * r]:  # the world was reset: new map, fresh expert state
+                maps[k] = GridMap.from_world(world.world)
+                experts[k].reset(world.config.n_robots, seed + k)
+    rewards_arr, dones_arr = np.array(rewards), np.array(dones)
+    returns = np.zeros_like(rewards_arr, dtype=np.float64)
+    running = np.zeros(env.num_envs)
+    for t in range(len(rewards_arr) - 1, -1, -1):
+        running = rewards_arr[t] + config.gamma * running * (~dones_arr[t])
+        returns[t] = running
+    stacked = {key: np.concatenate([o[key] for o in observations]) for key in observations[0]}
+    return stacked, np.concatenate(actions), returns.reshape(-1)
+
+
+def pretrain(model: PPO, config: TrainConfig, env: RecognitionVecEnv, out: Path) -> dict:
+    """Warm start: imitate ShortestPath (cross-entropy) and regress the value on its returns."""
+    observations, actions, returns = expert_samples(
+        config, env, config.pretrain_samples, config.seed
+    )
+    policy = model.policy
+    policy.set_training_mode(True)
+    optimizer = torch.optim.Adam(policy.parameters(), lr=config.pretrain_learning_rate)
+    rng = np.random.default_rng(config.seed)
+    n = len(actions)
+    history = []
+    for epoch in range(config.pretrain_epochs):
+        order = rng.permutation(n)
+        losses, agree = [], []
+        for start in range(0, n, config.batch_size):
+            batch = order[start : start + config.batch_size]
+            obs = {k: torch.as_tensor(v[batch]) for k, v in observations.items()}
+            target = torch.as_tensor(actions[batch])
+            values, log_prob, _ = policy.evaluate_actions(obs, target)
+            value_loss = torch.nn.functional.mse_loss(
+                values.flatten(), torch.as_tensor(returns[batch], dtype=torch.float32)
+            )
+            loss = -log_prob.mean() + config.vf_coef * value_loss
+            optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), config.max_grad_norm)
+            optimizer.step()
+            losses.append(float(loss))
+            with torch.no_grad():
+                best = policy.get_distribution(obs).distribution.probs.argmax(1)
+            agree.append(float((best == target).float().mean()))
+        history.append({"epoch": epoch, "loss": float(np.mean(losses)),
+                        "expert_agreement": float(np.mean(agree))})  # fmt: skip
+    summary = {"samples": int(n), "expert": "ShortestPath", "epochs": history}
+    (out / "pretrain.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
 def build_model(config: TrainConfig, env: VecEnv, out: Path | None) -> PPO:
     """A fresh PPO with the SeekNet policy and the paper's RMSProp settings."""
     kwargs = policy_kwargs(config.env.policy)
@@ -350,6 +443,9 @@ def train(
             model.set_logger(configure(str(out), ["csv"]))
     else:
         model = build_model(config, env, out if progress_csv else None)
+        if config.pretrain_samples > 0:
+            pretrain(model, config, env, out)
+            env.reset()
     start = int(model.num_timesteps)
     remaining = max(0, config.total_steps - start)
     callback = TrainingCallback(config, out, config.total_steps, start)

@@ -134,3 +134,19 @@ def test_curriculum_widens_the_families():
 def test_curriculum_must_match_the_families():
     with pytest.raises(ValueError, match="curriculum"):
         TrainConfig(curriculum=(0.0, 0.5))
+
+
+def test_warm_start_imitates_the_shortest_path_expert(tmp_path):
+    import json
+
+    from seeknet_core.policy.train import build_model, pretrain
+
+    torch.manual_seed(0)
+    config = small_config(pretrain_samples=512, pretrain_epochs=3)
+    env = make_vec_env(config, provisional_surrogate(), tiny_world)
+    model = build_model(config, env, None)
+    summary = pretrain(model, config, env, tmp_path)
+    assert summary["samples"] >= 512
+    assert summary["epochs"][-1]["expert_agreement"] > 0.7
+    assert summary["epochs"][-1]["loss"] < summary["epochs"][0]["loss"]
+    assert json.loads((tmp_path / "pretrain.json").read_text())["expert"] == "ShortestPath"
