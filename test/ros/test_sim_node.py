@@ -471,3 +471,23 @@ def test_executable_stops_cleanly_on_a_signal(signal_number):
             process.wait()
     assert process.returncode == 0, rest
     assert "Traceback" not in rest
+
+
+def test_step_service_advances_one_step(start, executor, spin):
+    sim, probe = start(mode="lockstep")
+    client = probe.node.create_client(Trigger, "/seeknet_sim/step")
+    assert spin(executor, client.service_is_ready)
+    future = client.call_async(Trigger.Request())
+    assert spin(executor, lambda: future.done() and len(probe.odom[0]) >= 1)
+    assert future.result().success and sim.world.step_count == 1
+    assert _stamp(probe.odom[0][-1]) == pytest.approx(0.1)
+    assert probe.odom[0][-1].twist.twist.linear.x == 0.0  # no command yet: standing still
+
+
+def test_step_service_is_refused_in_realtime(start, executor, spin):
+    _, probe = start(real_time_factor=1.0)
+    client = probe.node.create_client(Trigger, "/seeknet_sim/step")
+    assert spin(executor, client.service_is_ready)
+    future = client.call_async(Trigger.Request())
+    assert spin(executor, future.done)
+    assert not future.result().success and "lockstep" in future.result().message
