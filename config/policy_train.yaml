@@ -5,7 +5,7 @@
 train:
   n_worlds: 8  # worlds stepped together (one robot each)
   total_steps: 500000  # robot transitions; the time budget usually ends the run first
-  time_budget_s: 2400.0  # seconds of wall clock for this session (resume continues)
+  time_budget_s: 3300.0  # seconds of PPO wall clock this session (resume continues)
   n_steps: 128  # per world per rollout
   batch_size: 256
   n_epochs: 3
@@ -20,7 +20,7 @@ train:
   seed: 0
   threads: 1
   pretrain_samples: 16000  # ShortestPath transitions imitated before PPO (warm start)
-  pretrain_epochs: 4
+  pretrain_epochs: 10
   pretrain_learning_rate: 0.001  # Adam, warm start only
   env:
     families: [1, 2, 3, 4]

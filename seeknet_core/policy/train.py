@@ -88,6 +88,9 @@ class TrainConfig:
     )
     pretrain_epochs: int = help_field(4, "passes over the warm-start samples")
     pretrain_learning_rate: float = help_field(1e-3, "Adam learning rate of the warm start")
+    pretrain_value_weight: float = help_field(
+        0.02, "weight of the value regression against the imitation loss in the warm start"
+    )
 
     def __post_init__(self) -> None:
         if self.total_steps < 1 or self.n_worlds < 1 or self.n_steps < 1:
@@ -356,7 +359,7 @@ def pretrain(model: PPO, config: TrainConfig, env: RecognitionVecEnv, out: Path)
             value_loss = torch.nn.functional.mse_loss(
                 values.flatten(), torch.as_tensor(returns[batch], dtype=torch.float32)
             )
-            loss = -log_prob.mean() + config.vf_coef * value_loss
+            loss = -log_prob.mean() + config.pretrain_value_weight * value_loss
             optimizer.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), config.max_grad_norm)
