@@ -10,7 +10,8 @@ loss (cross-entropy, offset L2, corner L2, focal loss) weighted by learned task 
 with Adam. Progress shows in tqdm and a JSON-lines log; every ``checkpoint_every_s`` seconds the
 full training state (network, uncertainties, optimiser, step, generator) goes to
 ``<out>.train.pt`` and the inference checkpoint ``<out>`` + card is refreshed, so an
-interrupted run resumes with ``--resume`` and a usable model always exists.
+interrupted run resumes with ``--resume`` and a usable model always exists. SIGINT or SIGTERM
+stops the run after the current step with a final checkpoint.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -250,6 +252,7 @@ class Trainer:
         )
         self.step = 0
         self.train_seconds = 0.0
+        self.stop_requested = False  # set by a signal handler: stop after this step, save
 
     def _set_data_statistics(self) -> None:
         with torch.no_grad():
@@ -380,7 +383,7 @@ class Trainer:
         bar = tqdm(total=c.max_steps, initial=self.step, unit="step", disable=not progress)
         log = log_file.open("a") if log_file else None
         try:
-            while self.step < c.max_steps:
+            while self.step < c.max_steps and not self.stop_requested:
                 if c.time_budget_s and self.train_seconds >= c.time_budget_s:
                     break
                 start = time.monotonic()
@@ -435,6 +438,14 @@ def run(args: argparse.Namespace) -> int:
     trainer = Trainer(config, out, command, resume=args.resume)
     if args.resume:
         trainer.resume()
+
+    def stop(signum, frame) -> None:
+        trainer.stop_requested = True
+
+    # Ctrl-C or `kill` ends the run after the current step, with a final checkpoint (also for
+    # background jobs, which start with SIGINT ignored).
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
     log = Path(args.log) if args.log else out.with_suffix(".log.jsonl")
     rows = trainer.fit(log)
     print(json.dumps({"out": str(out), "steps": trainer.step,

@@ -71,6 +71,10 @@ def test_training_state_resumes(dataset, tmp_path):
     for name, tensor in first.net.state_dict().items():
         assert torch.equal(tensor, resumed.net.state_dict()[name]), name
     assert resumed.rng.bit_generator.state == first.rng.bit_generator.state
+    resumed.stop_requested = True  # what SIGINT / SIGTERM set: stop, but save first
+    resumed.fit(progress=False)
+    assert resumed.step == 3
+    resumed.stop_requested = False
     resumed.fit(progress=False)
     assert resumed.step == 5
 
