@@ -267,7 +267,11 @@ def run(args: argparse.Namespace) -> int:
     detectors = {"segmenter": Segmenter(config)}
     if args.hog:
         detectors["hog"] = HogDetector()
-    report: dict = {"data": str(args.data), "families": list(families or [])}
+    report: dict = {
+        "data": str(args.data),
+        "data_meta": dataset.describe(),
+        "families": list(families or []),
+    }
     for name, detector in detectors.items():
         start = time.monotonic()
         frames = islice(iter(dataset), limit)

@@ -32,6 +32,7 @@ import torch
 from seeknet_core.config import from_dict, help_field, load_yaml, to_dict
 from seeknet_core.errors import UserError
 from seeknet_core.perception.datasets.common import Sample, build_targets
+from seeknet_core.perception.datasets.synthetic import SyntheticDataset
 from seeknet_core.perception.inference import git_revision, save_checkpoint
 from seeknet_core.perception.losses import (
     UncertaintyWeighting,
@@ -146,7 +147,6 @@ def load_training_samples(config: TrainConfig) -> tuple[list[Sample], np.ndarray
     the median width / height of whole figures (0 without amodal masks)."""
     from seeknet_core.perception.datasets.coco import CocoPersons
     from seeknet_core.perception.datasets.jta import JtaSequence
-    from seeknet_core.perception.datasets.synthetic import SyntheticDataset
 
     samples: list[Sample] = []
     template_sum = np.zeros(TEMPLATE_SIZE, np.float64)
@@ -241,6 +241,7 @@ class Trainer:
         torch.manual_seed(config.seed)
         self.rng = np.random.default_rng(config.seed)
         self.samples, self.template, self.aspect = load_training_samples(config)
+        self.data_meta = SyntheticDataset(config.data).describe() if config.data else {}
         self.priors = self._priors()
         self.net = Box2PixNet(config.network, self.priors)
         self._set_data_statistics()
@@ -333,6 +334,7 @@ class Trainer:
             "prior_level_rf": {str(k): v for k, v in self.net.level_rf.items()},
             "training": {
                 "data": c.data,
+                "data_meta": self.data_meta,
                 "families": list(c.families),
                 "frames": len(self.samples),
                 "command": self.command,

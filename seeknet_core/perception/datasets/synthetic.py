@@ -278,6 +278,11 @@ class SyntheticDataset:
             )
         self.families = families
 
+    def describe(self) -> dict:
+        """How the dataset was made (format, families, frames, seed, command), for cards."""
+        keys = ("format", "version", "families", "frames", "seed", "command")
+        return {k: self.meta.get(k) for k in keys}
+
     def __iter__(self) -> Iterator[SyntheticFrame]:
         for name in self.meta["shards"]:
             shard_path = self.path / name
