@@ -137,3 +137,14 @@ def test_best_line_reports_ties_and_overlaps():
     text = _best_line([row("a", 70.0, 65, 75), row("b", 60.0, 50, 66), row("c", 40.0, 30, 50)],
                       "acc_cls")  # fmt: skip
     assert text == "- Highest Acc_cls: T/a (70.0); its 95% interval overlaps those of T/b."
+
+
+def test_report_of_a_screening_only_folder_says_the_tables_were_not_run(tmp_path):
+    (tmp_path / "screening.md").write_text("| Method | Robots |\n|---|---|\n| Passive | 1 |\n")
+    (tmp_path / "screening_run.json").write_text(json.dumps(
+        {"command": "seeknet screening --out r", "wall_time_s": 5.0, "detector": "network",
+         "dt": 0.1}
+    ))  # fmt: skip
+    text = build_report(tmp_path, tmp_path / "docs" / "results.md")
+    assert "Tables I and II were not run" in text
+    assert "seeknet screening --out r" in text and "| Passive | 1 |" in text
