@@ -10,7 +10,7 @@
     input_height: 0  # 0 = the checkpoint's (192); any image size is letterboxed into it
     score_threshold: 0.5  # person confidence of a detection, [0, 1]
     nms_threshold: 0.45  # IoU above which a lower-scoring box is suppressed
-    min_mask_pixels: 4  # detections with fewer visible pixels (network resolution) are dropped
+    min_mask_pixels: 6  # detections with fewer visible pixels (source image) are dropped
     max_detections: 32
     backend: onnx  # onnx (onnxruntime, faster on CPU) or torch
     threads: 1  # CPU threads for inference

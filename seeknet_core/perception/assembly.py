@@ -2,10 +2,11 @@
 
 1. Decoded prior boxes above the score threshold go through non-maximum suppression.
 2. Every person pixel (semantic argmax) votes for a centre: its own position plus its predicted
-   offset. It joins the detection whose amodal box centre is nearest to that vote, distances
-   measured in units of each box's width and height so that large and small people compete
-   fairly, provided the pixel lies inside that box grown by ``BOX_MARGIN``; otherwise it is left
-   as background. The pixels of a detection are its visible mask.
+   offset. It joins the detection whose amodal box centre is nearest to that vote (Euclidean
+   distance in pixels, as in Box2Pix), provided the pixel lies inside that box grown by
+   ``BOX_MARGIN``; otherwise it is left as background. The pixels of a detection are its
+   visible mask. (Distances in box-size units were measured slightly worse on validation
+   frames.)
 3. The amodal mask of a detection is its visible mask united with the amodal shape prior (the
    mean training amodal mask of people seen whole, in box-normalised coordinates, stored with
    the checkpoint) placed in its amodal box; a box cut by the image border is first grown to
@@ -95,7 +96,7 @@ def assign_pixels(foreground: np.ndarray, offsets: np.ndarray, boxes: np.ndarray
     bh = np.maximum(boxes[:, 3] - boxes[:, 1], 1.0)
     cx = 0.5 * (boxes[:, 0] + boxes[:, 2])
     cy = 0.5 * (boxes[:, 1] + boxes[:, 3])
-    dist = ((vote_x[:, None] - cx) / bw) ** 2 + ((vote_y[:, None] - cy) / bh) ** 2
+    dist = (vote_x[:, None] - cx) ** 2 + (vote_y[:, None] - cy) ** 2
     nearest = np.argmin(dist, axis=1)
     mx, my = BOX_MARGIN * bw[nearest], BOX_MARGIN * bh[nearest]
     inside = (

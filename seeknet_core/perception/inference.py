@@ -251,12 +251,15 @@ class Segmenter:
         low = scores >= low_threshold
         scored = np.concatenate([lb.boxes_to_source(boxes[low]), scores[low, None]], 1)
         keep = scores >= threshold
-        boxes, scores = boxes[keep], scores[keep]
-        foreground = semantic[0, 1] > semantic[0, 0]
-        labels = assembly.assign_pixels(foreground, offsets[0] * self.offset_scale, boxes)
+        boxes, scores = lb.boxes_to_source(boxes[keep]), scores[keep]
+        # Logits and offsets are resampled to the source image and assembled there.
+        maps = lb.maps_to_source(np.concatenate([semantic[0], offsets[0]], 0))
+        foreground = maps[1] > maps[0]
+        offsets_src = maps[2:] * (self.offset_scale / lb.scale)
+        labels = assembly.assign_pixels(foreground, offsets_src, boxes)
         labels, kept = assembly.drop_small(labels, self.config.min_mask_pixels, len(boxes))
-        boxes_src = lb.boxes_to_source(boxes[kept])
-        labels_src = lb.labels_to_source(labels.astype(np.uint16))
+        boxes_src = boxes[kept]
+        labels_src = labels.astype(np.uint16)
         amodal = assembly.amodal_masks(boxes_src, self.template, labels_src, self.aspect)
         detections = assembly.make_detections(boxes_src, scores[kept], labels_src, amodal)
         return SegmentationResult(detections, labels_src, amodal), scored.astype(np.float32)

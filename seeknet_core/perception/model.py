@@ -83,7 +83,7 @@ class SegmenterConfig:
         0.45, "boxes overlapping a higher-scoring box by more IoU than this are suppressed"
     )
     min_mask_pixels: int = help_field(
-        4, "detections with fewer visible pixels (network resolution) are dropped"
+        6, "detections with fewer visible pixels (source image resolution) are dropped"
     )
     max_detections: int = help_field(32, "at most this many detections per frame")
     backend: Literal["onnx", "torch"] = help_field(

@@ -76,6 +76,21 @@ class Letterbox:
         offset = np.array([self.pad_x, self.pad_y, self.pad_x, self.pad_y], np.float32)
         return (np.asarray(boxes, np.float32) - offset) / self.scale
 
+    def maps_to_source(self, maps: np.ndarray) -> np.ndarray:
+        """``(C, dst_height, dst_width)`` float maps -> ``(C, src_height, src_width)``, bilinear.
+
+        Used for the network's logits and offsets, so that masks are decided at the source
+        resolution (thin limbs survive, edges align) instead of upsampling label images.
+        """
+        inner = maps[
+            :,
+            self.pad_y : self.pad_y + self.inner_height,
+            self.pad_x : self.pad_x + self.inner_width,
+        ]
+        hwc = np.ascontiguousarray(inner.transpose(1, 2, 0), dtype=np.float32)
+        out = cv2.resize(hwc, (self.src_width, self.src_height), interpolation=cv2.INTER_LINEAR)
+        return out.reshape(self.src_height, self.src_width, -1).transpose(2, 0, 1)
+
     def labels_to_source(self, labels: np.ndarray) -> np.ndarray:
         """A ``(dst_height, dst_width)`` label image -> ``(src_height, src_width)`` (nearest)."""
         inner = labels[
