@@ -529,9 +529,21 @@ class Tracker:
         lost = np.array([t.state == TRACK_LOST for t in self._tracks])
         mean[lost, 6:] = 0.0  # an unseen box keeps its size (ByteTrack zeroes its h rate too)
         mean, cov = self._kalman.predict(mean, cov)
+        mean[:, 2:4] = np.maximum(mean[:, 2:4], 1.0)  # a box never turns inside out
         for track, m, c in zip(self._tracks, mean, cov, strict=True):
             track.mean, track.cov = m, c
             track.age += 1
+        # A lost track whose prediction ran away (far outside any view, or absurdly large,
+        # as when the ego-motion model puts a person behind the camera) is dropped.
+        height, width = shape
+        runaway = lost & (
+            ~np.all(np.isfinite(mean), axis=1)
+            | (np.abs(mean[:, 0] - 0.5 * width) > 20.0 * width)
+            | (np.abs(mean[:, 1] - 0.5 * height) > 20.0 * height)
+            | (mean[:, 3] > 20.0 * height)
+        )
+        if runaway.any():
+            self._tracks = [t for t, gone in zip(self._tracks, runaway, strict=True) if not gone]
 
     def _fused_cost(
         self,

@@ -342,3 +342,23 @@ def test_occluded_detections_neither_use_nor_update_appearance():
     out = tracker.update(frame.detections, frame.labels, None, frame.image)
     assert out.tracks["track_id"][0] == 1 and out.tracks["frames_since_seen"][0] == 0
     np.testing.assert_array_equal(tracker._tracks[0].appearance, before)
+
+
+def test_a_lost_track_that_ran_away_is_dropped():
+    tracker = Tracker()
+    for _ in range(4):
+        frame = render_people(
+            [person_box(100, 60), person_box(220, 60)], np.array([RED, BLUE]), np.ones(2)
+        )
+        tracker.update(frame.detections, frame.labels, None, frame.image)
+    empty = render_people(np.zeros((0, 4)), np.zeros((0, 3), np.uint8), np.zeros(0))
+    tracker.update(empty.detections, empty.labels, None, empty.image)
+    first, second = tracker._tracks
+    assert first.state == second.state == TRACK_LOST
+    # In the simulator an inconsistent lost box, turned by the ego-motion model, once grew to
+    # 1e38 pixels. A prediction 30 image widths away is dropped; 2 widths away is kept (the
+    # robot may turn back to that person).
+    first.mean[0] = 160.0 + 30 * 320.0
+    second.mean[0] = 160.0 + 2 * 320.0
+    out = tracker.update(empty.detections, empty.labels, None, empty.image)
+    assert list(out.tracks["track_id"]) == [2]
