@@ -37,14 +37,16 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 class Probe:
     """Arrival times (monotonic s) of images and tracks by stamp, and of cmd_vel, per robot."""
 
-    def __init__(self, goals: list[tuple[float, float]]) -> None:
+    def __init__(self, goals: list) -> None:
         import rclpy
-        from geometry_msgs.msg import PoseStamped, Twist
+        from geometry_msgs.msg import Twist
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
-        from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
+        from rclpy.qos import qos_profile_sensor_data
         from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import Image, PointCloud2
+
+        from seeknet_ros.demo import send_goals
 
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
@@ -55,17 +57,9 @@ class Probe:
         self.images: list[dict[int, float]] = [{} for _ in range(n)]
         self.tracks: list[dict[int, float]] = [{} for _ in range(n)]
         self.commands: list[list[float]] = [[] for _ in range(n)]
-        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self._keep = []
-        for i, goal in enumerate(goals):
+        self._keep = send_goals(self.node, goals)
+        for i in range(n):
             ns = f"/robot_{i}"
-            goal_pub = self.node.create_publisher(PoseStamped, f"{ns}/goal_pose", latched)
-            msg = PoseStamped()
-            msg.header.frame_id = "map"
-            msg.pose.position.x, msg.pose.position.y = goal
-            msg.pose.orientation.w = 1.0
-            goal_pub.publish(msg)
-            self._keep.append(goal_pub)
             self.node.create_subscription(
                 Image, f"{ns}/camera/image_raw", self._stamped(self.images[i]),
                 qos_profile_sensor_data,

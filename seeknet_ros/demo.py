@@ -65,25 +65,48 @@ def config_dir() -> Path:
     raise UserError(f"no config directory at {source} or {installed}")
 
 
-def missing_nodes() -> dict[str, str]:
-    """Console scripts of the graph that cannot run here -> why (module or checkpoint absent)."""
-    missing = {
+def uninstalled_nodes() -> dict[str, str]:
+    """Console scripts of the graph whose module is not importable -> why."""
+    return {
         exe: f"{module} is not installed"
         for exe, module in NODE_MODULES.items()
         if importlib.util.find_spec(module) is None
     }
-    if "seeknet_segmentation" not in missing:
-        from seeknet_core.perception.inference import default_checkpoint
 
-        if not default_checkpoint().is_file():
-            missing["seeknet_segmentation"] = f"no checkpoint at {default_checkpoint()}"
+
+def missing_checkpoints(controller: str = "policy") -> dict[str, str]:
+    """Nodes whose default checkpoint is absent -> why (the learned ``policy`` only needs one)."""
+    from seeknet_core.perception.inference import default_checkpoint
+    from seeknet_core.policy.train import DEFAULT_POLICY
+
+    missing = {}
+    if not default_checkpoint().is_file():
+        missing["seeknet_segmentation"] = f"no checkpoint at {default_checkpoint()}"
+    if controller == "policy" and not Path(DEFAULT_POLICY).is_file():
+        missing["seeknet_policy"] = (
+            f"no checkpoint at {DEFAULT_POLICY} (--controller shortest_path runs the baseline "
+            "instead)"
+        )
     return missing
 
 
+def missing_nodes(controller: str = "policy") -> dict[str, str]:
+    """Nodes of the graph that cannot run here (module or checkpoint absent) -> why."""
+    return {**missing_checkpoints(controller), **uninstalled_nodes()}
+
+
 def demo_description(
-    robots: int, scenario: int, seed: int, bag: Path | None, skip: list[str]
+    robots: int,
+    scenario: int,
+    seed: int,
+    bag: Path | None,
+    skip: list[str],
+    params: dict[str, dict] | None = None,
 ) -> tuple[LaunchDescription, Path]:
-    """The sim launch file for ``robots``, minus ``skip``, plus a recorder into ``bag``."""
+    """The sim launch file for ``robots``, minus ``skip``, plus a recorder into ``bag``.
+
+    ``params`` adds parameters per executable, e.g. ``{"seeknet_policy": {"controller": ...}}``.
+    """
     name = "sim_single.yaml" if robots == 1 else "sim_multi.yaml"
     if robots not in (1, 2):
         raise UserError(f"--robots must be 1 or 2 (the launch files), got {robots}")
@@ -92,9 +115,10 @@ def demo_description(
     for entry in description.nodes:
         if entry.executable in skip:
             continue
+        extra = dict((params or {}).get(entry.executable, {}))
         if entry.executable == "seeknet_sim":
-            entry = replace(entry, params={**entry.params, "scenario": scenario, "seed": seed})
-        nodes.append(entry)
+            extra.update(scenario=scenario, seed=seed)
+        nodes.append(replace(entry, params={**entry.params, **extra}) if extra else entry)
     if bag is not None:
         recorder = NodeEntry(
             name="record",
@@ -352,23 +376,72 @@ def write_trajectory_png(
 # ---------------------------------------------------------------- the run
 
 
-def scenario_goals(scenario: int, seed: int, robots: int) -> list[tuple[float, float]]:
-    """Each robot's goal (map, metres) in the world the simulator builds."""
+@dataclass(frozen=True)
+class Goal:
+    """A robot's goal in the map and in its odometry frame (the robot's start pose)."""
+
+    map_xy: tuple[float, float]
+    odom_xy: tuple[float, float]
+
+
+def scenario_goals(scenario: int, seed: int, robots: int) -> list[Goal]:
+    """Each robot's goal in the world the simulator builds for ``scenario`` and ``seed``."""
+    from sim_bridge.sim_node import relative_pose
     from sim_bridge.world import World
 
     world = World.from_scenario(scenario, seed=seed, n_robots=robots)
-    return [(float(r.goal[0]), float(r.goal[1])) for r in world.robots]
+    goals = []
+    for robot in world.robots:
+        goal = np.array([robot.goal[0], robot.goal[1], 0.0])
+        odom = relative_pose(np.asarray(robot.pose, float), goal)
+        goals.append(Goal((float(goal[0]), float(goal[1])), (float(odom[0]), float(odom[1]))))
+    return goals
+
+
+def goal_pose_message(goal: Goal, index: int):
+    """``robot_<index>/goal_pose`` as the policy node takes it: a PoseStamped in odometry."""
+    from geometry_msgs.msg import PoseStamped
+
+    msg = PoseStamped()
+    msg.header.frame_id = f"robot_{index}/odom"
+    msg.pose.position.x, msg.pose.position.y = goal.odom_xy
+    msg.pose.orientation.w = 1.0
+    return msg
+
+
+def send_goals(node, goals: list[Goal], period: float = 1.0) -> list:
+    """Publish each robot's goal on ``/robot_i/goal_pose`` now and every ``period`` s.
+
+    The policy node subscribes with volatile durability and only once it is active, so a goal
+    sent once before that would never reach it; repeating it (latched too) does.
+
+    Returns:
+        The publishers and the timer (keep them alive).
+    """
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    publishers = [
+        node.create_publisher(PoseStamped, f"/robot_{i}/goal_pose", latched)
+        for i in range(len(goals))
+    ]
+
+    def publish() -> None:
+        for index, (publisher, goal) in enumerate(zip(publishers, goals, strict=True)):
+            publisher.publish(goal_pose_message(goal, index))
+
+    publish()
+    return [*publishers, node.create_timer(period, publish)]
 
 
 class _Monitor:
     """An in-process node: sends the goals, follows ground truth until arrival."""
 
-    def __init__(self, goals: list[tuple[float, float]], arrival_radius: float) -> None:
+    def __init__(self, goals: list[Goal], arrival_radius: float) -> None:
         import rclpy
-        from geometry_msgs.msg import PoseStamped
         from nav_msgs.msg import Odometry
         from rclpy.node import Node
-        from rclpy.qos import DurabilityPolicy, QoSProfile
         from rclpy.signals import SignalHandlerOptions
 
         self.context = rclpy.Context()
@@ -378,18 +451,8 @@ class _Monitor:
         self.goals = goals
         self.arrival_radius = arrival_radius
         self.poses: list[tuple[float, float, float] | None] = [None] * len(goals)
-        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.goal_publishers = []
-        for index, goal in enumerate(goals):
-            publisher = self.node.create_publisher(
-                PoseStamped, f"/robot_{index}/goal_pose", latched
-            )
-            msg = PoseStamped()
-            msg.header.frame_id = "map"
-            msg.pose.position.x, msg.pose.position.y = goal
-            msg.pose.orientation.w = 1.0
-            publisher.publish(msg)
-            self.goal_publishers.append(publisher)
+        self.goal_senders = send_goals(self.node, goals)
+        for index in range(len(goals)):
             self.node.create_subscription(
                 Odometry,
                 f"/robot_{index}/ground_truth/odom",
@@ -421,7 +484,7 @@ class _Monitor:
 
     def distances(self) -> list[float]:
         return [
-            math.inf if p is None else math.hypot(p[1] - g[0], p[2] - g[1])
+            math.inf if p is None else math.hypot(p[1] - g.map_xy[0], p[2] - g.map_xy[1])
             for p, g in zip(self.poses, self.goals, strict=True)
         ]
 
@@ -453,13 +516,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "-o", "--output", type=Path, default=Path("demo_output"), help="folder for bag and PNG"
     )
+    parser.add_argument(
+        "--controller",
+        default="policy",
+        choices=("policy", "shortest_path", "passive", "random"),
+        help="what the policy node runs: the learned policy (default) or a baseline",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     from seeknet_core.policy.rewards import RewardConfig
 
     arrival_radius = RewardConfig().arrival_radius
-    missing = missing_nodes()
+    missing = missing_nodes(args.controller)
     if "seeknet_sim" in missing:
         raise UserError("the simulator node sim_bridge/sim_node.py is not installed: no demo")
     if missing:
@@ -470,8 +539,9 @@ def run(args: argparse.Namespace) -> int:
         )
     args.output.mkdir(parents=True, exist_ok=True)
     bag = args.output / f"demo_{time.strftime('%Y%m%d_%H%M%S')}"
+    controller = {"seeknet_policy": {"controller": args.controller}}
     description, base_dir = demo_description(
-        args.robots, args.scenario, args.seed, bag, list(missing)
+        args.robots, args.scenario, args.seed, bag, list(missing), controller
     )
     goals = scenario_goals(args.scenario, args.seed, args.robots)
     launcher = Launcher(description, base_dir)
@@ -505,7 +575,7 @@ def run(args: argparse.Namespace) -> int:
         monitor.close()
         launcher.stop()
     print(f"[demo] stopped after {time.monotonic() - started:.0f} s: {reason}", flush=True)
-    summary = summarize(bag, goals, arrival_radius)
+    summary = summarize(bag, [g.map_xy for g in goals], arrival_radius)
     print(format_summary(summary, missing))
     png = write_trajectory_png(
         args.output / "trajectory.png", summary, args.scenario, args.seed, args.robots

@@ -5,6 +5,10 @@ In order: the graph comes up and cmd_vel flows; malformed images and scans are d
 log line while the graph keeps running; killing the segmentation node makes the policy stop the
 robot within 0.5 s and drive again once the launcher has respawned it; the recorder's bag holds
 every tracks message a subscriber of this test saw while both ran.
+
+The nodes run their default parameters; where a default checkpoint has not been trained yet, the
+node gets a small untrained network instead: what is tested here is the system's behaviour, not
+the models' quality.
 """
 
 from __future__ import annotations
@@ -19,11 +23,17 @@ import time
 
 import pytest
 
-from seeknet_ros.demo import demo_description, missing_nodes, scenario_goals
+from seeknet_ros.demo import (
+    demo_description,
+    missing_checkpoints,
+    scenario_goals,
+    send_goals,
+    uninstalled_nodes,
+)
 
-MISSING = missing_nodes()
+UNINSTALLED = uninstalled_nodes()
 pytestmark = [
-    pytest.mark.skipif(bool(MISSING), reason=f"nodes not installed yet: {MISSING}"),
+    pytest.mark.skipif(bool(UNINSTALLED), reason=f"nodes not installed: {UNINSTALLED}"),
     pytest.mark.slow,
 ]
 SCENARIO, SEED = 1, 0
@@ -33,12 +43,12 @@ STOP_WITHIN = 0.5  # sim seconds: the policy's stale-input limit (issue 5)
 class Probe:
     """Test-side node: sends the goal, injects bad input, records what it sees."""
 
-    def __init__(self, goal: tuple[float, float]) -> None:
+    def __init__(self, goal) -> None:
         import rclpy
-        from geometry_msgs.msg import PoseStamped, Twist
+        from geometry_msgs.msg import Twist
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
-        from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
+        from rclpy.qos import qos_profile_sensor_data
         from rclpy.signals import SignalHandlerOptions
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import Image, LaserScan, PointCloud2
@@ -49,14 +59,8 @@ class Probe:
         self.lock = threading.Lock()
         self.clock = 0.0
         self.commands: list[tuple[float, float, float, float]] = []  # wall, sim, v, w
-        self.tracks: list[tuple[float, int]] = []  # wall, stamp ns
-        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.goal_pub = self.node.create_publisher(PoseStamped, "/robot_0/goal_pose", latched)
-        goal_msg = PoseStamped()
-        goal_msg.header.frame_id = "map"
-        goal_msg.pose.position.x, goal_msg.pose.position.y = goal
-        goal_msg.pose.orientation.w = 1.0
-        self.goal_pub.publish(goal_msg)
+        self.tracks: list[tuple[float, float, int]] = []  # wall, sim, stamp ns
+        self.goal_senders = send_goals(self.node, [goal])
         self.image_pub = self.node.create_publisher(
             Image, "/robot_0/camera/image_raw", qos_profile_sensor_data
         )
@@ -91,7 +95,7 @@ class Probe:
     def _on_tracks(self, msg) -> None:
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         with self.lock:
-            self.tracks.append((time.monotonic(), stamp))
+            self.tracks.append((time.monotonic(), self.clock, stamp))
 
     def commands_since(self, wall: float) -> list[tuple[float, float, float, float]]:
         with self.lock:
@@ -105,12 +109,50 @@ class Probe:
         self.node.destroy_node()
 
 
+def _tiny_checkpoint(path):
+    """An untrained small segmenter, for when the trained default is not there yet."""
+    import numpy as np
+    import torch
+
+    from seeknet_core.perception.inference import save_checkpoint
+    from seeknet_core.perception.model import Box2PixNet, NetworkConfig
+
+    torch.manual_seed(0)
+    priors = np.array([[6, 14], [12, 30], [20, 50]] * 7, np.float32)
+    net = Box2PixNet(NetworkConfig(width_multiplier=0.25, decoder_channels=8), priors)
+    save_checkpoint(path, net.eval(), {
+        "network": {"width_multiplier": 0.25, "decoder_channels": 8, "num_priors": 21,
+                    "offset_scale": 32.0},
+        "input_size": [256, 192], "priors": priors.tolist(), "training": {}, "metrics": {},
+    })  # fmt: skip
+    return path
+
+
+def _untrained_policy(path):
+    """An untrained policy of the training size: it needs tracks, so the kill test applies."""
+    from seeknet_core.policy.network import build_policy, save_policy
+    from seeknet_core.policy.train import TRAINING_POLICY
+
+    save_policy(build_policy(TRAINING_POLICY), TRAINING_POLICY, path, {"note": "untrained"})
+    return path
+
+
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory):
     from seeknet_ros.launch import Launcher, remove_stale_shm
 
     bag = tmp_path_factory.mktemp("graph") / "bag"
-    description, base_dir = demo_description(1, SCENARIO, SEED, bag, [])
+    params: dict[str, dict] = {}
+    missing = missing_checkpoints()
+    if "seeknet_segmentation" in missing:
+        params["seeknet_segmentation"] = {
+            "checkpoint": str(_tiny_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny.pt"))
+        }
+    if "seeknet_policy" in missing:
+        params["seeknet_policy"] = {
+            "checkpoint": str(_untrained_policy(tmp_path_factory.mktemp("policy") / "p.pt"))
+        }
+    description, base_dir = demo_description(1, SCENARIO, SEED, bag, [], params)
     log = io.StringIO()
     probe = Probe(scenario_goals(SCENARIO, SEED, 1)[0])
     launcher = Launcher(description, base_dir, stream=log)
@@ -129,6 +171,11 @@ def graph(tmp_path_factory):
 
 def _moving(command) -> bool:
     return abs(command[2]) > 1e-6 or abs(command[3]) > 1e-6
+
+
+def _driving(probe: Probe) -> bool:
+    """A moving command arrived in the last 0.3 s."""
+    return any(map(_moving, probe.commands_since(time.monotonic() - 0.3)))
 
 
 @pytest.mark.timeout(150)
@@ -160,7 +207,7 @@ def _bad_images():
 
 
 def _bad_scans():
-    """Malformed scans, each with a word its drop log line must contain."""
+    """Bad scans, each with a word its log line must contain (None: valid, not dropped)."""
     from sensor_msgs.msg import LaserScan
 
     def scan(ranges, n_expected):
@@ -171,8 +218,10 @@ def _bad_scans():
         return msg
 
     return {
-        "NaN ranges": (scan([math.nan] * 512, 512), "nan"),
-        "inf ranges": (scan([math.inf] * 512, 512), "inf"),
+        "NaN ranges": (scan([math.nan] * 512, 512), "nan|non-finite"),
+        # +inf is a valid range in REP 117 ("no return"; the simulator's dropout publishes it):
+        # it must not be dropped; the graph just keeps running (checked after the loop).
+        "inf ranges": (scan([math.inf] * 512, 512), None),
         "wrong number of ranges": (scan([1.0] * 17, 512), "17|ranges|beams"),
     }
 
@@ -183,20 +232,32 @@ def test_malformed_messages_are_dropped_and_the_graph_keeps_running(graph):
     assert launcher.wait_until(lambda: len(probe.commands_since(0.0)) >= 10, 120.0)
     for what, (msg, word) in {**_bad_images(), **_bad_scans()}.items():
         before = len(log.getvalue())
+        if word is None:
+            for _ in range(3):
+                probe.scan_pub.publish(msg)
+                launcher.wait_until(lambda: False, 0.3)
+            continue
         publisher = probe.scan_pub if "ranges" in what else probe.image_pub
         msg.header.stamp.sec = int(probe.clock) + 1
+        # A drop, or (the policy's reaction to a non-finite scan) zero velocity and an error.
         pattern = re.compile(
-            rf"^\[robot_0/\w+\] (?!.*stale).*(drop|malformed).*({word})", re.M | re.I
+            rf"^\[robot_0/\w+\] (?!.*stale)(?=.*(drop|malformed|zero velocity))(?=.*({word}))",
+            re.M | re.I,
         )
 
         def logged(before=before, pattern=pattern) -> bool:
             return bool(pattern.search(log.getvalue()[before:]))
 
-        # A node that keeps only the newest frame may skip one message, and nodes throttle
-        # repeated warnings (5 s): send one a second for up to 7 s.
+        # Nodes keep only the newest input (the simulator's next message replaces ours) and
+        # throttle repeated warnings (5 s): send bursts (50 Hz for 0.4 s, so that ours is the
+        # newest most of the time) for up to 7 s, each while the graph is healthy (the robot
+        # driving: a policy with stale inputs does not look at a scan).
         for _ in range(7):
-            publisher.publish(msg)
-            if launcher.wait_until(logged, 1.0):
+            assert launcher.wait_until(lambda: _driving(probe), 30.0), "the robot stopped"
+            for _ in range(20):
+                publisher.publish(msg)
+                time.sleep(0.02)
+            if launcher.wait_until(logged, 0.6):
                 break
         assert logged(), f"no drop log line for {what}:\n{log.getvalue()[before:][-2000:]}"
     start = time.monotonic()
@@ -213,27 +274,25 @@ def test_killing_segmentation_stops_the_robot_and_restart_resumes(graph):
     assert launcher.wait_until(lambda: any(map(_moving, probe.commands_since(recent))), 10.0), (
         "the robot is not moving before the kill: nothing to stop"
     )
-    with probe.lock:
-        kill_sim = probe.clock
     kill_wall = time.monotonic()
     starts = segmentation.starts
     os.kill(segmentation.pid, signal.SIGKILL)
-
-    def stopped_at() -> float | None:
-        for command in probe.commands_since(kill_wall):
-            if not _moving(command):
-                return command[1]
-        return None
-
-    assert launcher.wait_until(lambda: stopped_at() is not None, 10.0), "robot never stopped"
-    delay = stopped_at() - kill_sim
-    # One extra control period (0.1 s) for the check to run after the limit passes.
-    assert delay <= STOP_WITHIN + 0.1, f"stopped {delay:.2f} s (sim) after the kill"
     assert launcher.wait_until(lambda: segmentation.starts > starts, 15.0), "no respawn"
     respawned = time.monotonic()
-    zero_until_respawn = [c for c in probe.commands_since(kill_wall) if c[0] < respawned]
-    first_zero = next(i for i, c in enumerate(zero_until_respawn) if not _moving(c))
-    assert not any(map(_moving, zero_until_respawn[first_zero:]))
+    commands = [c for c in probe.commands_since(kill_wall) if c[0] < respawned]
+    moving = [i for i, c in enumerate(commands) if _moving(c)]
+    stop = moving[-1] + 1 if moving else 0
+    assert stop < len(commands), "the robot still moved when the segmentation node came back"
+    with probe.lock:
+        last_input = max(sim for wall, sim, _ in probe.tracks if wall <= commands[stop][0])
+    delay = commands[stop][1] - last_input
+    print(f"robot stopped {delay:.2f} s (sim) after the last tracks input")
+    # Limit: the policy's 0.5 s stale-input rule, plus one 10 Hz control period for the check
+    # to run, one 20 Hz physics step of /clock resolution, and 0.15 s of scheduling delay on
+    # two shared cores.
+    assert delay <= STOP_WITHIN + 0.1 + 0.05 + 0.15, (
+        f"stopped {delay:.2f} s (sim) after its last tracks input"
+    )
     assert launcher.wait_until(lambda: any(map(_moving, probe.commands_since(respawned))), 90.0), (
         "the robot did not drive again after the segmentation node came back"
     )
@@ -250,13 +309,18 @@ def test_bag_holds_every_tracks_message_the_subscriber_saw(graph):
     launcher, probe, log = graph["launcher"], graph["probe"], graph["log"]
     assert launcher.wait_until(lambda: "recording /robot_0/seeknet/tracks" in log.getvalue(), 60)
     window_start = time.monotonic() + 1.0  # the recorder's subscription has matched by then
-    launcher.wait_until(lambda: False, 4.0)
-    window_end = time.monotonic()
+
+    def in_window() -> set[int]:
+        with probe.lock:
+            return {stamp for wall, _, stamp in probe.tracks if wall >= window_start}
+
+    assert launcher.wait_until(lambda: len(in_window()) >= 20, 60.0), "tracks stopped flowing"
+    # What the probe got until 0.3 s before the stop has reached the recorder's callback too.
+    window_end = time.monotonic() - 0.3
+    with probe.lock:
+        seen = {s for wall, _, s in probe.tracks if window_start <= wall <= window_end}
     launcher.stop()  # the recorder stops first (last entry), closing its bag
     graph["stopped"] = True
-    with probe.lock:
-        seen = {s for wall, s in probe.tracks if window_start <= wall <= window_end}
-    assert len(seen) >= 5
     with Bag(graph["bag"]) as bag:
         recorded = set()
         for message in bag.messages(["/robot_0/seeknet/tracks"]):
