@@ -65,6 +65,18 @@ GT_PERSON_DTYPE = np.dtype(
     ]
 )
 
+# collisions (per robot namespace): one row per contact the simulator detected this step.
+COLLISION_KINDS = ("wall", "obstacle", "person", "robot")
+COLLISION_DTYPE = np.dtype(
+    [
+        ("robot_id", "<u4"),  # Robot.id of the robot that touched something
+        ("kind", "<u4"),  # index into COLLISION_KINDS: 0 wall, 1 obstacle, 2 person, 3 robot
+        ("other_id", "<i4"),  # wall/obstacle index in the world, or Person.id / Robot.id
+        ("x", "<f4"),  # robot position (map, metres) where the contact was detected
+        ("y", "<f4"),
+    ]
+)
+
 
 def empty(dtype: np.dtype, n: int = 0) -> np.ndarray:
     """A zeroed record array of ``n`` rows."""

@@ -62,6 +62,7 @@ from std_srvs.srv import Trigger
 
 from seeknet_core.config import ConfigError, help_field
 from seeknet_core.errors import UserError
+from seeknet_core.records import COLLISION_DTYPE, COLLISION_KINDS
 from seeknet_ros import conversions
 from seeknet_ros.params import declare_config, read_config
 from sim_bridge import lidar
@@ -72,17 +73,6 @@ from sim_bridge.world import World
 from sim_bridge.worldfile import load_world
 
 # collisions: one row per (robot, thing touched) contact of a step, in the map frame.
-COLLISION_KINDS = ("wall", "obstacle", "person", "robot")
-COLLISION_DTYPE = np.dtype(
-    [
-        ("robot_id", "<u4"),  # Robot.id of the robot that touched something
-        ("kind", "<u4"),  # index into COLLISION_KINDS: 0 wall, 1 obstacle, 2 person, 3 robot
-        ("other_id", "<i4"),  # wall/obstacle index in the world, or Person.id / Robot.id
-        ("x", "<f4"),  # robot position (map, metres) where the contact was detected
-        ("y", "<f4"),
-    ]
-)
-
 _RATE_TOLERANCE = 1e-6
 _RUNTIME_PARAMETERS = ("scenario", "seed")
 

@@ -28,12 +28,10 @@ from std_srvs.srv import Trigger
 
 from seeknet_core.config import ConfigError
 from seeknet_core.errors import UserError
-from seeknet_core.records import GT_PERSON_DTYPE
+from seeknet_core.records import COLLISION_DTYPE, COLLISION_KINDS, GT_PERSON_DTYPE
 from seeknet_ros import conversions
 from sim_bridge.entities import CollisionEvent
 from sim_bridge.sim_node import (
-    COLLISION_DTYPE,
-    COLLISION_KINDS,
     CommandBuffer,
     SimNode,
     SimNodeConfig,
