@@ -15,7 +15,7 @@ seeknet_policy:
     safety:
       stale_after: 0.5  # seconds without scan/odom/tracks -> zero velocity
       safety_radius: 0.35  # metres ahead of the robot centre that must be free to drive
-      sector_half_width: 0.5  # metres either side of the heading that are checked
+      sector_half_width: 0.25  # metres either side of the heading (robot radius + 5 cm)
       lookahead_time: 0.0  # seconds of travel added to the checked distance (v * t)
       v_limits: [0.0, 1.0]  # m/s (paper's action space)
       w_limits: [-1.0, 1.0]  # rad/s (paper's action space)

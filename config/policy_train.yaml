@@ -5,7 +5,7 @@
 train:
   n_worlds: 8  # worlds stepped together (one robot each)
   total_steps: 500000  # robot transitions; the time budget usually ends the run first
-  time_budget_s: 3300.0  # seconds of PPO wall clock this session (resume continues)
+  time_budget_s: 2700.0  # seconds of PPO wall clock this session (resume continues)
   n_steps: 128  # per world per rollout
   batch_size: 256
   n_epochs: 3
@@ -26,6 +26,7 @@ train:
     families: [1, 2, 3, 4]
     n_robots: 1
     max_steps: 400  # 40 s at dt = 0.1 s
+    shield: true  # the node's safety layer in the loop (obstacle ahead -> v = 0), as deployed
     camera_width: 64  # rendered for the masks and the surrogate's visible fraction
     camera_height: 48
     policy:

@@ -36,6 +36,7 @@ from seeknet_core.config import ConfigError, help_field
 from seeknet_core.policy.network import PolicyConfig
 from seeknet_core.policy.observation import ObservationHistory
 from seeknet_core.policy.rewards import RewardConfig, total_reward
+from seeknet_core.policy.safety import SafetyConfig, obstacle_ahead
 from seeknet_core.policy.surrogate import ConfidenceSurrogate
 from seeknet_core.policy.targets import TargetConfig, assign_targets
 from sim_bridge.config import CameraConfig, SimConfig
@@ -57,6 +58,10 @@ class EnvConfig:
     policy: PolicyConfig = help_field(PolicyConfig(), "the policy network's inputs")
     rewards: RewardConfig = help_field(RewardConfig(), "reward constants")
     targets: TargetConfig = help_field(TargetConfig(), "target selection")
+    shield: bool = help_field(
+        False, "apply the policy node's safety layer (obstacle ahead -> v = 0) to every command"
+    )
+    safety: SafetyConfig = help_field(SafetyConfig(), "the safety layer used when shield is on")
 
     def __post_init__(self) -> None:
         if not self.families or any(f not in range(1, 7) for f in self.families):
@@ -239,6 +244,8 @@ class EmbodiedRecognitionEnv:
         """
         cfg = self.config
         velocities = np.asarray(velocities, dtype=np.float64).reshape(cfg.n_robots, 2)
+        if cfg.shield:
+            velocities = self.shielded(velocities)
         events = self.world.step(velocities)
         self.steps += 1
         collided = np.zeros(cfg.n_robots, dtype=bool)
@@ -283,6 +290,22 @@ class EmbodiedRecognitionEnv:
             for i in range(cfg.n_robots)
         ]
         return self._observations(), reward.astype(np.float32), terminated, truncated, infos
+
+    def shielded(self, velocities: np.ndarray) -> np.ndarray:
+        """The node's safety layer on the commands: no forward motion into a close return.
+
+        Uses ``safety.obstacle_ahead`` with ``config.safety`` on the scan the robots observed
+        (the latest one), as ``seeknet_policy`` does on the robot; turning stays allowed.
+        """
+        from sim_bridge.lidar import scan_angles
+
+        angle_min, _, increment = scan_angles(self.world.config.lidar)
+        scans = self.world.scan_all()
+        out = velocities.copy()
+        for i, (v, _) in enumerate(out):
+            if obstacle_ahead(scans[i], angle_min, increment, float(v), self.config.safety):
+                out[i, 0] = 0.0
+        return out
 
     # ------------------------------------------------------------------ perception and targets
 

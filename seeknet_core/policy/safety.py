@@ -24,7 +24,9 @@ class SafetyConfig:
         0.35, "a LiDAR range below this ahead of the robot stops it, metres"
     )
     sector_half_width: float = help_field(
-        0.5, "half width of the corridor checked ahead of the robot, metres"
+        0.25,
+        "half width of the corridor checked ahead of the robot, metres (robot radius 0.2 m +"
+        " 5 cm, so 1 m doorways stay passable)",
     )
     lookahead_time: float = help_field(
         0.0, "the checked sector extends v * lookahead_time beyond safety_radius, seconds"

@@ -364,7 +364,7 @@ def pretrain(model: PPO, config: TrainConfig, env: RecognitionVecEnv, out: Path)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), config.max_grad_norm)
             optimizer.step()
-            losses.append(float(loss))
+            losses.append(loss.item())
             with torch.no_grad():
                 best = policy.get_distribution(obs).distribution.probs.argmax(1)
             agree.append(float((best == target).float().mean()))
