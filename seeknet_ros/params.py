@@ -19,7 +19,8 @@ from seeknet_core.config import from_dict
 T = TypeVar("T")
 
 
-def _flatten(cls: type, instance: Any, prefix: str = "") -> list[tuple[str, Any, str]]:
+def _flatten(cls: type, instance: Any, prefix: str = "") -> list[tuple[str, Any, str, bool]]:
+    """(dotted name, ROS default, help, is_float) per leaf field."""
     rows = []
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
@@ -34,22 +35,28 @@ def _flatten(cls: type, instance: Any, prefix: str = "") -> list[tuple[str, Any,
             value = ""
         elif hasattr(value, "__fspath__"):
             value = str(value)
-        rows.append((prefix + f.name, value, str(f.metadata.get("help", ""))))
+        is_float = hint is float or hint == (float | None)
+        rows.append((prefix + f.name, value, str(f.metadata.get("help", "")), is_float))
     return rows
 
 
 def declare_config(node: Node, cls: type[T], defaults: T | None = None) -> None:
-    """Declare one ROS parameter per (nested) field of ``cls``, with its help as description."""
+    """Declare one ROS parameter per (nested) field of ``cls``, with its help as description.
+
+    Float fields accept integers too (``real_time_factor: 2`` in a parameter file): they are
+    declared with dynamic typing and ``read_config`` validates and converts the value.
+    """
     defaults = defaults if defaults is not None else cls()
-    for name, value, help_text in _flatten(cls, defaults):
-        node.declare_parameter(name, value, ParameterDescriptor(description=help_text))
+    for name, value, help_text, is_float in _flatten(cls, defaults):
+        descriptor = ParameterDescriptor(description=help_text, dynamic_typing=is_float)
+        node.declare_parameter(name, value, descriptor)
 
 
 def read_config(node: Node, cls: type[T]) -> T:
     """Read the declared parameters back into a validated ``cls`` (raises ConfigError)."""
     defaults = cls()
     data: dict[str, Any] = {}
-    for name, default, _ in _flatten(cls, defaults):
+    for name, default, _, _ in _flatten(cls, defaults):
         value = node.get_parameter(name).value
         if value == "" and default == "":
             value = None if _default_is_none(cls, name) else ""
