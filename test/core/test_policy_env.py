@@ -97,3 +97,23 @@ def test_pursuit_survives_looking_away_and_times_out():
         env.step(np.zeros((1, 2)))
     assert env.targets[0, 0] != target  # given up after 0.5 s
     assert target in env.given_up[0] or env.views[0].confidence[target] >= 0.5
+
+
+def test_shield_stops_forward_motion_into_a_wall():
+    from sim_bridge.entities import Robot, Wall, WorldSpec
+
+    def spec(seed):
+        corners = [(0, 0), (4, 0), (4, 4), (0, 4)]
+        walls = [Wall(corners[i], corners[(i + 1) % 4]) for i in range(4)]
+        robot = Robot(0, np.array([3.7, 2.0, 0.0]), start=(3.7, 2.0), goal=(1.0, 2.0))
+        return WorldSpec("wall", walls, [], [], [robot], (0, 0, 4, 4))
+
+    for shield, expect_moved in ((True, False), (False, True)):
+        config = EnvConfig(policy=POLICY, shield=shield, families=(1,))
+        env = EmbodiedRecognitionEnv(config, GroundTruthView(provisional_surrogate()),
+                                     make_spec=spec)  # fmt: skip
+        env.reset(seed=0)
+        start = env.world.robots[0].pose.copy()
+        env.step(np.array([[0.5, 0.0]]))  # 0.3 m from the wall, driving at it
+        moved = env.world.robots[0].pose[0] - start[0] > 0.01
+        assert moved == expect_moved
