@@ -74,25 +74,26 @@ def uninstalled_nodes() -> dict[str, str]:
     }
 
 
-def missing_checkpoints(controller: str = "policy") -> dict[str, str]:
-    """Nodes whose default checkpoint is absent -> why (the learned ``policy`` only needs one)."""
+def missing_checkpoints() -> dict[str, str]:
+    """Nodes whose default checkpoint is absent -> why.
+
+    The policy node loads its checkpoint whatever its controller: the baselines take the
+    observation settings from its card.
+    """
     from seeknet_core.perception.inference import default_checkpoint
     from seeknet_core.policy.train import DEFAULT_POLICY
 
     missing = {}
     if not default_checkpoint().is_file():
         missing["seeknet_segmentation"] = f"no checkpoint at {default_checkpoint()}"
-    if controller == "policy" and not Path(DEFAULT_POLICY).is_file():
-        missing["seeknet_policy"] = (
-            f"no checkpoint at {DEFAULT_POLICY} (--controller shortest_path runs the baseline "
-            "instead)"
-        )
+    if not Path(DEFAULT_POLICY).is_file():
+        missing["seeknet_policy"] = f"no checkpoint at {DEFAULT_POLICY}"
     return missing
 
 
-def missing_nodes(controller: str = "policy") -> dict[str, str]:
+def missing_nodes() -> dict[str, str]:
     """Nodes of the graph that cannot run here (module or checkpoint absent) -> why."""
-    return {**missing_checkpoints(controller), **uninstalled_nodes()}
+    return {**missing_checkpoints(), **uninstalled_nodes()}
 
 
 def demo_description(
@@ -358,19 +359,18 @@ def write_trajectory_png(
     """Top-down world with each robot's path, viewpoints and confidences."""
     from seeknet_core.evaluation.plots import plot_trajectories
 
-    runs = [
-        {
-            "label": f"{robot.name}: scenario {scenario}, seed {seed}"
-            + (" (goal reached)" if robot.reached else ""),
-            "family": scenario,
-            "seed": seed,
-            "trajectory": robot.trajectory[:, 1:],
-            "viewpoints": robot.viewpoints,
-            "confidences": robot.confidences,
-        }
-        for robot in summary.robots
-    ]
-    return plot_trajectories(path, runs, columns=len(runs))
+    reached = [robot.name for robot in summary.robots if robot.reached]
+    run = {
+        "label": f"scenario {scenario}, seed {seed}"
+        + (f"; goal reached: {', '.join(reached)}" if reached else "; goal not reached"),
+        "family": scenario,
+        "seed": seed,
+        "layout_robots": robots,
+        "trajectories": [robot.trajectory[:, 1:] for robot in summary.robots],
+        "viewpoints": [robot.viewpoints for robot in summary.robots],
+        "confidences": [robot.confidences for robot in summary.robots],
+    }
+    return plot_trajectories(path, [run], columns=1)
 
 
 # ---------------------------------------------------------------- the run
@@ -499,6 +499,17 @@ class _Monitor:
         self.node.destroy_node()
 
 
+def checkpoint_params(segmentation: Path | None, policy: Path | None) -> dict[str, dict]:
+    """Per-executable ``checkpoint`` parameters for the checkpoints given (checked to exist)."""
+    params: dict[str, dict] = {}
+    for exe, path in (("seeknet_segmentation", segmentation), ("seeknet_policy", policy)):
+        if path is not None:
+            if not path.is_file():
+                raise UserError(f"{path}: no such checkpoint file")
+            params[exe] = {"checkpoint": str(path.resolve())}
+    return params
+
+
 def _raise_interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
@@ -522,13 +533,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=("policy", "shortest_path", "passive", "random"),
         help="what the policy node runs: the learned policy (default) or a baseline",
     )
+    parser.add_argument(
+        "--segmentation-checkpoint",
+        type=Path,
+        default=None,
+        help="segmenter checkpoint instead of the packaged default",
+    )
+    parser.add_argument(
+        "--policy-checkpoint",
+        type=Path,
+        default=None,
+        help="policy checkpoint instead of the packaged default",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     from seeknet_core.policy.rewards import RewardConfig
 
     arrival_radius = RewardConfig().arrival_radius
-    missing = missing_nodes(args.controller)
+    params = checkpoint_params(args.segmentation_checkpoint, args.policy_checkpoint)
+    params.setdefault("seeknet_policy", {})["controller"] = args.controller
+    missing = {
+        m: why for m, why in missing_nodes().items() if "checkpoint" not in params.get(m, {})
+    }
     if "seeknet_sim" in missing:
         raise UserError("the simulator node sim_bridge/sim_node.py is not installed: no demo")
     if missing:
@@ -539,9 +566,13 @@ def run(args: argparse.Namespace) -> int:
         )
     args.output.mkdir(parents=True, exist_ok=True)
     bag = args.output / f"demo_{time.strftime('%Y%m%d_%H%M%S')}"
-    controller = {"seeknet_policy": {"controller": args.controller}}
+    for exe, values in params.items():
+        if "checkpoint" in values:
+            print(f"seeknet demo: {exe} uses checkpoint {values['checkpoint']}", flush=True)
+    if args.controller != "policy":
+        print(f"seeknet demo: the policy node runs the {args.controller} baseline", flush=True)
     description, base_dir = demo_description(
-        args.robots, args.scenario, args.seed, bag, list(missing), controller
+        args.robots, args.scenario, args.seed, bag, list(missing), params
     )
     goals = scenario_goals(args.scenario, args.seed, args.robots)
     launcher = Launcher(description, base_dir)
