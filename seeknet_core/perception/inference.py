@@ -135,6 +135,7 @@ class Segmenter:
 
     Args:
         config: inference settings; ``config.checkpoint`` empty means the packaged default.
+            ``config.threads`` also sets torch's process-wide thread count.
 
     Raises:
         UserError: missing or corrupt checkpoint, or an input size that is not a multiple of 32.
