@@ -19,6 +19,9 @@ frames per second per robot, sustained over the measurement), ``robots``, and
 ``frames``/``frames_without_cmd``. Target (issue 6): p95 <= 100 ms at 10 Hz with one robot.
 
     .venv/bin/python bench/latency.py [--robots 2] [--seconds 20]
+
+``--segmentation-checkpoint`` / ``--policy-checkpoint`` replace the packaged defaults (e.g. an
+untrained network of the default architecture, to time the graph before training finished).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ import os
 import sys
 import threading
 import time
+from pathlib import Path
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
@@ -132,7 +136,12 @@ def frame_latencies(
 def main() -> int:
     import numpy as np
 
-    from seeknet_ros.demo import demo_description, missing_nodes, scenario_goals
+    from seeknet_ros.demo import (
+        checkpoint_params,
+        demo_description,
+        missing_nodes,
+        scenario_goals,
+    )
     from seeknet_ros.launch import Launcher
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -140,13 +149,20 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=20.0, help="measurement, wall seconds")
     parser.add_argument("--scenario", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--segmentation-checkpoint", type=Path, default=None)
+    parser.add_argument("--policy-checkpoint", type=Path, default=None)
     args = parser.parse_args()
-    missing = missing_nodes()
+    params = checkpoint_params(args.segmentation_checkpoint, args.policy_checkpoint)
+    missing = {
+        m: why for m, why in missing_nodes().items() if "checkpoint" not in params.get(m, {})
+    }
     if missing:
         reasons = "; ".join(f"{exe}: {why}" for exe, why in missing.items())
         print(json.dumps({"error": f"cannot run: {reasons}", "robots": args.robots}))
         return 1
-    description, base_dir = demo_description(args.robots, args.scenario, args.seed, None, [])
+    description, base_dir = demo_description(
+        args.robots, args.scenario, args.seed, None, [], params
+    )
     log = io.StringIO()
     probe = Probe(scenario_goals(args.scenario, args.seed, args.robots))
     launcher = Launcher(description, base_dir, stream=log)
