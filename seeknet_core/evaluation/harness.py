@@ -89,6 +89,9 @@ class EvalConfig:
     score_floor: float = help_field(
         0.1, "the segmenter keeps detections down to this score, for the tracker and the targets"
     )
+    shield: bool = help_field(
+        True, "every method's commands pass the policy node's safety layer, as deployed"
+    )
     tracking_min_visible: float = help_field(
         0.1, "visible fraction from which a person counts for Acc_tr (as seeknet eval-tracking)"
     )

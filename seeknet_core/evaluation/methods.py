@@ -142,6 +142,7 @@ class Pipeline:
             camera_height=self.config.camera_height,
             policy=policy_config,
             targets=replace(targets.TargetConfig(), confidence_threshold=threshold),
+            shield=self.config.shield,
         )
         if detector == "network":
             network_view = env_module.NetworkView(self.segmenter(training))
