@@ -215,7 +215,10 @@ class MetricAccumulator:
         out["spearman_visible_fraction_confidence"] = round(
             _spearman(hit["visible_fraction"], hit["score"]), 4
         )
-        return out
+        # Undefined values (no positives, fewer than 3 hits) are null, not NaN, in the JSON.
+        return {
+            k: None if isinstance(v, float) and not np.isfinite(v) else v for k, v in out.items()
+        }
 
 
 def evaluate(detector, frames, min_visible_pixels: int = 16, progress=None) -> dict:
@@ -236,15 +239,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--families", type=int, nargs="*", default=[5, 6],
         help="scenario families to evaluate (default: the held-out 5 6)",
     )  # fmt: skip
+    parser.add_argument(
+        "--detectors", nargs="+", choices=["segmenter", "hog"], default=["segmenter"],
+        help="what to evaluate: the segmenter and/or the OpenCV HOG baseline",
+    )  # fmt: skip
     parser.add_argument("--checkpoint", default="", help="checkpoint .pt (default: packaged)")
     parser.add_argument("--backend", choices=["onnx", "torch"], default="onnx")
-    parser.add_argument("--score-threshold", type=float, default=0.5)
+    parser.add_argument(
+        "--score-threshold", type=float, default=None,
+        help="segmenter operating threshold (default: SegmenterConfig's)",
+    )  # fmt: skip
     parser.add_argument("--max-frames", type=int, default=0, help="0 = all frames")
     parser.add_argument("--min-visible-pixels", type=int, default=16)
-    parser.add_argument("--hog", action="store_true", help="also evaluate the OpenCV HOG baseline")
     parser.add_argument("--out", default="", help="write the metrics as JSON to this file")
     parser.add_argument(
-        "--card", action="store_true", help="also store the metrics in the checkpoint's card"
+        "--merge", default="",
+        help="a JSON report of an earlier run on the same frames: its detectors not evaluated "
+        "now (e.g. the checkpoint-independent HOG baseline) are copied into this report",
+    )  # fmt: skip
+    parser.add_argument(
+        "--card", action="store_true", help="also store the report in the checkpoint's card"
     )
 
 
@@ -253,6 +267,7 @@ def run(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
+    from seeknet_core.errors import UserError
     from seeknet_core.perception.datasets.synthetic import SyntheticDataset
     from seeknet_core.perception.hog import HogDetector
     from seeknet_core.perception.inference import Segmenter, card_path
@@ -261,16 +276,27 @@ def run(args: argparse.Namespace) -> int:
     families = tuple(args.families) if args.families else None
     dataset = SyntheticDataset(args.data, families)
     limit = args.max_frames or None
-    config = SegmenterConfig(
-        checkpoint=args.checkpoint, backend=args.backend, score_threshold=args.score_threshold
+    threshold = (
+        SegmenterConfig().score_threshold
+        if args.score_threshold is None
+        else (args.score_threshold)
     )
-    detectors = {"segmenter": Segmenter(config)}
-    if args.hog:
+    command = "seeknet eval-perception " + shlex.join(sys.argv[2:])
+    detectors: dict = {}
+    if "segmenter" in args.detectors:
+        detectors["segmenter"] = Segmenter(
+            SegmenterConfig(
+                checkpoint=args.checkpoint, backend=args.backend, score_threshold=threshold
+            )
+        )
+    if "hog" in args.detectors:
         detectors["hog"] = HogDetector()
     report: dict = {
         "data": str(args.data),
         "data_meta": dataset.describe(),
         "families": list(families or []),
+        "max_frames": args.max_frames,
+        "min_visible_pixels": args.min_visible_pixels,
     }
     for name, detector in detectors.items():
         start = time.monotonic()
@@ -278,19 +304,27 @@ def run(args: argparse.Namespace) -> int:
         with tqdm(desc=f"eval {name}", unit="frame", total=limit) as bar:
             metrics = evaluate(detector, frames, args.min_visible_pixels, bar.update)
         metrics["seconds"] = round(time.monotonic() - start, 1)
+        if name == "segmenter":
+            metrics["score_threshold"] = threshold
+        metrics["command"] = command
         report[name] = metrics
         print(json.dumps({"detector": name, **metrics}))
+    if args.merge:
+        earlier = json.loads(Path(args.merge).read_text())
+        for key in ("data_meta", "families", "max_frames", "min_visible_pixels"):
+            if earlier.get(key) != report[key]:
+                raise UserError(f"{args.merge}: {key} differs from this run; cannot merge")
+        for name in ("segmenter", "hog"):
+            if name in earlier and name not in report:
+                report[name] = earlier[name]
     if args.out:
         Path(args.out).write_text(json.dumps(report, indent=2) + "\n")
     if args.card:
-        segmenter = detectors["segmenter"]
-        card_file = card_path(segmenter.checkpoint)
+        if "segmenter" not in detectors:
+            raise UserError("--card needs the segmenter among --detectors")
+        card_file = card_path(detectors["segmenter"].checkpoint)
         card = json.loads(card_file.read_text())
         name = "families_" + "_".join(str(f) for f in report["families"])
-        card.setdefault("metrics", {})[name] = {
-            **report,
-            "score_threshold": args.score_threshold,
-            "command": "seeknet eval-perception " + shlex.join(sys.argv[2:]),
-        }
+        card.setdefault("metrics", {})[name] = report
         card_file.write_text(json.dumps(card, indent=2) + "\n")
     return 0
