@@ -1,8 +1,8 @@
 """The evaluation's moving paths and perception models, built from the other packages.
 
 Nothing here re-implements a method: the testing paths are the policy package's controllers
-(``seeknet_core.policy.baselines``: ``Passive``, ``RandomPath``, ``ShortestPath``,
-``GreedyView``, ``LearnedPolicy``) driven by its ``Runner`` in its ``EmbodiedRecognitionEnv``;
+(``seeknet_core.policy.baselines``, made by ``seeknet_core.policy.evaluate.make_controller``)
+driven by its ``Runner`` in its ``EmbodiedRecognitionEnv``;
 the perception is ``seeknet_core.perception.inference.Segmenter`` seen through the policy's
 ``NetworkView``; the tracker is ``seeknet_core.tracking.tracker.Tracker``; screening runs wrap
 the view in a ``seeknet_core.screening.multi_robot.ScreeningView``.
@@ -84,20 +84,12 @@ class Pipeline:
         return make_spec
 
     def controller(self, testing: str, policy_config: Any) -> Any:
-        """The policy package's controller of a testing path."""
-        baselines, _, _, _, train = _policy_modules()
-        if testing == "Passive":
-            return baselines.Passive()
-        if testing == "RandomPath":
-            return baselines.RandomPath(policy_config)
-        if testing == "ShortestPath":
-            return baselines.ShortestPath()
-        if testing == "Greedy":
-            return baselines.GreedyView(policy_config, train.load_surrogate(""))
-        if testing == "SeekNet":
-            policy, config = self.policy()
-            return baselines.LearnedPolicy(policy, config)
-        raise UserError(f"unknown testing path {testing!r}")
+        """The policy package's controller of a testing path (``policy.evaluate``'s factory)."""
+        from seeknet_core.policy.evaluate import make_controller
+
+        _, _, _, _, train = _policy_modules()
+        policy = self.policy()[0] if testing == "SeekNet" else None
+        return make_controller(testing, policy, policy_config, train.load_surrogate(""))
 
     def runner(
         self,

@@ -54,6 +54,8 @@ frame of detection ... tracking accuracy (Acc_tr) ... change in classification a
   started moving along the testing path. A target that left the view counts as missed.
   The paper's column title says "change in", but its numbers are accuracies (87-90 %), so we
   report the accuracy and keep the change (accuracy minus Acc_cls) in `episodes.csv`.
+  (`seeknet eval-policy`'s `acc_1s`/`acc_3s` in `results/policy_eval.json` measure only the
+  weakly detected first-frame people, the policy's targets, so they differ from these.)
 - **Acc_C19** (Table II): the fraction of the people of the scene whose screening outcome
   (positive if a cough or flush marker is decided present) is right at the end of the episode;
   a person whose cough or flush was never observed by any screener counts as wrong. See
