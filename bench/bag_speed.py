@@ -113,10 +113,11 @@ def measure_record(args: argparse.Namespace, tmp: Path) -> dict:
 def measure_perceive(args: argparse.Namespace, tmp: Path) -> dict:
     from seeknet_ros.demo import missing_nodes
 
+    given = {"seeknet_segmentation"} if args.segmentation_checkpoint else set()
     missing = {
         exe: why
         for exe, why in missing_nodes().items()
-        if exe in ("seeknet_segmentation", "seeknet_tracking")
+        if exe in ("seeknet_segmentation", "seeknet_tracking") and exe not in given
     }
     if missing:
         reasons = "; ".join(f"{exe}: {why}" for exe, why in missing.items())
@@ -140,7 +141,14 @@ def measure_perceive(args: argparse.Namespace, tmp: Path) -> dict:
     with Launcher(description, config_dir(), stream=log) as launcher:
         launcher.wait_until(lambda: "recording /robot_0/camera/image_raw" in log.getvalue(), 60)
         time.sleep(args.sim_seconds)
-    stats = perceive(bag, tmp / "perceived")
+    seg_params = None
+    if args.segmentation_checkpoint:
+        seg_params = tmp / "segmentation.yaml"
+        seg_params.write_text(
+            "/**/seeknet_segmentation:\n  ros__parameters:\n"
+            f"    checkpoint: {args.segmentation_checkpoint.resolve()}\n"
+        )
+    stats = perceive(bag, tmp / "perceived", segmentation_params=seg_params)
     return {
         "perceive_fps": round(stats.frames / stats.seconds, 1),
         "perceive_frames": stats.frames,
@@ -154,6 +162,12 @@ def main() -> int:
     parser.add_argument("--height", type=int, default=480, help="image height, pixels")
     parser.add_argument(
         "--sim-seconds", type=float, default=8.0, help="wall seconds of simulator bag to perceive"
+    )
+    parser.add_argument(
+        "--segmentation-checkpoint",
+        type=Path,
+        default=None,
+        help="segmenter checkpoint for perceive instead of the packaged default",
     )
     parser.add_argument("--publisher", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
