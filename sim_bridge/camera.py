@@ -115,7 +115,8 @@ class CameraFrame:
         visible_masks: person id -> (H, W) bool, pixels where the person is visible; equal to
             ``instance_labels == id + 1``.
         amodal_masks: person id -> (H, W) bool, the whole figure as if nothing occluded it,
-            clipped to the image. All masks of a frame are views into one array.
+            clipped to the image. The masks of the people drawn are views into one array; the
+            people with no amodal pixel in the image share one read-only all-false mask.
         K: (3, 3) float64 intrinsics of the ``camera_optical`` frame.
         pose: (5,) float64 camera pose in ``map``: x, y, z (metres), yaw (radians, CCW from
             +x), pitch (radians, positive = tilted down).
@@ -153,13 +154,16 @@ class _Tables:
     column_x: np.ndarray  # (Wl,) (u - cx) / f of each level column
     tan_half_fov: float  # tangent of the level camera's half horizontal field of view
     column_index: np.ndarray  # (Wl, 1) column numbers, to gather one entry per column
+    inv_ray_norm2: np.ndarray  # (Wl, 1) 1 / |forward + x * right|^2 of each column ray
+    column_basis: np.ndarray  # (Wl, 2) (1, x) of each column: ray = (forward, right) . it
     rows_column: np.ndarray  # (Hl, 1) int row numbers
     floor_first_row: int  # first level row whose centre looks below the horizon
-    floor_depth_over_tile: np.ndarray  # (Hl - floor_first_row,) float32 floor depth / FLOOR_TILE
+    floor_depth_over_tile: np.ndarray  # (2, Hl - floor_first_row) float32 floor depth / tile, 1
     backdrop: np.ndarray  # (floor_first_row,) uint32 packed backdrop colour of each row
     floor_dark: np.ndarray  # (Hl - floor_first_row,) uint32 packed darker floor tone per row
     floor_step: np.ndarray  # (Hl - floor_first_row,) uint32 lighter tone minus darker tone
     remap: _Remap | None  # pitched cameras only
+    no_mask: np.ndarray  # (H, W) read-only all-false mask of people not in the image
 
 
 # Packed colours are uint32 little-endian RGBA. The alpha byte is not shown; it orders layers:
@@ -241,13 +245,18 @@ def _tables(config: CameraConfig) -> _Tables:
         column_x=column_x,
         tan_half_fov=float(np.abs(column_x).max()) + 1.0 / focal,
         column_index=np.arange(level_w)[:, None],
+        inv_ray_norm2=1.0 / (1.0 + column_x * column_x)[:, None],
+        column_basis=np.stack([np.ones(level_w), column_x], axis=1),
         rows_column=np.arange(level_h)[:, None],
         floor_first_row=floor_first_row,
-        floor_depth_over_tile=(floor_depth / FLOOR_TILE).astype(np.float32),
+        floor_depth_over_tile=np.stack(
+            [floor_depth / FLOOR_TILE, np.ones(len(floor_depth))]
+        ).astype(np.float32),
         backdrop=_pack(backdrop * backdrop_shade, ALPHA_BACKGROUND),
         floor_dark=_pack(dark, ALPHA_BACKGROUND),
         floor_step=_pack(light, 0) - _pack(dark, 0),
         remap=remap,
+        no_mask=np.zeros((height, width), dtype=bool),
     )
     for array in (
         K,
@@ -258,6 +267,9 @@ def _tables(config: CameraConfig) -> _Tables:
         tables.floor_dark,
         tables.floor_step,
         tables.column_index,
+        tables.inv_ray_norm2,
+        tables.column_basis,
+        tables.no_mask,
     ):
         array.flags.writeable = False
     return tables
@@ -292,19 +304,20 @@ class _Identity:
 class _Occluders:
     """Background primitives: segments (walls, box faces) then circles (round obstacles, robots).
 
-    Per-primitive rows of ``height``, ``split``, ``shaded`` and ``lambert`` run over segments
-    first, then circles.
+    Per-primitive rows of ``levels``, ``shaded`` and ``lambert`` run over segments first, then
+    circles.
     """
 
     seg_start: np.ndarray  # (S, 2) metres
     seg_dir: np.ndarray  # (S, 2) end - start, metres
-    seg_length: np.ndarray  # (S,) metres
-    seg_is_wall: np.ndarray  # (S,) bool: draw wall panel seams
+    seg_cross: np.ndarray  # (S,) start x dir (2D cross product), square metres
+    face_length: np.ndarray  # (S + C,) length of each segment (0 for circles), metres
+    is_wall: np.ndarray  # (S + C,) bool: draw wall panel seams
     circle_center: np.ndarray  # (C, 2) metres
     circle_radius: np.ndarray  # (C,) metres
-    height: np.ndarray  # (S + C,) top height, metres
-    split: np.ndarray  # (S + C,) height where the upper colour band starts, metres
-    shaded: np.ndarray  # (S + C, 2 * SHADE_LEVELS) packed colours above, then below ``split``
+    radius: np.ndarray  # (S + C,) circle radius, inf for segments (no curvature shading)
+    levels: np.ndarray  # (S + C, 3) top, start of the upper colour band, foot (0): metres
+    shaded: np.ndarray  # (S + C, SHADE_LEVELS, 3) packed colours: 0, upper band, lower band
     lambert: np.ndarray  # (S + C,) |face normal . light| of flat faces (circles: per hit)
     bound_center: np.ndarray  # (S + C, 2) centre of a circle around each primitive, metres
     bound_radius: np.ndarray  # (S + C,) its radius (inf for robots: never culled), metres
@@ -319,9 +332,13 @@ def _light_factor(normal: np.ndarray) -> np.ndarray:
 
 
 def _shaded(upper: np.ndarray, lower: np.ndarray, lighting: float) -> np.ndarray:
-    """(M, 2 * SHADE_LEVELS) packed colours of (M, 3) upper and lower bands at every shade."""
+    """(M, SHADE_LEVELS, 3) packed colours at every shade: 0 (the gap above a layer), then
+    the (M, 3) RGB upper and lower bands; the layout of one column run (gap, upper, lower)."""
     level = np.linspace(0.0, lighting, SHADE_LEVELS)[None, :, None]
-    return np.concatenate([_pack(upper[:, None] * level), _pack(lower[:, None] * level)], axis=1)
+    shaded = np.zeros((len(upper), SHADE_LEVELS, 3), dtype=np.uint32)
+    shaded[:, :, 1] = _pack(upper[:, None] * level)
+    shaded[:, :, 2] = _pack(lower[:, None] * level)
+    return shaded
 
 
 @functools.lru_cache(maxsize=16)
@@ -363,12 +380,13 @@ def _static_occluders(n_walls: int, key: _Identity, lighting: float) -> _Occlude
     occluders = _Occluders(
         seg_start=seg_start,
         seg_dir=seg_dir,
-        seg_length=seg_length,
-        seg_is_wall=seg_is_wall,
+        seg_cross=seg_start[:, 0] * seg_dir[:, 1] - seg_start[:, 1] * seg_dir[:, 0],
+        face_length=np.concatenate([seg_length, np.zeros(len(rounds))]),
+        is_wall=np.concatenate([seg_is_wall, np.zeros(len(rounds), dtype=bool)]),
         circle_center=circle_center,
         circle_radius=circle_radius,
-        height=height,
-        split=split,
+        radius=np.concatenate([np.full(len(seg_start), np.inf), circle_radius]),
+        levels=np.stack([height, split, np.zeros(len(height))], axis=1),
         shaded=_shaded(upper, lower, lighting),
         lambert=lambert,
         bound_center=np.concatenate([seg_start + 0.5 * seg_dir, circle_center]),
@@ -384,15 +402,19 @@ def _scene_occluders(static: _Occluders, robots: _Identity, lighting: float) -> 
     """The static primitives followed by the given robots as cylinders (centres filled later)."""
     n = len(robots.items)
     robot_color = np.array([r.color for r in robots.items], dtype=float).reshape(-1, 3)
+    robot_radius = np.array([r.radius for r in robots.items], dtype=float)
     occluders = _Occluders(
         seg_start=static.seg_start,
         seg_dir=static.seg_dir,
-        seg_length=static.seg_length,
-        seg_is_wall=static.seg_is_wall,
+        seg_cross=static.seg_cross,
+        face_length=np.concatenate([static.face_length, np.zeros(n)]),
+        is_wall=np.concatenate([static.is_wall, np.zeros(n, dtype=bool)]),
         circle_center=np.concatenate([static.circle_center, np.zeros((n, 2))]),
-        circle_radius=np.concatenate([static.circle_radius, [r.radius for r in robots.items]]),
-        height=np.concatenate([static.height, np.full(n, ROBOT_HEIGHT)]),
-        split=np.concatenate([static.split, np.full(n, ROBOT_HEIGHT - ROBOT_TOP)]),
+        circle_radius=np.concatenate([static.circle_radius, robot_radius]),
+        radius=np.concatenate([static.radius, robot_radius]),
+        levels=np.concatenate(
+            [static.levels, np.tile((ROBOT_HEIGHT, ROBOT_HEIGHT - ROBOT_TOP, 0.0), (n, 1))]
+        ),
         shaded=np.concatenate(
             [static.shaded, _shaded(np.tile(ROBOT_TOP_COLOR, (n, 1)), robot_color, lighting)]
         ),
@@ -442,12 +464,13 @@ def _occluders(
     return _Occluders(
         seg_start=scene.seg_start[seg_keep],
         seg_dir=scene.seg_dir[seg_keep],
-        seg_length=scene.seg_length[seg_keep],
-        seg_is_wall=scene.seg_is_wall[seg_keep],
+        seg_cross=scene.seg_cross[seg_keep],
+        face_length=scene.face_length[keep],
+        is_wall=scene.is_wall[keep],
         circle_center=circle_center[circle_keep],
         circle_radius=scene.circle_radius[circle_keep],
-        height=scene.height[keep],
-        split=scene.split[keep],
+        radius=scene.radius[keep],
+        levels=scene.levels[keep],
         shaded=scene.shaded[keep],
         lambert=scene.lambert[keep],
         bound_center=scene.bound_center[keep],
@@ -460,8 +483,18 @@ class _Background:
     """The background of one frame in the level camera."""
 
     image: np.ndarray  # (Hl, Wl) uint32 packed RGBA
-    depth: np.ndarray  # (L, Wl) depth of the L peeled layers per column, near to far (inf: none)
-    top_row: np.ndarray  # (L, Wl) int first image row each layer covers (its top edge)
+    depth: np.ndarray  # (Wl, L) depth of the L peeled layers per column, near to far (inf: none)
+    top_row: np.ndarray  # (Wl, L) int first image row each layer covers (its top edge)
+
+
+@functools.lru_cache(maxsize=64)
+def _hit_primitives(n_segments: int, n_circles: int) -> np.ndarray:
+    """(S + 2C,) uint64 primitive of each hit column: segments, near roots, far roots."""
+    ids = np.concatenate(
+        [np.arange(n_segments + n_circles), np.arange(n_segments, n_segments + n_circles)]
+    ).astype(np.uint64)
+    ids.flags.writeable = False
+    return ids
 
 
 def _render_background(
@@ -474,59 +507,80 @@ def _render_background(
     """Ray-cast every column against the occluders and paint spans, floor and backdrop."""
     width, height, focal = tables.level_width, tables.level_height, tables.focal
     cam_h, cy = config.mount_height, tables.level_cy
-    fx, fy = math.cos(yaw), math.sin(yaw)  # forward
-    rx, ry = fy, -fx  # right
+    fx, fy = math.cos(yaw), math.sin(yaw)  # forward; right is (fy, -fx)
+    n_seg, n_circ = occ.n_segments, len(occ.circle_radius)
+    n_hits = n_seg + 2 * n_circ
     # Column rays r(u) = forward + x(u) * right (unit forward component, so the ray parameter
     # of a hit is its camera depth). With 2D cross products a x b = ax * by - ay * bx, a ray
     # meets segment start + t * dir at s = (rel x dir) / (r x dir), t = (rel x r) / (r x dir),
-    # and r x dir = forward x dir + x(u) * (right x dir): outer products of per-face scalars.
-    x = tables.column_x[:, None]
-    rel_x = occ.seg_start[:, 0] - camera_xy[0]
-    rel_y = occ.seg_start[:, 1] - camera_xy[1]
-    dir_x, dir_y = occ.seg_dir[:, 0], occ.seg_dir[:, 1]
+    # rel = start - camera; r x dir and rel x r are a + x(u) * b of per-face scalars a, b, as
+    # is half the linear term of the ray-circle quadratic (r . (camera - centre)): all of them
+    # come from one matrix product of the columns' (1, x(u)) with the per-primitive (a, b).
+    coefficients = np.empty((2, 2 * n_seg + n_circ))
+    rel = occ.seg_start - camera_xy
+    np.matmul(occ.seg_dir, ((-fy, fx), (fx, fy)), out=coefficients[:, :n_seg].T)  # r x dir
+    np.matmul(rel, ((fy, -fx), (-fx, -fy)), out=coefficients[:, n_seg : 2 * n_seg].T)  # rel x r
+    oc = camera_xy - occ.circle_center
+    np.matmul(oc, ((fx, fy), (fy, -fx)), out=coefficients[:, 2 * n_seg :].T)  # r . oc
+    per_column = tables.column_basis @ coefficients  # (W, 2S + C)
+    depth_all = np.empty((width, n_hits))  # (W, S + 2C): segments, near roots, far roots
     with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / ((fx * dir_y - fy * dir_x) + x * (rx * dir_y - ry * dir_x))  # (W, S)
-        s_seg = (rel_x * dir_y - rel_y * dir_x) * inv
-        t_seg = ((rel_x * fy - rel_y * fx) + x * (rel_x * ry - rel_y * rx)) * inv
-        # Circles: |camera + s * r - centre|^2 = radius^2. Both roots: the far (inner back)
-        # wall fills the top of a cylinder lower than the camera, as the back face does for
-        # a box, so solids do not look hollow from above.
-        oc_x = camera_xy[0] - occ.circle_center[:, 0]
-        oc_y = camera_xy[1] - occ.circle_center[:, 1]
-        a = 1.0 + x * x  # |r|^2 (forward and right are orthonormal)
-        b = (fx * oc_x + fy * oc_y) + x * (rx * oc_x + ry * oc_y)  # half the linear term
-        disc = b * b - a * (oc_x * oc_x + oc_y * oc_y - occ.circle_radius**2)
-        root = np.sqrt(disc)
-        s_circ = np.concatenate([(-b - root) / a, (-b + root) / a], axis=1)  # (W, 2C)
-    on_face = (t_seg >= 0.0) & (t_seg <= 1.0)
-    depth_all = np.concatenate([np.where(on_face, s_seg, np.inf), s_circ], axis=1)  # (W, M)
-    depth_all[~((depth_all > NEAR_CLIP) & (depth_all < config.range_max))] = np.inf  # NaN too
+        inv = np.reciprocal(per_column[:, :n_seg])  # 1 / (r x dir)
+        s_num = occ.seg_cross - occ.seg_dir @ (-camera_xy[1], camera_xy[0])  # rel x dir
+        np.multiply(s_num, inv, out=depth_all[:, :n_seg])
+        t_seg = per_column[:, n_seg : 2 * n_seg]
+        t_seg *= inv
+        if n_circ:
+            # Circles: |camera + s * r - centre|^2 = radius^2. Both roots: the far (inner back)
+            # wall fills the top of a cylinder lower than the camera, as the back face does for
+            # a box, so solids do not look hollow from above.
+            inv_a = tables.inv_ray_norm2  # (W, 1) 1 / |r|^2
+            b = per_column[:, 2 * n_seg :]
+            b *= inv_a
+            c = np.einsum("ij,ij->i", oc, oc) - occ.circle_radius**2
+            root = c * inv_a
+            np.subtract(b * b, root, out=root)
+            np.sqrt(root, out=root)
+            np.subtract(-b, root, out=depth_all[:, n_seg : n_seg + n_circ])
+            np.subtract(root, b, out=depth_all[:, n_seg + n_circ :])
+        # In (NEAR_CLIP, range_max) and, for segments, t in [0, 1]; NaN is never valid.
+        half_range = 0.5 * (config.range_max - NEAR_CLIP)
+        valid = np.abs(depth_all - (NEAR_CLIP + half_range)) < half_range
+        valid[:, :n_seg] &= np.abs(t_seg - 0.5) <= 0.5
 
-    layers = 0
-    if depth_all.shape[1]:
-        # Peel the hits near to far. A layer shows only above the lowest top edge of the nearer
-        # layers (the running horizon); layers hidden in every column are dropped.
-        if depth_all.shape[1] > MAX_LAYERS:
-            nearest = np.argpartition(depth_all, MAX_LAYERS - 1, axis=1)[:, :MAX_LAYERS]
-            ranks = np.argsort(depth_all[tables.column_index, nearest], axis=1)
-            order = nearest[tables.column_index, ranks]
-        else:
-            order = np.argsort(depth_all, axis=1)
-        depth = depth_all[tables.column_index, order].T  # (L, W)
-        n_circles = len(occ.circle_radius)
-        far_root = order.T >= occ.n_segments + n_circles
-        index = order.T - n_circles * far_root  # primitive of each hit (both roots alike)
-        hit = depth < np.inf
-        safe = np.where(hit, depth, 1.0)
-        inv_depth = focal / safe
-        top = np.where(hit, cy - (occ.height[index] - cam_h) * inv_depth, height)
-        row_top = np.clip(np.ceil(top), 0, height).astype(np.intp)
-        row_end = np.clip(np.ceil(np.where(hit, cy + cam_h * inv_depth, height)), 0, height)
-        row_end = row_end.astype(np.intp)
-        np.minimum(row_end[1:], np.minimum.accumulate(row_top, axis=0)[:-1], out=row_end[1:])
-        shown = row_end > row_top
-        shown_any = np.flatnonzero(shown.any(axis=1))
-        layers = int(shown_any[-1]) + 1 if len(shown_any) else 0
+    # Peel the hits near to far with one sort per column: positive doubles order like their
+    # bit patterns, so each hit's primitive index goes into the lowest mantissa bits (a
+    # relative depth change below 1e-12) and a plain integer sort orders depth and index.
+    bits = max(1, (n_hits - 1).bit_length())
+    low = np.uint64((1 << bits) - 1)
+    keys = np.where(valid, depth_all, np.inf).view(np.uint64)
+    keys &= ~low
+    keys |= _hit_primitives(n_seg, n_circ)
+    keys.sort(axis=1)
+    layers = min(int(valid.sum(axis=1, dtype=np.uint8).max(initial=0)), MAX_LAYERS)
+    keys = keys[:, :layers]
+    index = (keys & low).astype(np.intp)  # (W, L) primitive of each hit, near to far
+    keys &= ~low
+    depth = keys.view(np.float64)  # (W, L), inf where a column has fewer hits
+    # Rows of each layer's top edge, colour split and foot (pinhole rows of its levels); a
+    # missing hit has inverse depth 0, an empty run at the horizon after every real hit.
+    inv_depth = focal / depth
+    rows = occ.levels[index]  # (W, L, 3)
+    rows -= cam_h
+    rows *= -inv_depth[:, :, None]
+    rows += cy
+    np.ceil(rows, out=rows)
+    np.clip(rows, 0, height, out=rows)
+    rows = rows.astype(np.intp)
+    row_top, row_end = rows[:, :, 0], rows[:, :, 2]
+    # A layer shows only above the lowest top edge of the nearer layers (the running
+    # horizon); layers hidden in every column are dropped.
+    if layers > 1:
+        horizon = np.minimum.accumulate(row_top[:, :-1], axis=1)
+        np.minimum(row_end[:, 1:], horizon, out=row_end[:, 1:])
+    shown = row_end > row_top
+    shown_any = np.flatnonzero(shown.any(axis=0))
+    layers = int(shown_any[-1]) + 1 if len(shown_any) else 0
 
     # Floor and backdrop, transposed (W, H): checker tiles in map coordinates. Rows above the
     # foot of the farthest wall-like layer (taller than the camera) in every column show no
@@ -534,74 +588,90 @@ def _render_background(
     first = tables.floor_first_row
     start = first
     if layers:
-        tall = (occ.height[index[:layers]] > cam_h) & hit[:layers]
-        block = np.where(tall, depth[:layers], np.inf).min(axis=0).max()
+        depth, index, shown = depth[:, :layers], index[:, :layers], shown[:, :layers]
+        rows = rows[:, :layers]
+        tall = np.where(occ.levels[index, 0] > cam_h, depth, np.inf)  # inf where no hit, too
+        block = tall.min(axis=1).max()
         if block < np.inf:
             start = min(max(first, math.floor(cy + focal * cam_h / block)), height)
     image_t = np.empty((width, height), dtype=np.uint32)
     image_t[:, :first] = tables.backdrop
     image_t[:, first:start] = 0
-    # The offset keeps tile coordinates positive so that truncation is floor (within 4 km).
+    # Tile coordinates (2, W, rows) = ray (x, y) * floor depth / tile + camera / tile, with an
+    # offset that keeps them positive, so that truncation is floor (within 4 km).
     offset = 8192.0
-    ray_x = (fx + tables.column_x * rx).astype(np.float32)
-    ray_y = (fy + tables.column_x * ry).astype(np.float32)
-    depth_rows = tables.floor_depth_over_tile[start - first :]
-    tile = np.multiply.outer(ray_x, depth_rows)
-    tile += np.float32(camera_xy[0] / FLOOR_TILE + offset)
-    parity = tile.astype(np.uint32)
-    np.multiply.outer(ray_y, depth_rows, out=tile)
-    tile += np.float32(camera_xy[1] / FLOOR_TILE + offset)
-    parity ^= tile.astype(np.uint32)
+    ray = np.empty((2, width, 2), dtype=np.float32)
+    np.matmul(tables.column_basis, ((fx, fy), (fy, -fx)), out=ray[:, :, 0].T)
+    ray[0, :, 1] = camera_xy[0] / FLOOR_TILE + offset
+    ray[1, :, 1] = camera_xy[1] / FLOOR_TILE + offset
+    tile = ray.reshape(2 * width, 2) @ tables.floor_depth_over_tile[:, start - first :]
+    tile = tile.astype(np.uint32)  # one 2D product: (2 W, rows)
+    parity = tile[:width]
+    parity ^= tile[width:]
     parity &= 1
     parity *= tables.floor_step[start - first :]
     np.add(parity, tables.floor_dark[start - first :], out=image_t[:, start:])
 
-    if not layers:
-        depth = np.full((0, width), np.inf)
-        row_top = np.zeros((0, width), dtype=np.intp)
-    else:
-        depth, index, safe = depth[:layers], index[:layers], safe[:layers]
-        row_top, row_end, shown = row_top[:layers], row_end[:layers], shown[:layers]
-        if len(rel_x):
-            face = np.minimum(index, len(rel_x) - 1)
-            along = t_seg[tables.column_index, face.T].T
+    if layers:
+        if n_seg:
+            along = t_seg[tables.column_index, np.minimum(index, n_seg - 1)]
             # Columns that hit a circle or nothing read an unrelated t (possibly NaN): zero it.
             along[~np.isfinite(along)] = 0.0
         else:
-            along = np.zeros_like(safe)
-        upper, lower = _layer_colors(config, occ, index, safe, along, camera_xy, fx, fy, x[:, 0])
+            along = np.zeros(depth.shape)
+        cell = _layer_shades(
+            config,
+            occ,
+            index,
+            np.minimum(depth, config.range_max),
+            along,
+            camera_xy,
+            fx,
+            fy,
+            tables.column_x[:, None],
+        )
         # Runs down each column, top to bottom = far to near: for layers L-1 .. 0 a gap (0),
         # the upper band and the lower band, then the last gap. Hidden layers get empty runs
         # at the cursor, the end of the farther shown layers.
-        stop = np.where(shown, row_end, 0)
-        cursor = np.zeros_like(stop)
+        bounds = np.empty((width, layers, 4), dtype=np.intp)  # cursor, start, split, stop
+        stop = bounds[:, :, 3]
+        np.multiply(rows[:, :, 2], shown, out=stop)
+        cursor = bounds[:, :, 0]
+        cursor[:, -1] = 0
         if layers > 1:
-            cursor[:-1] = np.maximum.accumulate(stop[::-1], axis=0)[::-1][1:]
-        start = np.where(shown, row_top, cursor)
+            cursor[:, :-1] = np.maximum.accumulate(stop[:, :0:-1], axis=1)[:, ::-1]
+        np.copyto(bounds[:, :, 1], cursor)
+        np.copyto(bounds[:, :, 1], rows[:, :, 0], where=shown)
         np.maximum(stop, cursor, out=stop)
-        split = cy - (occ.split[index] - cam_h) * (focal / safe)
-        split = np.clip(np.ceil(split), start, stop).astype(np.intp)
+        np.clip(rows[:, :, 1], bounds[:, :, 1], stop, out=bounds[:, :, 2])
         lengths = np.empty((width, 3 * layers + 1), dtype=np.intp)
-        runs = lengths[:, :-1].reshape(width, layers, 3)
-        runs[:, :, 0] = (start - cursor).T[:, ::-1]
-        runs[:, :, 1] = (split - start).T[:, ::-1]
-        runs[:, :, 2] = (stop - split).T[:, ::-1]
-        lengths[:, -1] = height - stop[0]
+        np.subtract(
+            bounds[:, ::-1, 1:],
+            bounds[:, ::-1, :-1],
+            out=lengths[:, :-1].reshape(width, layers, 3),
+        )
+        np.subtract(height, stop[:, 0], out=lengths[:, -1])
         values = np.zeros((width, 3 * layers + 1), dtype=np.uint32)
-        colors = values[:, :-1].reshape(width, layers, 3)
-        colors[:, :, 1] = upper.T[:, ::-1]
-        colors[:, :, 2] = lower.T[:, ::-1]
+        np.take(
+            occ.shaded.reshape(-1, 3),
+            cell[:, ::-1],
+            axis=0,
+            out=values[:, :-1].reshape(width, layers, 3),
+        )
         spans = np.repeat(values.ravel(), lengths.ravel()).reshape(width, height)
         # Solid colours have the larger alpha byte: the maximum keeps them over the floor.
         np.maximum(image_t, spans, out=image_t)
-        row_top = np.where(depth < np.inf, row_top, height)
+        top_row = rows[:, :, 0]
+    else:
+        depth = np.full((width, 0), np.inf)
+        top_row = np.zeros((width, 0), dtype=np.intp)
     image = cv2.transpose(image_t.view(np.uint8).reshape(width, height, 4))
     return _Background(
-        image=image.view(np.uint32).reshape(height, width), depth=depth, top_row=row_top
+        image=image.view(np.uint32).reshape(height, width), depth=depth, top_row=top_row
     )
 
 
-def _layer_colors(
+def _layer_shades(
     config: CameraConfig,
     occ: _Occluders,
     index: np.ndarray,
@@ -611,41 +681,48 @@ def _layer_colors(
     fx: float,
     fy: float,
     column_x: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """(L, W) packed colours of the upper and of the lower band of each layer in each column.
+) -> np.ndarray:
+    """(W, L) row of ``occ.shaded`` (primitive, shade level) of each layer in each column.
 
-    ``along`` is the hit's fraction along its face (segments). Shading: the key light on the
-    face (flat faces per face, cylinders per hit), wall panel seams and slightly different
-    panels, and distance fog, quantised to the precomputed ``SHADE_LEVELS``.
+    ``depth`` is finite (hits beyond range are clipped to it), ``along`` the hit's fraction
+    along its face (segments), ``column_x`` (W, 1). Shading: the key light on the face (flat
+    faces per face, cylinders per hit), wall panel seams and slightly different panels, and
+    distance fog, quantised to the precomputed ``SHADE_LEVELS``.
     """
-    n_seg = occ.n_segments
-    shade = occ.lambert[index]
-    on_circle = index >= n_seg
-    if on_circle.any():
-        # Cylinder normal (hit - centre) / radius, hit = camera + depth * (forward + x * right).
-        circle = np.clip(index - n_seg, 0, len(occ.circle_radius) - 1)
-        normal_x = camera_xy[0] + depth * (fx + column_x * fy) - occ.circle_center[circle, 0]
-        normal_y = camera_xy[1] + depth * (fy - column_x * fx) - occ.circle_center[circle, 1]
-        light = np.abs(normal_x * LIGHT_DIRECTION[0] + normal_y * LIGHT_DIRECTION[1])
-        shade = np.where(on_circle, light / occ.circle_radius[circle], shade)
-    shade = 0.55 + 0.45 * shade
-    if n_seg:
-        face = np.minimum(index, n_seg - 1)
-        on_wall = occ.seg_is_wall[face] & ~on_circle
-        if on_wall.any():
-            panel = along * occ.seg_length[face] * (1.0 / WALL_PANEL)
-            panel_index = np.floor(panel)
-            # Seams between panels, and panels a few percent apart in brightness.
-            texture = np.where(
-                panel - panel_index < WALL_SEAM / WALL_PANEL, 0.8, 1.0 - 0.03 * (panel_index % 3)
-            )
-            shade *= np.where(on_wall, texture, 1.0)
-    shade *= 1.0 - FOG * np.minimum(depth * (1.0 / config.range_max), 1.0)
-    # Columns without a hit carry a placeholder depth: clip their (unused) level into range.
-    level = np.clip(shade * (SHADE_LEVELS - 1) + 0.5, 0, SHADE_LEVELS - 1).astype(np.intp)
-    flat = occ.shaded.reshape(-1)
-    cell = index * (2 * SHADE_LEVELS) + level
-    return flat[cell], flat[cell + SHADE_LEVELS]
+    # Key light: flat faces per face (lambert); cylinders per hit, |light . normal| with the
+    # normal (hit - centre) / radius, hit = camera + depth * ray, ray = forward + x * right,
+    # so light . normal = (depth * (light . ray) + light . (camera - centre)) / radius (the
+    # radius is inf for segments: that term vanishes there, as lambert does for circles).
+    lx, ly = LIGHT_DIRECTION
+    light_centre = np.zeros(len(occ.radius))
+    light_centre[occ.n_segments :] = occ.circle_center @ (-lx, -ly)
+    light_centre[occ.n_segments :] += lx * camera_xy[0] + ly * camera_xy[1]
+    shade = depth * (column_x * (lx * fy - ly * fx) + (lx * fx + ly * fy))  # light . ray
+    shade += light_centre[index]
+    np.abs(shade, out=shade)
+    shade /= occ.radius[index]
+    shade += occ.lambert[index]
+    # 0.55 + 0.45 * light, times the wall texture and fog, scaled to the shade levels.
+    shade *= 0.45 * (SHADE_LEVELS - 1)
+    shade += 0.55 * (SHADE_LEVELS - 1)
+    on_wall = occ.is_wall[index]
+    if on_wall.any():
+        panel = along * occ.face_length[index]
+        panel *= 1.0 / WALL_PANEL
+        panel_index = np.floor(panel)
+        # Seams between panels, and panels a few percent apart in brightness.
+        texture = np.where(
+            panel - panel_index < WALL_SEAM / WALL_PANEL, 0.8, 1.0 - 0.03 * (panel_index % 3)
+        )
+        np.copyto(shade, shade * texture, where=on_wall)
+    shade *= 1.0 - (FOG / config.range_max) * depth
+    shade += 0.5  # nearest level on truncation
+    cell = shade.astype(np.intp)
+    # Columns without a hit read some primitive at range_max: keep their (unused) level in
+    # the table.
+    np.clip(cell, 0, SHADE_LEVELS - 1, out=cell)
+    cell += index * SHADE_LEVELS
+    return cell
 
 
 # Key points of a figure, in the order _figure_points returns them.
@@ -731,145 +808,151 @@ def _figure_points(
 
     Returns ``depth`` and ``lateral`` (N, 21) metres along the optical axis and to the right,
     ``height`` (N, 21) metres above the floor, and per person the centre's ``centre_depth``,
-    ``centre_lateral``, ``distance``, ``stature``, ``head_half_width`` (metres) and ``facing``
-    (1 = faces the camera, -1 = back to it). (fx, fy) is the camera heading.
+    ``centre_lateral``, ``distance``, ``stature``, ``head_half_width`` (metres), ``facing``
+    (1 = faces the camera, -1 = back to it), ``map_xy`` (N, 2) and ``colors`` (N, 5, 3) RGB of
+    trousers, shirt, skin, hair and shoes (part ids 1-5). (fx, fy) is the camera heading.
     """
     n = len(people)
-    position = np.array([p.position for p in people], dtype=float).reshape(n, 2)
-    looks = [p.appearance for p in people]
-    stature = np.array([a.height for a in looks], dtype=float)
-    shoulder = np.array([a.shoulder_width for a in looks], dtype=float)
-    arm_pose = np.array([a.arm_pose for a in looks], dtype=float)
-    heading = np.array([p.heading for p in people], dtype=float)
-    phase = np.array([p.walk_phase for p in people], dtype=float)
-    cos_h, sin_h = np.cos(heading), np.sin(heading)
-    rel_x, rel_y = position[:, 0] - camera_xy[0], position[:, 1] - camera_xy[1]
-    distance = np.hypot(rel_x, rel_y)
-    los_x, los_y = rel_x / np.maximum(distance, 1e-9), rel_y / np.maximum(distance, 1e-9)
-    # The three horizontal directions (facing, left, across the view) in camera depth and
-    # lateral (right) components; camera right is (fy, -fx).
-    along_axis = np.stack(
-        [cos_h * fx + sin_h * fy, -sin_h * fx + cos_h * fy, los_y * fx - los_x * fy], axis=1
-    )
-    to_right = np.stack(
-        [cos_h * fy - sin_h * fx, -sin_h * fy - cos_h * fx, los_y * fy + los_x * fx], axis=1
-    )
-    # Silhouette half-widths of elliptic cross-sections seen along the line of sight.
-    across_left = np.abs(-los_y * sin_h - los_x * cos_h)  # |across . left|
-    across_facing = np.abs(los_y * cos_h - los_x * sin_h)  # |across . facing|
-
-    def silhouette(half_width: np.ndarray, half_depth: np.ndarray) -> np.ndarray:
-        return np.hypot(half_width * across_left, half_depth * across_facing)
-
-    leg = (HIP_Z - FOOT_Z) * stature
-    leg_swing = LEG_SWING * np.sin(phase)
-    arm_swing = ARM_SWING * np.sin(phase)
-    lift_cos = np.cos(arm_pose)
-    scalars = np.stack(
+    state = np.array(
         [
-            silhouette(0.5 * shoulder, CHEST_HALF_DEPTH * stature),
-            silhouette(0.5 * HIP_WIDTH * stature, 0.8 * CHEST_HALF_DEPTH * stature),
-            0.25 * HIP_WIDTH * stature,
-            0.5 * shoulder - 0.5 * ARM_THICKNESS * stature,
-            stature * np.sin(arm_pose),
-            leg * np.sin(leg_swing),
-            stature,
-            stature * lift_cos * np.sin(arm_swing),
-            np.zeros(n),
+            (
+                p.position[0],
+                p.position[1],
+                p.heading,
+                p.walk_phase,
+                look.height,
+                look.shoulder_width,
+                look.arm_pose,
+                *look.trousers,
+                *look.shirt,
+                *look.skin,
+                *look.hair,
+                *SHOE_COLOR,
+            )
+            for p in people
+            for look in (p.appearance,)
         ],
-        axis=1,
-    )  # (N, 9)
-    basis = _TEMPLATE_BASIS
-    centre_depth = rel_x * fx + rel_y * fy
-    centre_lateral = rel_x * fy - rel_y * fx
-    depth = centre_depth[:, None] + (scalars * along_axis[:, basis]) @ _HORIZONTAL_TEMPLATE
-    lateral = centre_lateral[:, None] + (scalars * to_right[:, basis]) @ _HORIZONTAL_TEMPLATE
-    vertical = np.stack(
-        [stature, leg * np.cos(leg_swing), stature * lift_cos * np.cos(arm_swing)], axis=1
+        dtype=float,
+    ).reshape(n, 22)
+    stature, shoulder = state[:, 4], state[:, 5]
+    rel = state[:, :2] - camera_xy
+    rel_x, rel_y = rel[:, 0], rel[:, 1]
+    distance = np.hypot(rel_x, rel_y)
+    # Angles: heading, arm lift, leg swing, arm swing (legs and arms in opposition).
+    angles = np.empty((4, n))
+    angles[0], angles[1] = state[:, 2], state[:, 6]
+    np.multiply.outer((LEG_SWING, ARM_SWING), np.sin(state[:, 3]), out=angles[2:])
+    cos, sin = np.cos(angles), np.sin(angles)
+    # The three horizontal directions in map: facing, left, across the line of sight; their
+    # camera depth (. forward) and lateral (. right) components; camera right is (fy, -fx).
+    inv_distance = 1.0 / np.maximum(distance, 1e-9)
+    directions = np.empty((n, 3, 2))
+    directions[:, 0, 0], directions[:, 0, 1] = cos[0], sin[0]
+    directions[:, 1, 0], directions[:, 1, 1] = -sin[0], cos[0]
+    directions[:, 2, 0], directions[:, 2, 1] = rel_y * inv_distance, -rel_x * inv_distance
+    to_camera = np.array([[fx, fy], [fy, -fx]])  # map direction -> [depth, lateral]
+    camera_axes = directions @ to_camera  # (N, 3, [depth, lateral])
+    # Silhouette half-widths of elliptic cross-sections (chest, hips, head) seen along the
+    # line of sight: |across . left| of the width, |across . facing| of the depth.
+    across = np.abs(directions[:, :2] @ directions[:, 2, :, None])[:, :, 0]  # (N, [facing, left])
+    half_width = np.multiply.outer(stature, (0.0, 0.5 * HIP_WIDTH, HEAD_HALF_WIDTH))
+    half_width[:, 0] = 0.5 * shoulder
+    half_depth = np.multiply.outer(
+        stature, (CHEST_HALF_DEPTH, 0.8 * CHEST_HALF_DEPTH, HEAD_HALF_DEPTH)
     )
+    silhouette = np.hypot(half_width * across[:, 1:], half_depth * across[:, :1])  # (N, 3)
+    leg = (HIP_Z - FOOT_Z) * stature
+    scalars = np.empty((n, 9))
+    scalars[:, :2] = silhouette[:, :2]
+    scalars[:, 2] = (0.25 * HIP_WIDTH) * stature
+    scalars[:, 3] = 0.5 * shoulder - (0.5 * ARM_THICKNESS) * stature
+    scalars[:, 4] = stature * sin[1]
+    scalars[:, 5] = leg * sin[2]
+    scalars[:, 6] = stature
+    scalars[:, 7] = stature * cos[1] * sin[3]
+    scalars[:, 8] = 0.0
+    centre = rel @ to_camera  # (N, [depth, lateral]) of the person's centre
+    offsets = (scalars[:, None, :] * camera_axes[:, _TEMPLATE_BASIS, :].transpose(0, 2, 1)) @ (
+        _HORIZONTAL_TEMPLATE
+    )  # (N, [depth, lateral], 21)
+    offsets += centre[:, :, None]
+    vertical = np.empty((n, 3))
+    vertical[:, 0] = stature
+    vertical[:, 1] = leg * cos[2]
+    vertical[:, 2] = stature * cos[1] * cos[3]
     return {
-        "depth": depth,
-        "lateral": lateral,
+        "depth": offsets[:, 0],
+        "lateral": offsets[:, 1],
         "height": vertical @ _VERTICAL_TEMPLATE,
-        "centre_depth": centre_depth,
-        "centre_lateral": centre_lateral,
+        "centre_depth": centre[:, 0],
+        "centre_lateral": centre[:, 1],
         "distance": distance,
         "stature": stature,
-        "head_half_width": silhouette(HEAD_HALF_WIDTH * stature, HEAD_HALF_DEPTH * stature),
-        "facing": -(cos_h * los_x + sin_h * los_y),
+        "head_half_width": silhouette[:, 2],
+        "facing": -(cos[0] * rel_x + sin[0] * rel_y) * inv_distance,
+        "map_xy": state[:, :2],
+        "colors": state[:, 7:].reshape(n, 5, 3),
     }
 
 
+# Parts of a figure drawn as thick lines, by first joint: (second joint, end, is a leg).
+_LIMB_JOINTS = (_SHOULDER_R, _SHOULDER_L, _HIP_R, _HIP_L)  # descending joint index
+_LIMBS = {
+    _HIP_L: (_FOOT_L, _TOE_L, True),
+    _HIP_R: (_FOOT_R, _TOE_R, True),
+    _SHOULDER_L: (_ELBOW_L, _HAND_L, False),
+    _SHOULDER_R: (_ELBOW_R, _HAND_R, False),
+}
+_PELVIS = [_WAIST_L, _WAIST_R, _CROTCH_R, _CROTCH_L]
+_CHEST = [_SHIRT_TL, _SHIRT_TR, _WAIST_R, _WAIST_L]
+
+
 def _draw_figure(
-    fixed: np.ndarray,
-    part_depth: np.ndarray,
-    colors: list[list[int]],
-    px_per_m: float,
-    stature: float,
-    head_half_width: float,
-    facing: float,
-    shape: tuple[int, int],
-) -> np.ndarray:
-    """Paint one figure into a new (h, w) uint32 buffer of packed colours (0 = not figure).
+    buffer: np.ndarray,
+    points: list[list[int]],
+    pelvis: np.ndarray,
+    chest: np.ndarray,
+    limbs: list[int],
+    behind: list[bool],
+    widths: list[int],
+    facing_camera: bool,
+) -> None:
+    """Paint one figure's part ids (``PART_*``, 0 = not figure) into a zeroed uint8 buffer.
 
-    ``fixed``: (21, 2) int32 key points in buffer pixels with ``_SHIFT`` fraction bits;
-    ``part_depth``: (21,) their camera depths, to draw the far limbs before the torso and the
-    near ones after it; ``colors``: RGBA (alpha 255) by part id, see ``_person_colors``.
+    ``points``: the 21 key points in buffer pixels with ``_SHIFT`` fraction bits; ``pelvis``,
+    ``chest``: (4, 2) int32 of their quads; ``limbs``: the first joints of the four limbs far
+    to near, ``behind``: whether each is farther than the torso (drawn before it); ``widths``:
+    leg, shoe, arm, forearm and neck thickness and the head's two half-axes (pixels, the axes
+    with ``_SHIFT`` fraction bits).
     """
-    buffer = np.zeros((*shape, 4), dtype=np.uint8)
-    trousers, shirt, skin = colors[PART_TROUSERS], colors[PART_SHIRT], colors[PART_SKIN]
-    hair, shoes = colors[PART_HAIR], colors[PART_SHOES]
-    points = fixed.tolist()
     line, shift = cv2.LINE_8, _SHIFT
-    leg_w = max(1, round(LEG_THICKNESS * stature * px_per_m))
-    arm_w = max(1, round(ARM_THICKNESS * stature * px_per_m))
-    neck_w = max(1, round(NECK_THICKNESS * stature * px_per_m))
-    shoe_w, forearm_w = max(1, round(0.6 * leg_w)), max(1, round(0.8 * arm_w))
-    # (depth, first joint, second joint, end, part of the first segment, of the second)
-    limbs = sorted(
-        [
-            (part_depth[_HIP_L], _HIP_L, _FOOT_L, _TOE_L, True),
-            (part_depth[_HIP_R], _HIP_R, _FOOT_R, _TOE_R, True),
-            (part_depth[_SHOULDER_L], _SHOULDER_L, _ELBOW_L, _HAND_L, False),
-            (part_depth[_SHOULDER_R], _SHOULDER_R, _ELBOW_R, _HAND_R, False),
-        ],
-        reverse=True,
-    )
-    centre = part_depth[_NECK_LOW]
+    leg_w, shoe_w, arm_w, forearm_w, neck_w = widths[:5]
 
-    def draw_limb(a: int, b: int, c: int, is_leg: bool) -> None:
+    def draw_limb(a: int) -> None:
+        b, c, is_leg = _LIMBS[a]
         if is_leg:
-            cv2.line(buffer, points[a], points[b], trousers, leg_w, line, shift)
-            cv2.line(buffer, points[b], points[c], shoes, shoe_w, line, shift)
+            cv2.line(buffer, points[a], points[b], PART_TROUSERS, leg_w, line, shift)
+            cv2.line(buffer, points[b], points[c], PART_SHOES, shoe_w, line, shift)
         else:
-            cv2.line(buffer, points[a], points[b], shirt, arm_w, line, shift)
-            cv2.line(buffer, points[b], points[c], skin, forearm_w, line, shift)
+            cv2.line(buffer, points[a], points[b], PART_SHIRT, arm_w, line, shift)
+            cv2.line(buffer, points[b], points[c], PART_SKIN, forearm_w, line, shift)
 
-    for depth, a, b, c, is_leg in limbs:
-        if depth > centre:
-            draw_limb(a, b, c, is_leg)
-    cv2.fillConvexPoly(
-        buffer, fixed[[_WAIST_L, _WAIST_R, _CROTCH_R, _CROTCH_L]], trousers, line, shift
-    )
-    cv2.fillConvexPoly(
-        buffer, fixed[[_SHIRT_TL, _SHIRT_TR, _WAIST_R, _WAIST_L]], shirt, line, shift
-    )
-    for depth, a, b, c, is_leg in limbs:
-        if depth <= centre:
-            draw_limb(a, b, c, is_leg)
-    cv2.line(buffer, points[_NECK_LOW], points[_NECK_HIGH], skin, neck_w, line, shift)
-    axes = (
-        max(1, round(head_half_width * px_per_m * _SCALE)),
-        max(1, round(HEAD_HALF_HEIGHT * stature * px_per_m * _SCALE)),
-    )
-    head = points[_HEAD]
-    if facing > -0.3:
+    for a, far in zip(limbs, behind, strict=True):
+        if far:
+            draw_limb(a)
+    cv2.fillConvexPoly(buffer, pelvis, PART_TROUSERS, line, shift)
+    cv2.fillConvexPoly(buffer, chest, PART_SHIRT, line, shift)
+    for a, far in zip(limbs, behind, strict=True):
+        if not far:
+            draw_limb(a)
+    cv2.line(buffer, points[_NECK_LOW], points[_NECK_HIGH], PART_SKIN, neck_w, line, shift)
+    head, axes = points[_HEAD], (widths[5], widths[6])
+    if facing_camera:
         # Face towards the camera (or in profile): skin, with hair on the upper half.
-        cv2.ellipse(buffer, head, axes, 0.0, 0.0, 360.0, skin, -1, line, shift)
-        cv2.ellipse(buffer, head, axes, 0.0, 180.0, 360.0, hair, -1, line, shift)
+        cv2.ellipse(buffer, head, axes, 0.0, 0.0, 360.0, PART_SKIN, -1, line, shift)
+        cv2.ellipse(buffer, head, axes, 0.0, 180.0, 360.0, PART_HAIR, -1, line, shift)
     else:
-        cv2.ellipse(buffer, head, axes, 0.0, 0.0, 360.0, hair, -1, line, shift)
-    return buffer.view(np.uint32)[:, :, 0]
+        cv2.ellipse(buffer, head, axes, 0.0, 0.0, 360.0, PART_HAIR, -1, line, shift)
 
 
 def render(
@@ -921,7 +1004,7 @@ def render(
 
     people = list(world.people)
     table = np.zeros(len(people), dtype=GT_PERSON_DTYPE)
-    figures: list[tuple[int, tuple[int, int], np.ndarray]] = []  # (row, origin, amodal mask)
+    figures: list[tuple[int, tuple[int, int], np.ndarray]] = []  # (row, origin, part ids)
     if people:
         figures = _draw_people(people, tables, config, camera_xy, yaw, background, labels, table)
 
@@ -932,27 +1015,30 @@ def render(
         rgb = cv2.remap(rgb, *remap.fixed, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         # Labels and amodal masks through the same float maps: the same nearest pixels.
         labels = cv2.remap(labels, remap.map_x, remap.map_y, cv2.INTER_NEAREST)
-    # One zeroed block for all masks: untouched pages stay shared zero pages.
-    masks = np.zeros((2, len(people), height, width), dtype=bool)
+    # One zeroed block for the masks of the figures drawn; everybody else (no amodal pixel in
+    # the image) shares one read-only all-false mask.
+    masks = np.zeros((2, len(figures), height, width), dtype=bool)
     boxes = np.zeros((len(people), 9), dtype=np.float32)  # amodal, visible box; fraction
-    for row, (u0, v0), figure_mask in figures:
-        label = people[row].id + 1
-        h, w = figure_mask.shape
+    visible_masks = dict.fromkeys(ids, tables.no_mask)
+    amodal_masks = dict.fromkeys(ids, tables.no_mask)
+    for slot, (row, (u0, v0), figure) in enumerate(figures):
+        label = ids[row] + 1
+        h, w = figure.shape
         if remap is None:
-            amodal = masks[1, row, v0 : v0 + h, u0 : u0 + w]
-            amodal[:] = figure_mask
+            amodal = masks[1, slot, v0 : v0 + h, u0 : u0 + w]
+            np.not_equal(figure, 0, out=amodal)
             x0, y0 = u0, v0
         else:
             # Resample only the output box that sees the figure's level box.
             x0, y0, x1, y1 = _image_box(
                 remap.level_to_image, u0, v0, u0 + w, v0 + h, width, height
             )
-            amodal = masks[1, row, y0:y1, x0:x1]
+            amodal = masks[1, slot, y0:y1, x0:x1]
             if not amodal.size:
                 continue
             np.not_equal(
                 cv2.remap(
-                    figure_mask.view(np.uint8),
+                    figure,
                     remap.map_x[y0:y1, x0:x1] - np.float32(u0),
                     remap.map_y[y0:y1, x0:x1] - np.float32(v0),
                     cv2.INTER_NEAREST,
@@ -963,23 +1049,23 @@ def render(
                 out=amodal,
             )
             h, w = amodal.shape
-        visible = masks[0, row, y0 : y0 + h, x0 : x0 + w]
-        np.equal(labels[y0 : y0 + h, x0 : x0 + w], label, out=visible)
         ax, ay, aw, ah = cv2.boundingRect(amodal.view(np.uint8))
         if aw == 0:
             continue
-        boxes[row, :4] = (x0 + ax, y0 + ay, x0 + ax + aw, y0 + ay + ah)
+        visible = masks[0, slot, y0 : y0 + h, x0 : x0 + w]
+        np.equal(labels[y0 : y0 + h, x0 : x0 + w], label, out=visible)
+        visible_masks[ids[row]], amodal_masks[ids[row]] = masks[0, slot], masks[1, slot]
+        box = boxes[row]
+        box[:4] = (x0 + ax, y0 + ay, x0 + ax + aw, y0 + ay + ah)
         n_visible, n_amodal = np.count_nonzero(visible), np.count_nonzero(amodal)
-        boxes[row, 8] = n_visible / n_amodal
+        box[8] = n_visible / n_amodal
         if n_visible == n_amodal:  # visible is inside amodal: the same mask, the same box
-            boxes[row, 4:8] = boxes[row, :4]
+            box[4:8] = box[:4]
         elif n_visible:
             vx, vy, vw, vh = cv2.boundingRect(visible.view(np.uint8))
-            boxes[row, 4:8] = (x0 + vx, y0 + vy, x0 + vx + vw, y0 + vy + vh)
+            box[4:8] = (x0 + vx, y0 + vy, x0 + vx + vw, y0 + vy + vh)
     for column, name in enumerate(GT_BOX_FIELDS):
         table[name] = boxes[:, column]
-    visible_masks = {person.id: masks[0, k] for k, person in enumerate(people)}
-    amodal_masks = {person.id: masks[1, k] for k, person in enumerate(people)}
 
     if config.noise_std > 0.0:
         noise = rng.standard_normal(rgb.shape, dtype=np.float32)
@@ -1012,7 +1098,8 @@ def _draw_people(
     """Draw the figures far to near into ``background.image`` and ``labels`` (level camera).
 
     Fills the position columns of ``table`` and returns, for each figure with pixels in the
-    image, its row in ``people``, the top-left pixel of its box and its amodal mask there.
+    image, its row in ``people``, the top-left pixel of its box and its part-id buffer there
+    (uint8, 0 outside the figure: the amodal mask).
     """
     focal, level_w, level_h = tables.focal, tables.level_width, tables.level_height
     fx, fy = math.cos(yaw), math.sin(yaw)
@@ -1025,50 +1112,80 @@ def _draw_people(
     table["person_id"] = [p.id for p in people]
     table["distance"] = figure["distance"]
     table["bearing"] = np.arctan2(-centre_lateral, centre_depth)
-    table["map_x"] = [p.position[0] for p in people]
-    table["map_y"] = [p.position[1] for p in people]
+    table["map_x"], table["map_y"] = figure["map_xy"].T
     # Figure boxes in the level image: key points plus limb and head half-widths.
     stature = figure["stature"]
     px_per_m = focal / np.maximum(centre_depth, NEAR_CLIP)
     side = np.maximum(0.5 * LEG_THICKNESS * stature, figure["head_half_width"])
     side = side * px_per_m + 2.0
-    u0 = np.maximum(np.floor(u_all.min(axis=1) - side), 0).astype(int)
-    u1 = np.minimum(np.ceil(u_all.max(axis=1) + side) + 1, level_w).astype(int)
-    v0 = np.maximum(np.floor(v_all.min(axis=1) - HEAD_HALF_HEIGHT * stature * px_per_m - 2), 0)
-    v0 = v0.astype(int)
-    v1 = np.minimum(np.ceil(v_all.max(axis=1) + side) + 1, level_h).astype(int)
-    drawn = (
-        (depth.min(axis=1) > NEAR_CLIP) & (centre_depth < config.range_max) & (u0 < u1) & (v0 < v1)
-    )
+    box = np.empty((4, len(people)))  # u0, v0, u1, v1
+    np.floor(u_all.min(axis=1) - side, out=box[0])
+    np.floor(v_all.min(axis=1) - HEAD_HALF_HEIGHT * stature * px_per_m - 2, out=box[1])
+    np.ceil(u_all.max(axis=1) + side, out=box[2])
+    np.ceil(v_all.max(axis=1) + side, out=box[3])
+    box[2:] += 1
+    np.maximum(box, 0.0, out=box)
+    np.minimum(box, np.array([[level_w], [level_h], [level_w], [level_h]]), out=box)
+    box = box.astype(int)
+    drawn = (depth.min(axis=1) > NEAR_CLIP) & (centre_depth < config.range_max)
+    drawn &= (box[0] < box[2]) & (box[1] < box[3])
+    if not drawn.any():
+        return []
+    # Everything the drawing loop needs, per person, as Python lists (one conversion each).
     fixed = np.rint(np.stack([u_all, v_all], axis=-1) * _SCALE).astype(np.int32)  # (N, 21, 2)
-    colors = _person_colors(people, centre_depth, config)
+    fixed -= (box[:2].T << _SHIFT).astype(np.int32)[:, None, :]  # relative to the box
+    points = fixed.tolist()
+    pelvis, chest = fixed[:, _PELVIS].copy(), fixed[:, _CHEST].copy()  # C order for OpenCV
+    # Limbs far to near; _LIMB_JOINTS is in descending joint order, so a stable sort breaks
+    # depth ties by descending joint, like sorting (depth, joint) tuples in reverse.
+    limb_depth = depth[:, _LIMB_JOINTS]
+    limb_order = np.argsort(-limb_depth, axis=1, kind="stable")
+    limbs = np.take(_LIMB_JOINTS, limb_order)
+    behind = np.take_along_axis(limb_depth, limb_order, axis=1) > depth[:, _NECK_LOW, None]
+    # Line widths as the Python drawing code rounds them: leg, shoe, arm, forearm, neck, head.
+    base = np.multiply.outer(stature, (LEG_THICKNESS, ARM_THICKNESS, NECK_THICKNESS))
+    base *= px_per_m[:, None]
+    base = np.maximum(np.rint(base), 1.0)
+    widths = np.empty((len(people), 7))
+    widths[:, [0, 2, 4]] = base
+    widths[:, [1, 3]] = np.maximum(np.rint(base[:, :2] * (0.6, 0.8)), 1.0)
+    widths[:, 5] = figure["head_half_width"] * px_per_m * _SCALE
+    widths[:, 6] = HEAD_HALF_HEIGHT * stature * px_per_m * _SCALE
+    widths[:, 5:] = np.maximum(np.rint(widths[:, 5:]), 1.0)
+    palette = _person_palette(figure["colors"], centre_depth, config)
+    facing_camera = (figure["facing"] > -0.3).tolist()
+    widths_list = widths.astype(int).tolist()
+    limbs_list, behind_list = limbs.tolist(), behind.tolist()
+    ids = (table["person_id"].astype(np.int64) + 1).tolist()
     rows = tables.rows_column
-    nearest = background.depth[0] if len(background.depth) else None
+    image = background.image
+    nearest = background.depth[:, 0] if background.depth.shape[1] else None
     figures = []
-    for row in np.argsort(-centre_depth, kind="stable").tolist():
-        if not drawn[row]:
-            continue
-        x0, x1, y0, y1 = int(u0[row]), int(u1[row]), int(v0[row]), int(v1[row])
-        buffer = _draw_figure(
-            fixed[row] - np.array([x0 << _SHIFT, y0 << _SHIFT], dtype=np.int32),
-            depth[row],
-            colors[row],
-            float(px_per_m[row]),
-            float(stature[row]),
-            float(figure["head_half_width"][row]),
-            float(figure["facing"][row]),
-            (y1 - y0, x1 - x0),
+    order = np.argsort(-centre_depth, kind="stable")
+    for row in order[drawn[order]].tolist():
+        x0, y0, x1, y1 = box[:, row].tolist()
+        buffer = np.zeros((y1 - y0, x1 - x0), dtype=np.uint8)
+        _draw_figure(
+            buffer,
+            points[row],
+            pelvis[row],
+            chest[row],
+            limbs_list[row],
+            behind_list[row],
+            widths_list[row],
+            facing_camera[row],
         )
         amodal = buffer != 0
         visible = amodal
         if nearest is not None and nearest[x0:x1].min() < centre_depth[row]:
             # Rows at or below the top edge of any nearer background layer are hidden.
-            nearer = background.depth[:, x0:x1] < centre_depth[row]
-            cover = np.where(nearer, background.top_row[:, x0:x1], level_h).min(axis=0)
+            nearer = background.depth[x0:x1] < centre_depth[row]
+            cover = np.where(nearer, background.top_row[x0:x1], level_h).min(axis=1)
             visible = amodal & (rows[y0:y1] < cover)
-        np.copyto(background.image[y0:y1, x0:x1], buffer, where=visible)
-        np.copyto(labels[y0:y1, x0:x1], people[row].id + 1, where=visible)
-        figures.append((row, (x0, y0), amodal))
+        colors = cv2.LUT(buffer, palette[row]).view(np.uint32)
+        np.copyto(image[y0:y1, x0:x1], colors, where=visible)
+        np.copyto(labels[y0:y1, x0:x1], ids[row], where=visible)
+        figures.append((row, (x0, y0), buffer))
     return figures
 
 
@@ -1090,16 +1207,15 @@ def _image_box(
     )
 
 
-def _person_colors(people: list[Any], depth: np.ndarray, config: CameraConfig) -> list[Any]:
-    """Per person, RGBA colours (alpha 255) by part id (0 unused), lit and fogged by depth."""
-    colors = np.array(
-        [
-            [(0, 0, 0), look.trousers, look.shirt, look.skin, look.hair, SHOE_COLOR]
-            for look in (p.appearance for p in people)
-        ],
-        dtype=float,
-    )
+def _person_palette(colors: np.ndarray, depth: np.ndarray, config: CameraConfig) -> np.ndarray:
+    """(N, 256) int32 look-up tables (for ``cv2.LUT``) from part id to packed RGBA colour.
+
+    ``colors``: (N, 5, 3) RGB of part ids 1-5, lit and fogged by each person's (N,) depth.
+    """
     shade = (1.0 - FOG * np.clip(depth / config.range_max, 0.0, 1.0)) * config.lighting
-    rgba = np.full((*colors.shape[:2], 4), 255, dtype=np.int64)
-    rgba[..., :3] = np.clip(colors * shade[:, None, None] + 0.5, 0, 255)
-    return rgba.tolist()
+    rgba = np.zeros((len(depth), 256, 4), dtype=np.uint8)
+    rgba[:, 1:6, 3] = ALPHA_SOLID
+    rgb = colors * shade[:, None, None]
+    rgb += 0.5
+    rgba[:, 1:6, :3] = np.clip(rgb, 0.0, 255.0)  # truncation of x + 0.5: round to nearest
+    return rgba.view(np.int32)[:, :, 0]
