@@ -272,11 +272,7 @@ def summarize(
                 if len(trajectory)
                 else math.nan
             )
-            collisions = (
-                bag.topics[f"{prefix}/collisions"].count
-                if f"{prefix}/collisions" in bag.topics
-                else 0
-            )
+            collisions = count_collisions(bag, f"{prefix}/collisions")
             frames = _frames(bag, prefix)
             accuracy, targets, per_frame = accuracy_over_time(frames)
             viewpoints, confidences = _viewpoints(trajectory, per_frame)
@@ -300,6 +296,22 @@ def summarize(
                     summary.sim_seconds, trajectory[-1, 0] - trajectory[0, 0]
                 )
     return summary
+
+
+def count_collisions(bag, topic: str, gap: float = 0.25) -> int:
+    """Collisions on ``topic``: runs of contact steps (a message per step with a contact)
+    separated by more than ``gap`` seconds count once each."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import PointCloud2
+
+    if topic not in bag.topics:
+        return 0
+    stamps = []
+    for message in bag.messages([topic]):
+        msg = deserialize_message(message.data, PointCloud2)
+        stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+    stamps.sort()
+    return sum(1 for i, t in enumerate(stamps) if i == 0 or t - stamps[i - 1] > gap)
 
 
 def _viewpoints(
