@@ -74,7 +74,7 @@ class PolicyNode(LifecycleNode):
         self.counts = {"commands": 0, "malformed": 0, "dropped_frames": 0}
         self.last_reason = ""
         self._frames: OrderedDict[float, dict] = OrderedDict()
-        self._subscriptions: list = []
+        self._inputs: list = []
         self._timer = None
         self._publisher = None
 
@@ -96,7 +96,7 @@ class PolicyNode(LifecycleNode):
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         sensor = qos_profile_sensor_data
-        self._subscriptions = [
+        self._inputs = [
             self.create_subscription(LaserScan, "scan", self._on_scan, sensor),
             self.create_subscription(Odometry, "odom", self._on_odom, 10),
             self.create_subscription(PoseStamped, "goal_pose", self._on_goal, 10),
@@ -126,9 +126,9 @@ class PolicyNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def _stop(self) -> None:
-        for subscription in self._subscriptions:
+        for subscription in self._inputs:
             self.destroy_subscription(subscription)
-        self._subscriptions = []
+        self._inputs = []
         if self._timer is not None:
             self.destroy_timer(self._timer)
             self._timer = None
