@@ -1,0 +1,63 @@
+"""seeknet eval-policy end to end on a tiny budget: untrained stand-ins, the JSON it writes."""
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from seeknet_core.perception.inference import save_checkpoint
+from seeknet_core.perception.model import Box2PixNet, NetworkConfig
+from seeknet_core.policy import evaluate
+from seeknet_core.policy.network import PolicyConfig, build_policy, save_policy
+
+
+@pytest.fixture(scope="module")
+def checkpoints(tmp_path_factory):
+    root = tmp_path_factory.mktemp("eval")
+    torch.manual_seed(0)
+    priors = np.array([[6, 14], [12, 30], [20, 50]] * 7, np.float32)
+    net = Box2PixNet(NetworkConfig(width_multiplier=0.25, decoder_channels=8), priors)
+    save_checkpoint(root / "seg.pt", net.eval(), {
+        "network": {"width_multiplier": 0.25, "decoder_channels": 8, "num_priors": 21,
+                    "offset_scale": 32.0},
+        "input_size": [128, 96], "priors": priors.tolist(), "training": {}, "metrics": {},
+    })  # fmt: skip
+    config = PolicyConfig(mask_size=16, human_channels=(4, 4, 4, 4), scan_beams=32)
+    save_policy(build_policy(config), config, root / "policy.pt", {"note": "untrained"})
+    return root
+
+
+def test_eval_policy_writes_every_method_with_intervals(checkpoints, tmp_path):
+    out = tmp_path / "policy_eval.json"
+    args = argparse.Namespace(
+        policy=checkpoints / "policy.pt", perception=str(checkpoints / "seg.pt"),
+        families=[5], episodes=2, seed=0, methods=list(evaluate.METHODS), max_steps=32,
+        network_steps=30, score_threshold=0.0, detect_threshold=0.5, out=out,
+    )  # fmt: skip
+    assert evaluate.run(args) == 0
+    data = json.loads(out.read_text())
+    for method in evaluate.METHODS:
+        row = data[method]
+        for key in ("success_rate", "collision_rate", "acc_1s", "acc_3s"):
+            assert key in row and f"{key}_lo" in row and f"{key}_hi" in row
+        assert row["success_rate_n"] == 2
+    assert data["meta"]["episodes_per_family"] == 2
+    assert len(data["meta"]["episodes"]["Passive"]) == 2
+
+
+def test_weak_targets_and_detected_fraction():
+    from seeknet_core.perception.evaluate import PERSON_MATCH_DTYPE
+
+    matches = np.zeros(3, PERSON_MATCH_DTYPE)
+    matches["person_id"] = [4, 5, 6]
+    matches["evaluated"] = [True, True, False]
+    matches["score"] = [0.2, 0.8, 0.1]
+    matches["detection_index"] = [0, 1, -1]
+    np.testing.assert_array_equal(evaluate.weak_targets(matches, 0.5), [4])
+    later = matches.copy()
+    later["score"] = [0.7, 0.8, 0.0]
+    assert evaluate.detected_fraction(later, np.array([4]), 0.5) == 1.0
+    assert evaluate.detected_fraction(matches, np.array([4]), 0.5) == 0.0
+    assert np.isnan(evaluate.detected_fraction(matches, np.array([], int), 0.5))
