@@ -27,7 +27,5 @@ nodes:
   - name: robot_0/policy
     executable: seeknet_policy
     namespace: robot_0
-    # Wall clock until seeknet_ros/policy_node.py stops overwriting rclpy.Node._subscriptions
-    # (it drops the node's /clock subscription, so its sim-time timer never fires).
-    use_sim_time: false
+    use_sim_time: true
     respawn: true
