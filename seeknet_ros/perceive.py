@@ -326,4 +326,6 @@ def run(args: argparse.Namespace) -> int:
         f"{stats.copied} original messages copied, {stats.malformed} malformed images dropped, "
         f"{stats.frames_without_tracks} frames without tracking output -> {args.output}"
     )
+    for topic, frames in stats.per_camera.items():
+        print(f"  {topic}: {frames} frames")
     return 0
