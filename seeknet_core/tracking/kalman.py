@@ -2,8 +2,8 @@
 
 The state of one track is ``(cx, cy, w, h, vcx, vcy, vw, vh)``: box centre, width and height in
 pixels and their rates in pixels per frame. The measurement is ``(cx, cy, w, h)``. The process
-and measurement noise scale with the box size, as in SORT/DeepSORT (Bewley et al. 2016; Wojke
-et al. 2017), so that near (large) and far (small) people get the same relative uncertainty.
+and measurement noise scale with the box size, as in DeepSORT (Wojke et al. 2017), so that
+near (large) and far (small) people get the same relative uncertainty.
 Every function takes a batch: means ``(N, 8)`` and covariances ``(N, 8, 8)``, so one call
 predicts or corrects all tracks of a frame.
 """
