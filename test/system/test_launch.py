@@ -317,3 +317,31 @@ def test_seeknet_launch_command_sigterm_and_recorder_sigkill_repair(tmp_path):
     with bagmod.Bag(tmp_path / "fixed") as bag:
         frames = [int(bag.deserialize(m).header.frame_id) for m in bag.messages()]
     assert frames == list(range(frames[0], frames[0] + len(frames)))
+
+
+@pytest.mark.timeout(60)
+def test_recorder_closes_a_valid_bag_on_sigterm(tmp_path):
+    stream = io.StringIO()
+    out = tmp_path / "bag"
+    launcher = _launcher(
+        [
+            NodeEntry(name="talker", executable="python", arguments=(TALKER,)),
+            NodeEntry(
+                name="record",
+                executable="seeknet_record",
+                arguments=("-o", str(out), "camera/image_raw", "--discovery-period", "0.2"),
+            ),
+        ],
+        stream,
+    )
+    with launcher:
+        record = launcher.process("record")
+        assert launcher.wait_until(lambda: "recording /camera/image_raw" in stream.getvalue(), 30)
+        launcher.wait_until(lambda: False, 1.0)
+        os.kill(record.pid, signal.SIGTERM)
+        assert launcher.wait_until(lambda: record.returncode is not None, 15)
+    assert record.returncode == 0
+    assert bagmod.read_metadata(out / "metadata.yaml")["version"] == 9
+    with bagmod.Bag(out) as bag:
+        frames = [int(bag.deserialize(m).header.frame_id) for m in bag.messages()]
+    assert len(frames) >= 5 and frames == list(range(frames[0], frames[0] + len(frames)))
