@@ -531,7 +531,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", type=int, default=1, help="scenario family 1..6")
     parser.add_argument("--seed", type=int, default=0, help="episode seed")
     parser.add_argument(
-        "--duration", type=float, default=60.0, help="most simulated seconds before giving up"
+        "--duration", type=float, default=90.0, help="most simulated seconds before giving up"
     )
     parser.add_argument(
         "--wall-timeout", type=float, default=240.0, help="most wall seconds for the run"
