@@ -67,13 +67,12 @@ class NodeEntry:
     parameters: tuple[str, ...] = help_field(
         (), "ROS parameter files (--params-file), relative to the launch file's directory"
     )
-    # help_field gives mutable defaults a default_factory, so RUF009 does not apply.
-    params: dict[str, Any] = help_field({}, "extra parameters, -p name:=value")  # noqa: RUF009
+    params: dict[str, Any] = help_field({}, "extra parameters, -p name:=value")
     namespace: str = help_field("", "ROS namespace of the node, e.g. robot_0 ('' = root)")
-    remappings: dict[str, str] = help_field({}, "remappings, from: to")  # noqa: RUF009
+    remappings: dict[str, str] = help_field({}, "remappings, from: to")
     use_sim_time: bool = help_field(False, "run the node on /clock time")
     log_level: str = help_field("", "rcutils log level (debug, info, warn, error, fatal)")
-    env: dict[str, str] = help_field({}, "extra environment variables")  # noqa: RUF009
+    env: dict[str, str] = help_field({}, "extra environment variables")
     respawn: bool = help_field(False, "restart the process whenever it exits")
     respawn_delay: float = help_field(1.0, "seconds between an exit and the restart")
     required: bool = help_field(False, "stop the whole launch when this process exits")
