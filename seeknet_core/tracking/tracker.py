@@ -232,7 +232,7 @@ def _track_boxes(tracks: list, shape: tuple[int, int] | None = None) -> np.ndarr
     """
     if not tracks:
         return np.zeros((0, 4))
-    boxes = cxcywh_to_xyxy(np.stack([t.mean[:4] for t in tracks]))
+    boxes = cxcywh_to_xyxy(np.array([t.mean[:4] for t in tracks]))
     if shape is not None:
         boxes = np.clip(boxes, 0.0, [shape[1], shape[0], shape[1], shape[0]])
     return boxes
@@ -511,8 +511,8 @@ class Tracker:
         if not self._tracks:
             self._previous_odometry = odometry
             return
-        mean = np.stack([t.mean for t in self._tracks])
-        cov = np.stack([t.cov for t in self._tracks])
+        mean = np.array([t.mean for t in self._tracks])
+        cov = np.array([t.cov for t in self._tracks])
         if config.ego_motion and odometry is not None and self._previous_odometry is not None:
             delta = odometry_delta(self._previous_odometry, odometry)
             principal = (
@@ -577,7 +577,7 @@ class Tracker:
         reid_ok = np.zeros(motion.shape, dtype=bool)
         if config.appearance_weight > 0.0 and track_hist_valid.any() and valid_hist[rows].any():
             blank = np.zeros(histograms.shape[1])
-            track_hist = np.stack(
+            track_hist = np.array(
                 [t.appearance if t.appearance is not None else blank for t in tracks]
             )
             distance = bhattacharyya_matrix(track_hist, histograms[rows])
@@ -635,8 +635,8 @@ class Tracker:
         rows = np.array([r for _, r in matched])
         measured, cut = censor_at_border(boxes[rows], _track_boxes(tracks), self._shape)
         mean, cov = self._kalman.update(
-            np.stack([t.mean for t in tracks]),
-            np.stack([t.cov for t in tracks]),
+            np.array([t.mean for t in tracks]),
+            np.array([t.cov for t in tracks]),
             xyxy_to_cxcywh(measured),
         )
         # A size cut on both sides is not observed: stop it growing or shrinking.
@@ -749,21 +749,15 @@ class Tracker:
         return deficit * recency
 
     def _table(self) -> np.ndarray:
-        table = np.zeros(len(self._tracks), dtype=TRACK_DTYPE)
         if not self._tracks:
-            return table
-        boxes = _track_boxes(self._tracks)
-        table["track_id"] = [t.track_id for t in self._tracks]
-        for k, name in enumerate(("x_min", "y_min", "x_max", "y_max")):
-            table[name] = boxes[:, k]
-        table["score"] = [t.score for t in self._tracks]
-        table["visible_fraction"] = [t.visible_fraction for t in self._tracks]
-        table["pursuit"] = [self._pursuit(t) for t in self._tracks]
-        table["state"] = [t.state for t in self._tracks]
-        table["age"] = [t.age for t in self._tracks]
-        table["frames_since_seen"] = [t.frames_since_seen for t in self._tracks]
-        table["detection_index"] = [t.detection_index for t in self._tracks]
-        return table
+            return np.zeros(0, dtype=TRACK_DTYPE)
+        boxes = _track_boxes(self._tracks).tolist()
+        rows = [
+            (t.track_id, *box, t.score, t.visible_fraction, self._pursuit(t), t.state, t.age,
+             t.frames_since_seen, t.detection_index)
+            for t, box in zip(self._tracks, boxes, strict=True)
+        ]  # fmt: skip
+        return np.array(rows, dtype=TRACK_DTYPE)
 
     def _relabel(self, labels: np.ndarray | None, indices: np.ndarray) -> np.ndarray | None:
         if labels is None:
@@ -843,7 +837,7 @@ class SortTracker:
         keep = np.flatnonzero(detections["score"] >= config.min_score)
         if self._tracks:
             mean, cov = self._kalman.predict(
-                np.stack([t.mean for t in self._tracks]), np.stack([t.cov for t in self._tracks])
+                np.array([t.mean for t in self._tracks]), np.array([t.cov for t in self._tracks])
             )
             for track, m, c in zip(self._tracks, mean, cov, strict=True):
                 track.mean, track.cov = m, c
@@ -855,8 +849,8 @@ class SortTracker:
         if matched:
             order = sorted(matched)
             mean, cov = self._kalman.update(
-                np.stack([self._tracks[a].mean for a in order]),
-                np.stack([self._tracks[a].cov for a in order]),
+                np.array([self._tracks[a].mean for a in order]),
+                np.array([self._tracks[a].cov for a in order]),
                 xyxy_to_cxcywh(boxes[[matched[a] for a in order]]),
             )
             for a, m, c in zip(order, mean, cov, strict=True):
