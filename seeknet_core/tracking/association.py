@@ -34,9 +34,10 @@ def iou_matrix(boxes_a: np.ndarray, boxes_b: np.ndarray) -> np.ndarray:
     y0 = np.maximum(a[:, None, 1], b[None, :, 1])
     x1 = np.minimum(a[:, None, 2], b[None, :, 2])
     y1 = np.minimum(a[:, None, 3], b[None, :, 3])
-    inter = np.clip(x1 - x0, 0.0, None) * np.clip(y1 - y0, 0.0, None)
-    area_a = np.clip(a[:, 2] - a[:, 0], 0.0, None) * np.clip(a[:, 3] - a[:, 1], 0.0, None)
-    area_b = np.clip(b[:, 2] - b[:, 0], 0.0, None) * np.clip(b[:, 3] - b[:, 1], 0.0, None)
+    # np.maximum rather than np.clip: the same values, without np.clip's Python overhead.
+    inter = np.maximum(x1 - x0, 0.0) * np.maximum(y1 - y0, 0.0)
+    area_a = np.maximum(a[:, 2] - a[:, 0], 0.0) * np.maximum(a[:, 3] - a[:, 1], 0.0)
+    area_b = np.maximum(b[:, 2] - b[:, 0], 0.0) * np.maximum(b[:, 3] - b[:, 1], 0.0)
     union = area_a[:, None] + area_b[None, :] - inter
     return np.divide(inter, union, out=np.zeros_like(inter), where=union > 0.0)
 
@@ -63,7 +64,7 @@ def _pixel_windows(boxes: np.ndarray, shape: tuple[int, ...]) -> list[list[int]]
     height, width = shape[0], shape[1]
     limits = np.array([width, height, width, height])
     corners = np.concatenate([np.floor(boxes[:, :2]), np.ceil(boxes[:, 2:])], axis=1)
-    return np.clip(corners, 0, limits).astype(int).tolist()
+    return np.minimum(np.maximum(corners, 0), limits).astype(int).tolist()
 
 
 def mask_crops_from_labels(
@@ -155,7 +156,7 @@ def bhattacharyya_matrix(hist_a: np.ndarray, hist_b: np.ndarray) -> np.ndarray:
         ``(A, B)`` distances in ``[0, 1]`` (0 = identical colour distributions).
     """
     coefficient = np.sqrt(hist_a) @ np.sqrt(hist_b).T
-    return np.sqrt(np.clip(1.0 - coefficient, 0.0, 1.0))
+    return np.sqrt(np.minimum(np.maximum(1.0 - coefficient, 0.0), 1.0))
 
 
 def assign(cost: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

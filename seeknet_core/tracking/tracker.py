@@ -234,7 +234,7 @@ def _track_boxes(tracks: list, shape: tuple[int, int] | None = None) -> np.ndarr
         return np.zeros((0, 4))
     boxes = cxcywh_to_xyxy(np.array([t.mean[:4] for t in tracks]))
     if shape is not None:
-        boxes = np.clip(boxes, 0.0, [shape[1], shape[0], shape[1], shape[0]])
+        boxes = np.minimum(np.maximum(boxes, 0.0), [shape[1], shape[0], shape[1], shape[0]])
     return boxes
 
 
@@ -603,6 +603,9 @@ class Tracker:
         feasible = (motion_ok | reid_ok) & appearance_ok
 
         if config.mask_weight > 0.0:
+            # A pair that is the only option of both its track and its detection is assigned
+            # whatever its cost: the mask overlap, the dearest cue, is computed for the others.
+            contested = (feasible.sum(axis=1) > 1)[:, None] | (feasible.sum(axis=0) > 1)[None, :]
             for a, track in enumerate(tracks):
                 if track.mask is None or track.frames_since_seen > config.mask_max_age:
                     continue
@@ -610,7 +613,7 @@ class Tracker:
                     round(track.mean[0] - track.mask_centre[0]),
                     round(track.mean[1] - track.mask_centre[1]),
                 )
-                for b in np.flatnonzero(feasible[a]):
+                for b in np.flatnonzero(feasible[a] & contested[a]):
                     crop = crops[rows[b]]
                     if crop is None:
                         continue
