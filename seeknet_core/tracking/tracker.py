@@ -606,20 +606,19 @@ class Tracker:
             # A pair that is the only option of both its track and its detection is assigned
             # whatever its cost: the mask overlap, the dearest cue, is computed for the others.
             contested = (feasible.sum(axis=1) > 1)[:, None] | (feasible.sum(axis=0) > 1)[None, :]
-            for a, track in enumerate(tracks):
-                if track.mask is None or track.frames_since_seen > config.mask_max_age:
+            for a, b in zip(*np.nonzero(feasible & contested), strict=True):
+                track, crop = tracks[a], crops[rows[b]]
+                if track.mask is None or crop is None:
+                    continue
+                if track.frames_since_seen > config.mask_max_age:
                     continue
                 shift = (
                     round(track.mean[0] - track.mask_centre[0]),
                     round(track.mean[1] - track.mask_centre[1]),
                 )
-                for b in np.flatnonzero(feasible[a] & contested[a]):
-                    crop = crops[rows[b]]
-                    if crop is None:
-                        continue
-                    overlap = shifted_mask_iou(track.mask, shift, crop)
-                    total[a, b] += config.mask_weight * (1.0 - overlap)
-                    weights[a, b] += config.mask_weight
+                overlap = shifted_mask_iou(track.mask, shift, crop)
+                total[a, b] += config.mask_weight * (1.0 - overlap)
+                weights[a, b] += config.mask_weight
         return np.where(feasible, total / weights, INFEASIBLE)
 
     def _correct(
