@@ -138,7 +138,7 @@ def hue_saturation_histograms(
         h, w = crop.mask.shape
         patch = hsv_image[crop.y0 : crop.y0 + h, crop.x0 : crop.x0 + w]
         hist = cv2.calcHist(
-            [patch], [0, 1], crop.mask.astype(np.uint8), list(bins), [0, 180, 0, 256]
+            [patch], [0, 1], crop.mask.view(np.uint8), list(bins), [0, 180, 0, 256]
         ).ravel()
         total = float(hist.sum())
         if total > 0.0:

@@ -644,22 +644,25 @@ class Tracker:
         # A size cut on both sides is not observed: stop it growing or shrinking.
         mean[cut[:, 0] & cut[:, 2], 6] = 0.0
         mean[cut[:, 1] & cut[:, 3], 7] = 0.0
-        for track, row, m, c in zip(tracks, rows, mean, cov, strict=True):
-            track.mean, track.cov = m, c
+        scores = detections["score"][rows].tolist()
+        fractions = detections["visible_fraction"][rows].tolist()
+        centres = mean[:, :2].tolist()
+        for k, (track, row) in enumerate(zip(tracks, rows.tolist(), strict=True)):
+            track.mean, track.cov = mean[k], cov[k]
             track.hits += 1
             track.frames_since_seen = 0
             track.tracked_last_frame = True
-            track.score = float(detections["score"][row])
+            track.score = scores[k]
             track.scores.append(track.score)
-            track.visible_fraction = float(detections["visible_fraction"][row])
-            track.detection_index = int(row)
+            track.visible_fraction = fractions[k]
+            track.detection_index = row
             if track.state == TRACK_LOST or (
                 track.state == TRACK_TENTATIVE and track.hits >= config.min_hits
             ):
                 track.state = TRACK_CONFIRMED
             if crops[row] is not None:
                 track.mask = crops[row]
-                track.mask_centre = (float(m[0]), float(m[1]))
+                track.mask_centre = (centres[k][0], centres[k][1])
             if valid_hist[row] and track.score >= config.high_score:
                 if track.appearance is None:
                     track.appearance = histograms[row].copy()
