@@ -304,8 +304,7 @@ class _Identity:
 class _Occluders:
     """Background primitives: segments (walls, box faces) then circles (round obstacles, robots).
 
-    Per-primitive rows of ``levels``, ``shaded`` and ``lambert`` run over segments first, then
-    circles.
+    The per-primitive (S + C) rows run over segments first, then circles.
     """
 
     seg_start: np.ndarray  # (S, 2) metres
@@ -1106,8 +1105,10 @@ def _draw_people(
     figure = _figure_points(people, camera_xy, fx, fy)
     depth = figure["depth"]  # (N, 21) camera depth of every key point
     px_per_m_points = focal / np.maximum(depth, NEAR_CLIP)
-    u_all = tables.level_cx + figure["lateral"] * px_per_m_points
-    v_all = tables.level_cy + (config.mount_height - figure["height"]) * px_per_m_points
+    uv = np.empty((*depth.shape, 2))  # (N, 21, 2) level pixel of every key point
+    np.multiply(figure["lateral"], px_per_m_points, out=uv[:, :, 0])
+    np.multiply(config.mount_height - figure["height"], px_per_m_points, out=uv[:, :, 1])
+    uv += (tables.level_cx, tables.level_cy)
     centre_depth, centre_lateral = figure["centre_depth"], figure["centre_lateral"]
     table["person_id"] = [p.id for p in people]
     table["distance"] = figure["distance"]
@@ -1119,10 +1120,13 @@ def _draw_people(
     side = np.maximum(0.5 * LEG_THICKNESS * stature, figure["head_half_width"])
     side = side * px_per_m + 2.0
     box = np.empty((4, len(people)))  # u0, v0, u1, v1
-    np.floor(u_all.min(axis=1) - side, out=box[0])
-    np.floor(v_all.min(axis=1) - HEAD_HALF_HEIGHT * stature * px_per_m - 2, out=box[1])
-    np.ceil(u_all.max(axis=1) + side, out=box[2])
-    np.ceil(v_all.max(axis=1) + side, out=box[3])
+    box[:2] = uv.min(axis=1).T
+    box[2:] = uv.max(axis=1).T
+    box[0] -= side
+    box[1] -= HEAD_HALF_HEIGHT * stature * px_per_m + 2
+    box[2:] += side
+    np.floor(box[:2], out=box[:2])
+    np.ceil(box[2:], out=box[2:])
     box[2:] += 1
     np.maximum(box, 0.0, out=box)
     np.minimum(box, np.array([[level_w], [level_h], [level_w], [level_h]]), out=box)
@@ -1132,7 +1136,8 @@ def _draw_people(
     if not drawn.any():
         return []
     # Everything the drawing loop needs, per person, as Python lists (one conversion each).
-    fixed = np.rint(np.stack([u_all, v_all], axis=-1) * _SCALE).astype(np.int32)  # (N, 21, 2)
+    uv *= _SCALE
+    fixed = np.rint(uv, out=uv).astype(np.int32)  # (N, 21, 2) with _SHIFT fraction bits
     fixed -= (box[:2].T << _SHIFT).astype(np.int32)[:, None, :]  # relative to the box
     points = fixed.tolist()
     pelvis, chest = fixed[:, _PELVIS].copy(), fixed[:, _CHEST].copy()  # C order for OpenCV

@@ -377,3 +377,28 @@ def test_people_beyond_range_are_not_drawn():
 def test_unsupported_pitch_is_a_config_error():
     with pytest.raises(ConfigError, match=r"camera\.pitch"):
         render(scene(), 0, CameraConfig(pitch=math.radians(60.0)))
+
+
+def test_a_frame_is_not_changed_by_the_next_render():
+    people = [person(0, 4.0, 0.3), person(1, 6.0, -0.5), person(2, -3.0, 0.0)]
+    world = scene(people, [Wall((8, -5), (8, 5))])
+    first = render(world, 0, CONFIG)
+    kept = {
+        "rgb": first.rgb.copy(),
+        "labels": first.instance_labels.copy(),
+        "visible": {k: v.copy() for k, v in first.visible_masks.items()},
+        "amodal": {k: v.copy() for k, v in first.amodal_masks.items()},
+    }
+    world.robots[0].pose[2] = 0.4  # a different view: other pixels, other masks
+    second = render(world, 0, CONFIG)
+    assert first.visible_masks[0].any() and first.amodal_masks[1].any()
+    assert (second.rgb != first.rgb).any()
+    np.testing.assert_array_equal(first.rgb, kept["rgb"])
+    np.testing.assert_array_equal(first.instance_labels, kept["labels"])
+    for pid in (0, 1, 2):
+        np.testing.assert_array_equal(first.visible_masks[pid], kept["visible"][pid])
+        np.testing.assert_array_equal(first.amodal_masks[pid], kept["amodal"][pid])
+    # The person behind the camera has the shared all-false mask, which cannot be written.
+    assert not first.amodal_masks[2].any()
+    with pytest.raises(ValueError):
+        first.amodal_masks[2][0, 0] = True
