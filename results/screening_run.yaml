@@ -1,0 +1,8 @@
+# Input of the committed screening run (seeknet screening --config results/screening_run.yaml
+# --out results --seed 0 --detector ground-truth): 20 s episodes to fit the CPU budget.
+methods: [Passive, ShortestPath, Greedy, SeekNet]
+robots: [1, 2]
+families: [5, 6]
+episodes_per_family: 2
+duration: 20.0
+report_times: [5.0, 10.0, 20.0]
