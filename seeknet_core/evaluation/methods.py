@@ -20,6 +20,8 @@ from seeknet_core.errors import UserError
 from seeknet_core.evaluation.harness import EvalConfig
 from seeknet_core.screening.multi_robot import ScreeningView
 
+BASELINE_MASK_SIZE = 32  # pixels; the baselines never look at the masks
+
 
 def _policy_modules():
     from seeknet_core.policy import baselines, env, network, targets, train
@@ -120,7 +122,12 @@ class Pipeline:
             ``(runner, network_view)``; ``network_view`` is None with ``ground-truth``.
         """
         baselines, env_module, network, targets, train = _policy_modules()
-        policy_config = self.policy()[1] if testing == "SeekNet" else network.PolicyConfig()
+        # Only the SeekNet policy reads the mask history; the baselines use the default action
+        # grid, and small masks keep the history cheap to fill for them.
+        policy_config = (
+            self.policy()[1] if testing == "SeekNet"
+            else replace(network.PolicyConfig(), mask_size=BASELINE_MASK_SIZE)
+        )  # fmt: skip
         threshold = (
             self.config.screening.threshold
             if screening
