@@ -16,7 +16,8 @@ tracking, policy, three DDS hops) is.
 
 Prints one JSON line: ``p50_ms``, ``p95_ms`` (over all robots' frames), ``fps`` (tracked
 frames per second per robot, sustained over the measurement), ``robots``, and
-``frames``/``frames_without_cmd``. Target (issue 6): p95 <= 100 ms at 10 Hz with one robot.
+``frames``/``frames_without_cmd``; ``perception_p50_ms`` is the image -> tracks part alone.
+Target (issue 6): p95 <= 100 ms at 10 Hz with one robot.
 
     .venv/bin/python bench/latency.py [--robots 2] [--seconds 20]
 
@@ -190,12 +191,13 @@ def main() -> int:
     finally:
         probe.close()
         launcher.stop()
-    latencies, without, frames = [], 0, 0
+    latencies, without, frames, perception = [], 0, 0, []
     for images, tracks, commands in data:
         values, skipped = frame_latencies(images, tracks, commands)
         latencies += values
         without += skipped
         frames += len(tracks)
+        perception += [tracks[s] - images[s] for s in tracks if s in images]
     if not latencies:
         print(
             json.dumps({"error": "no frame could be matched to a cmd_vel", "robots": args.robots})
@@ -211,6 +213,8 @@ def main() -> int:
                 "robots": args.robots,
                 "frames": frames,
                 "frames_without_cmd": without,
+                # image -> its tracks at the probe: segmentation, tracking and two DDS hops
+                "perception_p50_ms": round(float(np.percentile(perception, 50)) * 1e3, 1),
             }
         )
     )
