@@ -133,8 +133,9 @@ def summarise(rows: list[dict]) -> dict:
         column = {"success_rate": "success", "collision_rate": "collision"}.get(key, key)
         estimate = mean_ci(np.array([r[column] for r in rows], dtype=float))
         out[key] = estimate.mean
-        out[key + "_lo"] = estimate.lo
-        out[key + "_hi"] = estimate.hi
+        # Every quantity is a fraction: the Student-t bounds are clipped to [0, 1].
+        out[key + "_lo"] = max(0.0, estimate.lo)
+        out[key + "_hi"] = min(1.0, estimate.hi)
         out[key + "_n"] = estimate.n
     return out
 
