@@ -242,6 +242,7 @@ def tracker_variants(base: TrackerConfig) -> dict[str, Callable[[], Any]]:
         ),
         "seeknet_no_ego_motion": lambda: Tracker(dataclasses.replace(base, ego_motion=False)),
         "seeknet_d_change": lambda: Tracker(dataclasses.replace(base, motion_cost="d_change")),
+        "seeknet_amodal_masks": lambda: Tracker(dataclasses.replace(base, mask_source="amodal")),
         "sort": lambda: SortTracker(SortConfig()),
     }
 
