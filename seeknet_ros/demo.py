@@ -345,7 +345,9 @@ def format_summary(summary: DemoSummary, missing: dict[str, str]) -> str:
             f"{robot.goal[1]:.2f}); collisions: {robot.collisions}; cmd_vel messages: "
             f"{robot.cmd_vel}",
             f"  detection accuracy of {robot.targets} target(s) seen in the first frame: "
-            + ", ".join(acc),
+            + ", ".join(acc)
+            if robot.targets
+            else "  detection accuracy: n/a (no perceived frame with a visible person)",
         ]
     lines.append(
         f"messages recorded: {summary.messages} on {len(summary.topics)} topics over "
