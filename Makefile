@@ -23,7 +23,7 @@ demo: $(VENV)/.installed
 	$(VENV)/bin/seeknet demo
 
 test: $(VENV)/.installed
-	$(PY) -m pytest -q test
+	$(PY) -m pytest -q --durations=15 test
 
 lint: $(VENV)/.installed
 	$(VENV)/bin/ruff check .
