@@ -27,6 +27,7 @@ import sys
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -103,6 +104,7 @@ def main() -> int:
     parser.add_argument("--irsim-steps", type=int, default=30, help="ir-sim steps per round")
     parser.add_argument("--camera-steps", type=int, default=200, help="steps with cameras on")
     args = parser.parse_args()
+    cv2.setNumThreads(1)  # one core, as the camera target is stated (bench/camera_speed.py)
 
     ours = _Ours(cameras=False)
     irsim_sim, note = None, None

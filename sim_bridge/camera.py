@@ -4,14 +4,13 @@ Like Stage's camera, the world is an extrusion of the floor plan: walls are vert
 obstacles are prisms (boxes, cylinders) of their height, other robots short cylinders, people
 articulated human figures (head, hair, torso, arms, legs). The renderer works in two passes:
 
-1. Background by per-column ray casting. Every image column is a vertical plane through the
-   optical centre. One vectorised pass intersects the column rays with all wall and obstacle
-   faces and all round obstacles and robots (``(W, M)`` hits), then peels the hits near to far.
-   On a level camera a prism standing on the floor covers one contiguous run of rows, from its
-   top edge down to its foot, and a far prism can only show above the tops of the nearer ones
-   (the voxel-terrain "running horizon"), so each column is a few disjoint row runs. The runs
-   of all columns are expanded with one ``np.repeat`` of packed colours and laid over the
-   checker floor with one ``np.maximum`` (solid colours carry the larger alpha byte).
+1. Background by per-column ray casting, in one compiled (numba) kernel that loops over the
+   columns. Every image column is a vertical plane through the optical centre; its ray is
+   intersected with all wall and obstacle faces and all round obstacles and robots, and the
+   hits are ordered near to far. On a level camera a prism standing on the floor covers one
+   contiguous run of rows, from its top edge down to its foot, and a far prism can only show
+   above the tops of the nearer ones (the voxel-terrain "running horizon"), so each column is
+   a few disjoint row runs of shaded colour painted over the checker floor.
 2. People, far to near. Each figure's 3D key points are projected with the pinhole model and its
    parts are filled with OpenCV into a small buffer the size of the figure's box (the amodal
    figure). A pixel of the figure is visible where no background span nearer than the person
@@ -29,14 +28,16 @@ image centre ((W - 1) / 2, (H - 1) / 2).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 from dataclasses import dataclass
 from typing import Any
 
 import cv2
+import numba
 import numpy as np
+from llvmlite import ir
+from numba.extending import intrinsic
 
 from seeknet_core.config import ConfigError
 from seeknet_core.errors import UserError
@@ -153,12 +154,8 @@ class _Tables:
     level_cy: float
     column_x: np.ndarray  # (Wl,) (u - cx) / f of each level column
     tan_half_fov: float  # tangent of the level camera's half horizontal field of view
-    column_index: np.ndarray  # (Wl, 1) column numbers, to gather one entry per column
-    inv_ray_norm2: np.ndarray  # (Wl, 1) 1 / |forward + x * right|^2 of each column ray
-    column_basis: np.ndarray  # (Wl, 2) (1, x) of each column: ray = (forward, right) . it
-    rows_column: np.ndarray  # (Hl, 1) int row numbers
     floor_first_row: int  # first level row whose centre looks below the horizon
-    floor_depth_over_tile: np.ndarray  # (2, Hl - floor_first_row) float32 floor depth / tile, 1
+    floor_depth_over_tile: np.ndarray  # (Hl - floor_first_row,) float32 floor depth / tile
     backdrop: np.ndarray  # (floor_first_row,) uint32 packed backdrop colour of each row
     floor_dark: np.ndarray  # (Hl - floor_first_row,) uint32 packed darker floor tone per row
     floor_step: np.ndarray  # (Hl - floor_first_row,) uint32 lighter tone minus darker tone
@@ -244,14 +241,8 @@ def _tables(config: CameraConfig) -> _Tables:
         level_cy=level_cy,
         column_x=column_x,
         tan_half_fov=float(np.abs(column_x).max()) + 1.0 / focal,
-        column_index=np.arange(level_w)[:, None],
-        inv_ray_norm2=1.0 / (1.0 + column_x * column_x)[:, None],
-        column_basis=np.stack([np.ones(level_w), column_x], axis=1),
-        rows_column=np.arange(level_h)[:, None],
         floor_first_row=floor_first_row,
-        floor_depth_over_tile=np.stack(
-            [floor_depth / FLOOR_TILE, np.ones(len(floor_depth))]
-        ).astype(np.float32),
+        floor_depth_over_tile=(floor_depth / FLOOR_TILE).astype(np.float32),
         backdrop=_pack(backdrop * backdrop_shade, ALPHA_BACKGROUND),
         floor_dark=_pack(dark, ALPHA_BACKGROUND),
         floor_step=_pack(light, 0) - _pack(dark, 0),
@@ -261,14 +252,10 @@ def _tables(config: CameraConfig) -> _Tables:
     for array in (
         K,
         column_x,
-        tables.rows_column,
         tables.floor_depth_over_tile,
         tables.backdrop,
         tables.floor_dark,
         tables.floor_step,
-        tables.column_index,
-        tables.inv_ray_norm2,
-        tables.column_basis,
         tables.no_mask,
     ):
         array.flags.writeable = False
@@ -427,14 +414,10 @@ def _scene_occluders(static: _Occluders, robots: _Identity, lighting: float) -> 
 
 
 def _occluders(
-    world: Any,
-    robot_index: int,
-    camera_xy: np.ndarray,
-    yaw: float,
-    config: CameraConfig,
-    tables: _Tables,
-) -> _Occluders:
-    """Walls, obstacles and the other robots (cylinders) that may be in view and in range."""
+    world: Any, robot_index: int, config: CameraConfig
+) -> tuple[_Occluders, np.ndarray]:
+    """Walls, obstacles and the other robots (cylinders), and the (C, 2) circle centres with
+    the other robots' positions filled in (the kernel culls what is out of view or range)."""
     static = _static_occluders(
         len(world.walls), _Identity([*world.walls, *world.obstacles]), config.lighting
     )
@@ -443,38 +426,7 @@ def _occluders(
     circle_center = scene.circle_center.copy()
     for k, robot in enumerate(others, start=len(static.circle_radius)):
         circle_center[k] = robot.pose[:2]
-    # Cull primitives whose bounding circle lies entirely beyond range or outside the view
-    # wedge: more than its radius outside an edge line of the wedge, or behind the camera.
-    # Robots have an infinite radius: never culled here.
-    radius = scene.bound_radius
-    gap_x = scene.bound_center[:, 0] - camera_xy[0]
-    gap_y = scene.bound_center[:, 1] - camera_xy[1]
-    fx, fy = math.cos(yaw), math.sin(yaw)
-    depth = gap_x * fx + gap_y * fy
-    lateral = np.abs(gap_x * fy - gap_y * fx)
-    tan_half = tables.tan_half_fov
-    edge_distance = (lateral - depth * tan_half) / math.sqrt(1.0 + tan_half * tan_half)
-    keep = (np.hypot(gap_x, gap_y) - radius < config.range_max) & (edge_distance < radius)
-    keep &= depth > -radius
-    if keep.all():
-        return dataclasses.replace(scene, circle_center=circle_center)
-    n_seg = scene.n_segments
-    seg_keep, circle_keep = keep[:n_seg], keep[n_seg:]
-    return _Occluders(
-        seg_start=scene.seg_start[seg_keep],
-        seg_dir=scene.seg_dir[seg_keep],
-        seg_cross=scene.seg_cross[seg_keep],
-        face_length=scene.face_length[keep],
-        is_wall=scene.is_wall[keep],
-        circle_center=circle_center[circle_keep],
-        circle_radius=scene.circle_radius[circle_keep],
-        radius=scene.radius[keep],
-        levels=scene.levels[keep],
-        shaded=scene.shaded[keep],
-        lambert=scene.lambert[keep],
-        bound_center=scene.bound_center[keep],
-        bound_radius=scene.bound_radius[keep],
-    )
+    return scene, circle_center
 
 
 @dataclass(frozen=True)
@@ -482,246 +434,341 @@ class _Background:
     """The background of one frame in the level camera."""
 
     image: np.ndarray  # (Hl, Wl) uint32 packed RGBA
-    depth: np.ndarray  # (Wl, L) depth of the L peeled layers per column, near to far (inf: none)
-    top_row: np.ndarray  # (Wl, L) int first image row each layer covers (its top edge)
-
-
-@functools.lru_cache(maxsize=64)
-def _hit_primitives(n_segments: int, n_circles: int) -> np.ndarray:
-    """(S + 2C,) uint64 primitive of each hit column: segments, near roots, far roots."""
-    ids = np.concatenate(
-        [np.arange(n_segments + n_circles), np.arange(n_segments, n_segments + n_circles)]
-    ).astype(np.uint64)
-    ids.flags.writeable = False
-    return ids
+    depth: np.ndarray  # (Wl, MAX_LAYERS) depth of the hits per column, near to far (inf: none)
+    top_row: np.ndarray  # (Wl, MAX_LAYERS) int64 first image row each hit covers (its top edge)
+    layers: int  # hits 0 .. layers - 1 show in some column; the rest are hidden everywhere
 
 
 def _render_background(
     tables: _Tables,
     config: CameraConfig,
     occ: _Occluders,
+    circle_center: np.ndarray,
     camera_xy: np.ndarray,
     yaw: float,
 ) -> _Background:
     """Ray-cast every column against the occluders and paint spans, floor and backdrop."""
-    width, height, focal = tables.level_width, tables.level_height, tables.focal
-    cam_h, cy = config.mount_height, tables.level_cy
-    fx, fy = math.cos(yaw), math.sin(yaw)  # forward; right is (fy, -fx)
-    n_seg, n_circ = occ.n_segments, len(occ.circle_radius)
-    n_hits = n_seg + 2 * n_circ
-    # Column rays r(u) = forward + x(u) * right (unit forward component, so the ray parameter
-    # of a hit is its camera depth). With 2D cross products a x b = ax * by - ay * bx, a ray
-    # meets segment start + t * dir at s = (rel x dir) / (r x dir), t = (rel x r) / (r x dir),
-    # rel = start - camera; r x dir and rel x r are a + x(u) * b of per-face scalars a, b, as
-    # is half the linear term of the ray-circle quadratic (r . (camera - centre)): all of them
-    # come from one matrix product of the columns' (1, x(u)) with the per-primitive (a, b).
-    coefficients = np.empty((2, 2 * n_seg + n_circ))
-    rel = occ.seg_start - camera_xy
-    np.matmul(occ.seg_dir, ((-fy, fx), (fx, fy)), out=coefficients[:, :n_seg].T)  # r x dir
-    np.matmul(rel, ((fy, -fx), (-fx, -fy)), out=coefficients[:, n_seg : 2 * n_seg].T)  # rel x r
-    oc = camera_xy - occ.circle_center
-    np.matmul(oc, ((fx, fy), (fy, -fx)), out=coefficients[:, 2 * n_seg :].T)  # r . oc
-    per_column = tables.column_basis @ coefficients  # (W, 2S + C)
-    depth_all = np.empty((width, n_hits))  # (W, S + 2C): segments, near roots, far roots
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = np.reciprocal(per_column[:, :n_seg])  # 1 / (r x dir)
-        s_num = occ.seg_cross - occ.seg_dir @ (-camera_xy[1], camera_xy[0])  # rel x dir
-        np.multiply(s_num, inv, out=depth_all[:, :n_seg])
-        t_seg = per_column[:, n_seg : 2 * n_seg]
-        t_seg *= inv
-        if n_circ:
-            # Circles: |camera + s * r - centre|^2 = radius^2. Both roots: the far (inner back)
-            # wall fills the top of a cylinder lower than the camera, as the back face does for
-            # a box, so solids do not look hollow from above.
-            inv_a = tables.inv_ray_norm2  # (W, 1) 1 / |r|^2
-            b = per_column[:, 2 * n_seg :]
-            b *= inv_a
-            c = np.einsum("ij,ij->i", oc, oc) - occ.circle_radius**2
-            root = c * inv_a
-            np.subtract(b * b, root, out=root)
-            np.sqrt(root, out=root)
-            np.subtract(-b, root, out=depth_all[:, n_seg : n_seg + n_circ])
-            np.subtract(root, b, out=depth_all[:, n_seg + n_circ :])
-        # In (NEAR_CLIP, range_max) and, for segments, t in [0, 1]; NaN is never valid.
-        half_range = 0.5 * (config.range_max - NEAR_CLIP)
-        valid = np.abs(depth_all - (NEAR_CLIP + half_range)) < half_range
-        valid[:, :n_seg] &= np.abs(t_seg - 0.5) <= 0.5
-
-    # Peel the hits near to far with one sort per column: positive doubles order like their
-    # bit patterns, so each hit's primitive index goes into the lowest mantissa bits (a
-    # relative depth change below 1e-12) and a plain integer sort orders depth and index.
-    bits = max(1, (n_hits - 1).bit_length())
-    low = np.uint64((1 << bits) - 1)
-    keys = np.where(valid, depth_all, np.inf).view(np.uint64)
-    keys &= ~low
-    keys |= _hit_primitives(n_seg, n_circ)
-    keys.sort(axis=1)
-    layers = min(int(valid.sum(axis=1, dtype=np.uint8).max(initial=0)), MAX_LAYERS)
-    keys = keys[:, :layers]
-    index = (keys & low).astype(np.intp)  # (W, L) primitive of each hit, near to far
-    keys &= ~low
-    depth = keys.view(np.float64)  # (W, L), inf where a column has fewer hits
-    # Rows of each layer's top edge, colour split and foot (pinhole rows of its levels); a
-    # missing hit has inverse depth 0, an empty run at the horizon after every real hit.
-    inv_depth = focal / depth
-    rows = occ.levels[index]  # (W, L, 3)
-    rows -= cam_h
-    rows *= -inv_depth[:, :, None]
-    rows += cy
-    np.ceil(rows, out=rows)
-    np.clip(rows, 0, height, out=rows)
-    rows = rows.astype(np.intp)
-    row_top, row_end = rows[:, :, 0], rows[:, :, 2]
-    # A layer shows only above the lowest top edge of the nearer layers (the running
-    # horizon); layers hidden in every column are dropped.
-    if layers > 1:
-        horizon = np.minimum.accumulate(row_top[:, :-1], axis=1)
-        np.minimum(row_end[:, 1:], horizon, out=row_end[:, 1:])
-    shown = row_end > row_top
-    shown_any = np.flatnonzero(shown.any(axis=0))
-    layers = int(shown_any[-1]) + 1 if len(shown_any) else 0
-
-    # Floor and backdrop, transposed (W, H): checker tiles in map coordinates. Rows above the
-    # foot of the farthest wall-like layer (taller than the camera) in every column show no
-    # floor: they are left 0 for the spans to fill.
-    first = tables.floor_first_row
-    start = first
-    if layers:
-        depth, index, shown = depth[:, :layers], index[:, :layers], shown[:, :layers]
-        rows = rows[:, :layers]
-        tall = np.where(occ.levels[index, 0] > cam_h, depth, np.inf)  # inf where no hit, too
-        block = tall.min(axis=1).max()
-        if block < np.inf:
-            start = min(max(first, math.floor(cy + focal * cam_h / block)), height)
-    image_t = np.empty((width, height), dtype=np.uint32)
-    image_t[:, :first] = tables.backdrop
-    image_t[:, first:start] = 0
-    # Tile coordinates (2, W, rows) = ray (x, y) * floor depth / tile + camera / tile, with an
-    # offset that keeps them positive, so that truncation is floor (within 4 km).
-    offset = 8192.0
-    ray = np.empty((2, width, 2), dtype=np.float32)
-    np.matmul(tables.column_basis, ((fx, fy), (fy, -fx)), out=ray[:, :, 0].T)
-    ray[0, :, 1] = camera_xy[0] / FLOOR_TILE + offset
-    ray[1, :, 1] = camera_xy[1] / FLOOR_TILE + offset
-    tile = ray.reshape(2 * width, 2) @ tables.floor_depth_over_tile[:, start - first :]
-    tile = tile.astype(np.uint32)  # one 2D product: (2 W, rows)
-    parity = tile[:width]
-    parity ^= tile[width:]
-    parity &= 1
-    parity *= tables.floor_step[start - first :]
-    np.add(parity, tables.floor_dark[start - first :], out=image_t[:, start:])
-
-    if layers:
-        if n_seg:
-            along = t_seg[tables.column_index, np.minimum(index, n_seg - 1)]
-            # Columns that hit a circle or nothing read an unrelated t (possibly NaN): zero it.
-            along[~np.isfinite(along)] = 0.0
-        else:
-            along = np.zeros(depth.shape)
-        cell = _layer_shades(
-            config,
-            occ,
-            index,
-            np.minimum(depth, config.range_max),
-            along,
-            camera_xy,
-            fx,
-            fy,
-            tables.column_x[:, None],
-        )
-        # Runs down each column, top to bottom = far to near: for layers L-1 .. 0 a gap (0),
-        # the upper band and the lower band, then the last gap. Hidden layers get empty runs
-        # at the cursor, the end of the farther shown layers.
-        bounds = np.empty((width, layers, 4), dtype=np.intp)  # cursor, start, split, stop
-        stop = bounds[:, :, 3]
-        np.multiply(rows[:, :, 2], shown, out=stop)
-        cursor = bounds[:, :, 0]
-        cursor[:, -1] = 0
-        if layers > 1:
-            cursor[:, :-1] = np.maximum.accumulate(stop[:, :0:-1], axis=1)[:, ::-1]
-        np.copyto(bounds[:, :, 1], cursor)
-        np.copyto(bounds[:, :, 1], rows[:, :, 0], where=shown)
-        np.maximum(stop, cursor, out=stop)
-        np.clip(rows[:, :, 1], bounds[:, :, 1], stop, out=bounds[:, :, 2])
-        lengths = np.empty((width, 3 * layers + 1), dtype=np.intp)
-        np.subtract(
-            bounds[:, ::-1, 1:],
-            bounds[:, ::-1, :-1],
-            out=lengths[:, :-1].reshape(width, layers, 3),
-        )
-        np.subtract(height, stop[:, 0], out=lengths[:, -1])
-        values = np.zeros((width, 3 * layers + 1), dtype=np.uint32)
-        np.take(
-            occ.shaded.reshape(-1, 3),
-            cell[:, ::-1],
-            axis=0,
-            out=values[:, :-1].reshape(width, layers, 3),
-        )
-        spans = np.repeat(values.ravel(), lengths.ravel()).reshape(width, height)
-        # Solid colours have the larger alpha byte: the maximum keeps them over the floor.
-        np.maximum(image_t, spans, out=image_t)
-        top_row = rows[:, :, 0]
-    else:
-        depth = np.full((width, 0), np.inf)
-        top_row = np.zeros((width, 0), dtype=np.intp)
-    image = cv2.transpose(image_t.view(np.uint8).reshape(width, height, 4))
-    return _Background(
-        image=image.view(np.uint32).reshape(height, width), depth=depth, top_row=top_row
+    image, depth, top_row, layers = _background_kernel(
+        tables.column_x,
+        tables.floor_depth_over_tile,
+        tables.backdrop,
+        tables.floor_dark,
+        tables.floor_step,
+        occ.seg_start,
+        occ.seg_dir,
+        occ.seg_cross,
+        circle_center,
+        occ.circle_radius,
+        occ.levels,
+        occ.shaded,
+        occ.lambert,
+        occ.radius,
+        occ.face_length,
+        occ.is_wall,
+        occ.bound_center,
+        occ.bound_radius,
+        tables.tan_half_fov,
+        float(camera_xy[0]),
+        float(camera_xy[1]),
+        math.cos(yaw),
+        math.sin(yaw),
+        tables.focal,
+        tables.level_cy,
+        config.mount_height,
+        config.range_max,
+        tables.level_height,
+        tables.floor_first_row,
     )
+    return _Background(image=image, depth=depth, top_row=top_row, layers=layers)
 
 
-def _layer_shades(
-    config: CameraConfig,
-    occ: _Occluders,
-    index: np.ndarray,
-    depth: np.ndarray,
-    along: np.ndarray,
-    camera_xy: np.ndarray,
-    fx: float,
-    fy: float,
-    column_x: np.ndarray,
-) -> np.ndarray:
-    """(W, L) row of ``occ.shaded`` (primitive, shade level) of each layer in each column.
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """``a * b + c`` rounded once (IEEE fused multiply-add) on float64 in compiled code."""
 
-    ``depth`` is finite (hits beyond range are clipped to it), ``along`` the hit's fraction
-    along its face (segments), ``column_x`` (W, 1). Shading: the key light on the face (flat
-    faces per face, cylinders per hit), wall panel seams and slightly different panels, and
-    distance fog, quantised to the precomputed ``SHADE_LEVELS``.
-    """
-    # Key light: flat faces per face (lambert); cylinders per hit, |light . normal| with the
-    # normal (hit - centre) / radius, hit = camera + depth * ray, ray = forward + x * right,
-    # so light . normal = (depth * (light . ray) + light . (camera - centre)) / radius (the
-    # radius is inf for segments: that term vanishes there, as lambert does for circles).
-    lx, ly = LIGHT_DIRECTION
-    light_centre = np.zeros(len(occ.radius))
-    light_centre[occ.n_segments :] = occ.circle_center @ (-lx, -ly)
-    light_centre[occ.n_segments :] += lx * camera_xy[0] + ly * camera_xy[1]
-    shade = depth * (column_x * (lx * fy - ly * fx) + (lx * fx + ly * fy))  # light . ray
-    shade += light_centre[index]
-    np.abs(shade, out=shade)
-    shade /= occ.radius[index]
-    shade += occ.lambert[index]
-    # 0.55 + 0.45 * light, times the wall texture and fog, scaled to the shade levels.
-    shade *= 0.45 * (SHADE_LEVELS - 1)
-    shade += 0.55 * (SHADE_LEVELS - 1)
-    on_wall = occ.is_wall[index]
-    if on_wall.any():
-        panel = along * occ.face_length[index]
-        panel *= 1.0 / WALL_PANEL
-        panel_index = np.floor(panel)
-        # Seams between panels, and panels a few percent apart in brightness.
-        texture = np.where(
-            panel - panel_index < WALL_SEAM / WALL_PANEL, 0.8, 1.0 - 0.03 * (panel_index % 3)
+    def codegen(context, builder, signature, args):
+        double = ir.DoubleType()
+        fma = builder.module.declare_intrinsic(
+            "llvm.fma", [double], ir.FunctionType(double, [double, double, double])
         )
-        np.copyto(shade, shade * texture, where=on_wall)
-    shade *= 1.0 - (FOG / config.range_max) * depth
-    shade += 0.5  # nearest level on truncation
-    cell = shade.astype(np.intp)
-    # Columns without a hit read some primitive at range_max: keep their (unused) level in
-    # the table.
-    np.clip(cell, 0, SHADE_LEVELS - 1, out=cell)
-    cell += index * SHADE_LEVELS
-    return cell
+        return builder.call(fma, args)
+
+    return numba.float64(numba.float64, numba.float64, numba.float64), codegen
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _background_kernel(
+    column_x,
+    floor_depth_over_tile,
+    backdrop,
+    floor_dark,
+    floor_step,
+    all_seg_start,
+    all_seg_dir,
+    all_seg_cross,
+    all_circle_center,
+    all_circle_radius,
+    all_levels,
+    all_shaded,
+    all_lambert,
+    all_radius,
+    all_face_length,
+    all_is_wall,
+    bound_center,
+    bound_radius,
+    tan_half_fov,
+    camera_x,
+    camera_y,
+    fx,
+    fy,
+    focal,
+    cy,
+    cam_h,
+    range_max,
+    height,
+    floor_first_row,
+):
+    """Ray-cast the columns of the level camera and paint the background, one column at a time.
+
+    Column rays r(u) = forward + x(u) * right, forward (fx, fy), right (fy, -fx): the ray
+    parameter of a hit is its camera depth. A ray meets segment start + t * dir at depth
+    (rel x dir) / (r x dir) and t = (rel x r) / (r x dir) (2D cross products, rel = start -
+    camera), a circle at both roots of |camera + s * r - centre|^2 = radius^2: the far (inner
+    back) wall fills the top of a cylinder lower than the camera, as the back face does for a
+    box, so solids do not look hollow from above. Hits in (NEAR_CLIP, range_max) (segments:
+    t in [0, 1]) are ordered near to far by their bits: a positive double orders like its bit
+    pattern, so the primitive index goes into the lowest mantissa bits (a relative depth change
+    below 1e-12) and one integer comparison orders depth, then index. A prism standing on the
+    floor covers the rows from its top edge down to its foot, and a farther one shows only
+    above the lowest top edge of the nearer ones (the running horizon).
+
+    Returns the (H, W) uint32 packed image, the (W, MAX_LAYERS) depth (inf: no hit) and top
+    row of the hits near to far, and the number of layers L that show in some column (the
+    caller keeps the first L).
+    """
+    # Cull primitives whose bounding circle lies entirely beyond range or outside the view
+    # wedge: more than its radius outside an edge line of the wedge, or behind the camera.
+    # Robots have an infinite radius: never culled here. The kept ones, segments then circles,
+    # in their order, are the primitives below.
+    n_all_seg = all_seg_start.shape[0]
+    keep = np.empty(bound_radius.shape[0], dtype=np.int64)
+    n_seg = n_keep = 0
+    edge_scale = math.sqrt(1.0 + tan_half_fov * tan_half_fov)
+    for p in range(bound_radius.shape[0]):
+        gap_x, gap_y = bound_center[p, 0] - camera_x, bound_center[p, 1] - camera_y
+        ahead = gap_x * fx + gap_y * fy
+        lateral = abs(gap_x * fy - gap_y * fx)
+        edge_distance = (lateral - ahead * tan_half_fov) / edge_scale
+        bound = bound_radius[p]
+        if math.hypot(gap_x, gap_y) - bound < range_max and edge_distance < bound:
+            if ahead > -bound:
+                keep[n_keep] = p
+                n_keep += 1
+                n_seg += p < n_all_seg
+    keep = keep[:n_keep]
+    seg_start, seg_dir, seg_cross = (
+        all_seg_start[keep[:n_seg]],
+        all_seg_dir[keep[:n_seg]],
+        all_seg_cross[keep[:n_seg]],
+    )
+    circles = keep[n_seg:] - n_all_seg
+    circle_center, circle_radius = all_circle_center[circles], all_circle_radius[circles]
+    levels, shaded, lambert = all_levels[keep], all_shaded[keep], all_lambert[keep]
+    radius, face_length, is_wall = all_radius[keep], all_face_length[keep], all_is_wall[keep]
+
+    width = column_x.shape[0]
+    n_circ = circle_radius.shape[0]
+    n_hits = n_seg + 2 * n_circ
+    bits = 1
+    while (1 << bits) < n_hits:
+        bits += 1
+    low = np.uint64((1 << bits) - 1)
+    half_range = 0.5 * (range_max - NEAR_CLIP)
+    mid_range = NEAR_CLIP + half_range
+    lx, ly = LIGHT_DIRECTION
+    light_x = lx * fy - ly * fx  # light . right
+    light_forward = lx * fx + ly * fy  # light . forward
+    light_camera = lx * camera_x + ly * camera_y
+    fog = FOG / range_max
+    # Per-primitive terms of the column rays: r x dir = a + x * b (and the same for rel x r),
+    # r . (camera - centre) = a + x * b (each a fused multiply-add per column), rel x dir.
+    seg_a = np.empty(n_seg)
+    seg_b = np.empty(n_seg)
+    t_a = np.empty(n_seg)
+    t_b = np.empty(n_seg)
+    s_num = np.empty(n_seg)
+    for j in range(n_seg):
+        dx, dy = seg_dir[j, 0], seg_dir[j, 1]
+        seg_a[j] = dx * -fy + dy * fx
+        seg_b[j] = dx * fx + dy * fy
+        rx, ry = seg_start[j, 0] - camera_x, seg_start[j, 1] - camera_y
+        t_a[j] = rx * fy + ry * -fx
+        t_b[j] = rx * -fx + ry * -fy
+        s_num[j] = seg_cross[j] - (dx * -camera_y + dy * camera_x)
+    circ_a = np.empty(n_circ)
+    circ_b = np.empty(n_circ)
+    circ_c = np.empty(n_circ)
+    circ_light = np.empty(n_circ)
+    for k in range(n_circ):
+        ox, oy = camera_x - circle_center[k, 0], camera_y - circle_center[k, 1]
+        circ_a[k] = ox * fx + oy * fy
+        circ_b[k] = ox * fy + oy * -fx
+        circ_c[k] = (ox * ox + oy * oy) - circle_radius[k] ** 2
+        circ_light[k] = (circle_center[k, 0] * -lx + circle_center[k, 1] * -ly) + light_camera
+
+    keys = np.empty(n_hits, dtype=np.uint64)
+    key_depth = np.empty(1)
+    key_bits = key_depth.view(np.uint64)
+    along_hit = np.empty(n_hits)
+    depth = np.full((width, MAX_LAYERS), np.inf)
+    index = np.zeros((width, MAX_LAYERS), dtype=np.int64)
+    along = np.zeros((width, MAX_LAYERS))
+    rows = np.empty((width, MAX_LAYERS, 3), dtype=np.int64)
+    shown = np.zeros((width, MAX_LAYERS), dtype=np.bool_)
+    counts = np.zeros(width, dtype=np.int64)
+    missing_row = min(max(math.ceil(cy), 0), height)  # the rows of a layer with no hit
+    for u in range(width):
+        x = column_x[u]
+        n = 0
+        for j in range(n_seg):
+            inv = 1.0 / _fma(x, seg_b[j], seg_a[j])
+            s = s_num[j] * inv
+            t = _fma(x, t_b[j], t_a[j]) * inv
+            if abs(s - mid_range) < half_range and abs(t - 0.5) <= 0.5:
+                key_depth[0] = s
+                keys[n] = (key_bits[0] & ~low) | np.uint64(j)
+                along_hit[j] = t
+                n += 1
+        if n_circ:
+            inv_a = 1.0 / (1.0 + x * x)
+            for k in range(n_circ):
+                b = _fma(x, circ_b[k], circ_a[k]) * inv_a
+                root = math.sqrt(b * b - circ_c[k] * inv_a)
+                for s in (-b - root, root - b):
+                    if abs(s - mid_range) < half_range:
+                        key_depth[0] = s
+                        keys[n] = (key_bits[0] & ~low) | np.uint64(n_seg + k)
+                        n += 1
+        # Insertion sort of the few hits of this column.
+        for a in range(1, n):
+            key = keys[a]
+            b = a - 1
+            while b >= 0 and keys[b] > key:
+                keys[b + 1] = keys[b]
+                b -= 1
+            keys[b + 1] = key
+        n = min(n, MAX_LAYERS)
+        counts[u] = n
+        for layer in range(n):
+            key_bits[0] = keys[layer] & ~low
+            primitive = np.int64(keys[layer] & low)
+            depth[u, layer] = key_depth[0]
+            index[u, layer] = primitive
+            if primitive < n_seg:
+                along[u, layer] = along_hit[primitive]
+            inv_depth = focal / key_depth[0]
+            for level in range(3):
+                row = math.ceil((levels[primitive, level] - cam_h) * -inv_depth + cy)
+                rows[u, layer, level] = min(max(row, 0), height)
+        for layer in range(n, MAX_LAYERS):
+            rows[u, layer, 0] = missing_row
+            rows[u, layer, 1] = missing_row
+            rows[u, layer, 2] = missing_row
+    # Layers down to the deepest hit of any column (at most MAX_LAYERS): the running horizon,
+    # and the layers that show.
+    n_layers = 0
+    for u in range(width):
+        n_layers = max(n_layers, counts[u])
+    layers = 0
+    for u in range(width):
+        horizon = height
+        for layer in range(n_layers):
+            if layer:
+                rows[u, layer, 2] = min(rows[u, layer, 2], horizon)
+            horizon = min(horizon, rows[u, layer, 0])
+            if rows[u, layer, 2] > rows[u, layer, 0]:
+                shown[u, layer] = True
+                layers = max(layers, layer + 1)
+
+    # Floor and backdrop: rows above the foot of the farthest wall-like layer (taller than the
+    # camera) in every column show no floor.
+    start = floor_first_row
+    if layers:
+        block = 0.0
+        for u in range(width):
+            nearest_tall = np.inf
+            for layer in range(layers):
+                if levels[index[u, layer], 0] > cam_h:
+                    nearest_tall = min(nearest_tall, depth[u, layer])
+            block = max(block, nearest_tall)
+        if block < np.inf:
+            start = min(max(floor_first_row, math.floor(cy + focal * cam_h / block)), height)
+    image = np.empty((height, width), dtype=np.uint32)
+    for v in range(floor_first_row):
+        image[v, :] = backdrop[v]
+    for v in range(floor_first_row, start):
+        image[v, :] = 0
+    # Checker tiles in map coordinates, in float32: ray (x, y) * floor depth / tile + camera /
+    # tile, with an offset that keeps them positive so that truncation is floor (within 4 km).
+    offset = 8192.0
+    ray_x = np.empty(width, dtype=np.float32)
+    ray_y = np.empty(width, dtype=np.float32)
+    for u in range(width):
+        ray_x[u] = fx + column_x[u] * fy
+        ray_y[u] = fy + column_x[u] * -fx
+    tile_x0 = np.float32(camera_x / FLOOR_TILE + offset)
+    tile_y0 = np.float32(camera_y / FLOOR_TILE + offset)
+    for v in range(start, height):
+        row = v - floor_first_row
+        scale = floor_depth_over_tile[row]
+        dark, step = floor_dark[row], floor_step[row]
+        for u in range(width):
+            tile_x = np.uint32(np.float32(ray_x[u] * scale) + tile_x0)
+            tile_y = np.uint32(np.float32(ray_y[u] * scale) + tile_y0)
+            image[v, u] = dark + ((tile_x ^ tile_y) & np.uint32(1)) * step
+
+    # Shading of each shown layer (key light: flat faces per face, cylinders per hit; wall
+    # panel seams and slightly different panels; distance fog; quantised to SHADE_LEVELS), then
+    # its two colour bands: the upper band from its top edge, the lower band from the split
+    # row, down to its foot (clipped to the running horizon).
+    for u in range(width):
+        x = column_x[u]
+        for layer in range(layers):
+            if not shown[u, layer]:
+                continue
+            primitive = index[u, layer]
+            hit_depth = min(depth[u, layer], range_max)
+            shade = hit_depth * (x * light_x + light_forward)
+            if primitive >= n_seg:
+                shade += circ_light[primitive - n_seg]
+            shade = abs(shade)
+            shade /= radius[primitive]
+            shade += lambert[primitive]
+            shade *= 0.45 * (SHADE_LEVELS - 1)
+            shade += 0.55 * (SHADE_LEVELS - 1)
+            if is_wall[primitive]:
+                panel = along[u, layer] * face_length[primitive]
+                panel *= 1.0 / WALL_PANEL
+                panel_index = math.floor(panel)
+                if panel - panel_index < WALL_SEAM / WALL_PANEL:
+                    shade *= 0.8
+                else:
+                    shade *= 1.0 - 0.03 * (panel_index % 3)
+            shade *= 1.0 - fog * hit_depth
+            shade += 0.5  # nearest level on truncation
+            cell = min(max(int(shade), 0), SHADE_LEVELS - 1)
+            top, stop = rows[u, layer, 0], rows[u, layer, 2]
+            split = min(max(rows[u, layer, 1], top), stop)
+            upper, lower = shaded[primitive, cell, 1], shaded[primitive, cell, 2]
+            for v in range(top, split):
+                image[v, u] = upper
+            for v in range(split, stop):
+                image[v, u] = lower
+    top_row = np.empty((width, MAX_LAYERS), dtype=np.int64)
+    for u in range(width):
+        for layer in range(MAX_LAYERS):
+            top_row[u, layer] = rows[u, layer, 0]
+    return image, depth, top_row, layers
 
 
 # Key points of a figure, in the order _figure_points returns them.
@@ -996,8 +1043,8 @@ def render(
     camera_xy = pose[:2].copy()
     yaw = float(pose[2])
     level_w, level_h = tables.level_width, tables.level_height
-    occ = _occluders(world, robot_index, camera_xy, yaw, config, tables)
-    background = _render_background(tables, config, occ, camera_xy, yaw)
+    occ, circle_center = _occluders(world, robot_index, config)
+    background = _render_background(tables, config, occ, circle_center, camera_xy, yaw)
     image = background.image
     labels = np.zeros((level_h, level_w), dtype=np.uint16)
 
@@ -1021,48 +1068,32 @@ def render(
     visible_masks = dict.fromkeys(ids, tables.no_mask)
     amodal_masks = dict.fromkeys(ids, tables.no_mask)
     for slot, (row, (u0, v0), figure) in enumerate(figures):
-        label = ids[row] + 1
-        h, w = figure.shape
-        if remap is None:
-            amodal = masks[1, slot, v0 : v0 + h, u0 : u0 + w]
-            np.not_equal(figure, 0, out=amodal)
-            x0, y0 = u0, v0
-        else:
+        source, x0, y0 = figure, u0, v0
+        if remap is not None:
             # Resample only the output box that sees the figure's level box.
+            h, w = figure.shape
             x0, y0, x1, y1 = _image_box(
                 remap.level_to_image, u0, v0, u0 + w, v0 + h, width, height
             )
-            amodal = masks[1, slot, y0:y1, x0:x1]
-            if not amodal.size:
+            if x1 <= x0 or y1 <= y0:
                 continue
-            np.not_equal(
-                cv2.remap(
-                    figure,
-                    remap.map_x[y0:y1, x0:x1] - np.float32(u0),
-                    remap.map_y[y0:y1, x0:x1] - np.float32(v0),
-                    cv2.INTER_NEAREST,
-                    borderMode=cv2.BORDER_CONSTANT,
-                    borderValue=0,
-                ),
-                0,
-                out=amodal,
+            source = cv2.remap(
+                figure,
+                remap.map_x[y0:y1, x0:x1] - np.float32(u0),
+                remap.map_y[y0:y1, x0:x1] - np.float32(v0),
+                cv2.INTER_NEAREST,
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=0,
             )
-            h, w = amodal.shape
-        ax, ay, aw, ah = cv2.boundingRect(amodal.view(np.uint8))
-        if aw == 0:
+        n_amodal, n_visible, *edges = _mask_kernel(
+            source, labels, ids[row] + 1, x0, y0, masks[1, slot], masks[0, slot]
+        )
+        if not n_amodal:
             continue
-        visible = masks[0, slot, y0 : y0 + h, x0 : x0 + w]
-        np.equal(labels[y0 : y0 + h, x0 : x0 + w], label, out=visible)
         visible_masks[ids[row]], amodal_masks[ids[row]] = masks[0, slot], masks[1, slot]
         box = boxes[row]
-        box[:4] = (x0 + ax, y0 + ay, x0 + ax + aw, y0 + ay + ah)
-        n_visible, n_amodal = np.count_nonzero(visible), np.count_nonzero(amodal)
+        box[:8] = edges
         box[8] = n_visible / n_amodal
-        if n_visible == n_amodal:  # visible is inside amodal: the same mask, the same box
-            box[4:8] = box[:4]
-        elif n_visible:
-            vx, vy, vw, vh = cv2.boundingRect(visible.view(np.uint8))
-            box[4:8] = (x0 + vx, y0 + vy, x0 + vx + vw, y0 + vy + vh)
     for column, name in enumerate(GT_BOX_FIELDS):
         table[name] = boxes[:, column]
 
@@ -1162,9 +1193,6 @@ def _draw_people(
     widths_list = widths.astype(int).tolist()
     limbs_list, behind_list = limbs.tolist(), behind.tolist()
     ids = (table["person_id"].astype(np.int64) + 1).tolist()
-    rows = tables.rows_column
-    image = background.image
-    nearest = background.depth[:, 0] if background.depth.shape[1] else None
     figures = []
     order = np.argsort(-centre_depth, kind="stable")
     for row in order[drawn[order]].tolist():
@@ -1180,18 +1208,94 @@ def _draw_people(
             widths_list[row],
             facing_camera[row],
         )
-        amodal = buffer != 0
-        visible = amodal
-        if nearest is not None and nearest[x0:x1].min() < centre_depth[row]:
-            # Rows at or below the top edge of any nearer background layer are hidden.
-            nearer = background.depth[x0:x1] < centre_depth[row]
-            cover = np.where(nearer, background.top_row[x0:x1], level_h).min(axis=1)
-            visible = amodal & (rows[y0:y1] < cover)
-        colors = cv2.LUT(buffer, palette[row]).view(np.uint32)
-        np.copyto(image[y0:y1, x0:x1], colors, where=visible)
-        np.copyto(labels[y0:y1, x0:x1], ids[row], where=visible)
+        _composite_kernel(
+            buffer,
+            palette[row],
+            float(centre_depth[row]),
+            ids[row],
+            x0,
+            y0,
+            background.depth,
+            background.top_row,
+            background.layers,
+            background.image,
+            labels,
+        )
         figures.append((row, (x0, y0), buffer))
     return figures
+
+
+@numba.njit(cache=True, nogil=True)
+def _composite_kernel(
+    parts, palette, centre_depth, label, x0, y0, depth, top_row, layers, image, labels
+):
+    """Lay one figure over the level image and labels where the background does not hide it.
+
+    ``parts``: (h, w) uint8 part ids of the figure's box at column ``x0``, row ``y0`` (0 = not
+    figure); ``palette``: (6,) uint32 packed colour of each part id. A figure pixel is hidden
+    at or below the top edge of any background layer (of the first ``layers``) nearer than the
+    person's ``centre_depth``; visible pixels get the part's colour and ``label``.
+    """
+    h, w = parts.shape
+    image_height = image.shape[0]
+    for c in range(w):
+        u = x0 + c
+        cover = image_height
+        for layer in range(layers):
+            if depth[u, layer] < centre_depth:
+                cover = min(cover, top_row[u, layer])
+        for r in range(min(h, cover - y0)):
+            part = parts[r, c]
+            if part:
+                image[y0 + r, u] = palette[part]
+                labels[y0 + r, u] = label
+
+
+@numba.njit(cache=True, nogil=True)
+def _mask_kernel(source, labels, label, x0, y0, amodal, visible):
+    """Amodal and visible mask of one person, their pixel counts and boxes.
+
+    ``source``: (h, w) uint8 figure part ids (0 = not figure) of the image box at column
+    ``x0``, row ``y0``; ``labels``: (H, W) uint16 instance labels. Sets ``amodal`` (H, W) bool
+    where the figure is and, if it has a pixel, ``visible`` (H, W) bool where ``labels ==
+    label`` in the box (both zeroed by the caller). Returns (amodal pixels, visible pixels,
+    amodal box x_min, y_min, x_max, y_max, visible box the same; max exclusive, zeros when
+    empty).
+    """
+    h, w = source.shape
+    n_amodal, n_visible = 0, 0
+    ax0, ay0, ax1, ay1 = w, h, 0, 0
+    for r in range(h):
+        for c in range(w):
+            if source[r, c]:
+                amodal[y0 + r, x0 + c] = True
+                n_amodal += 1
+                ax0, ax1 = min(ax0, c), max(ax1, c + 1)
+                ay0, ay1 = min(ay0, r), max(ay1, r + 1)
+    if not n_amodal:
+        return 0, 0, 0, 0, 0, 0, 0, 0, 0, 0
+    vx0, vy0, vx1, vy1 = w, h, 0, 0
+    for r in range(h):
+        for c in range(w):
+            if labels[y0 + r, x0 + c] == label:
+                visible[y0 + r, x0 + c] = True
+                n_visible += 1
+                vx0, vx1 = min(vx0, c), max(vx1, c + 1)
+                vy0, vy1 = min(vy0, r), max(vy1, r + 1)
+    if not n_visible:
+        vx0, vy0, vx1, vy1 = -x0, -y0, -x0, -y0  # a zero box
+    return (
+        n_amodal,
+        n_visible,
+        x0 + ax0,
+        y0 + ay0,
+        x0 + ax1,
+        y0 + ay1,
+        x0 + vx0,
+        y0 + vy0,
+        x0 + vx1,
+        y0 + vy1,
+    )
 
 
 def _image_box(
@@ -1213,14 +1317,14 @@ def _image_box(
 
 
 def _person_palette(colors: np.ndarray, depth: np.ndarray, config: CameraConfig) -> np.ndarray:
-    """(N, 256) int32 look-up tables (for ``cv2.LUT``) from part id to packed RGBA colour.
+    """(N, 6) uint32 look-up tables from part id (0 = not figure) to packed RGBA colour.
 
     ``colors``: (N, 5, 3) RGB of part ids 1-5, lit and fogged by each person's (N,) depth.
     """
     shade = (1.0 - FOG * np.clip(depth / config.range_max, 0.0, 1.0)) * config.lighting
-    rgba = np.zeros((len(depth), 256, 4), dtype=np.uint8)
+    rgba = np.zeros((len(depth), 6, 4), dtype=np.uint8)
     rgba[:, 1:6, 3] = ALPHA_SOLID
     rgb = colors * shade[:, None, None]
     rgb += 0.5
     rgba[:, 1:6, :3] = np.clip(rgb, 0.0, 255.0)  # truncation of x + 0.5: round to nearest
-    return rgba.view(np.int32)[:, :, 0]
+    return rgba.view(np.uint32).reshape(len(depth), 6)

@@ -402,3 +402,29 @@ def test_a_frame_is_not_changed_by_the_next_render():
     assert not first.amodal_masks[2].any()
     with pytest.raises(ValueError):
         first.amodal_masks[2][0, 0] = True
+
+
+def test_the_compiled_kernels_are_compiled_once_for_every_kind_of_scene():
+    from sim_bridge import camera
+
+    worlds = [
+        scene(),  # nothing but floor
+        scene([person(0, 3.0, 0.0)], [Wall((5, -5), (5, 5))]),
+        scene(  # a box and a round obstacle, both culled when the robot turns away
+            [person(0, 3.0, 0.2), person(1, 5.0, -0.3)],
+            obstacles=[
+                Obstacle("square", (2.5, 1.0), (0.6, 0.6), 0.5),
+                Obstacle("round", (4.0, -1.0), (0.4, 0.4), 1.0),
+            ],
+            robots=[Robot(id=0, pose=np.array([0.0, 0.0, 0.0])), Robot(id=1, pose=[2, 0, 0])],
+        ),
+    ]
+    for world in worlds:
+        for yaw in (0.0, math.pi):
+            world.robots[0].pose[2] = yaw
+            for config in (CONFIG, CameraConfig(pitch=0.2)):
+                render(world, 0, config)
+    # One specialisation each: a new argument type (a read-only or non-contiguous array, an
+    # int where a float is expected) would compile the kernel again in every process.
+    for kernel in (camera._background_kernel, camera._composite_kernel, camera._mask_kernel):
+        assert len(kernel.signatures) == 1, kernel.signatures
