@@ -109,16 +109,26 @@ def clear_identity_metrics(
     host = mm.metrics.create()
     summary = host.compute_many(
         accumulators,
-        metrics=list(MOTMETRICS_NAMES),
+        metrics=[*MOTMETRICS_NAMES, "num_detections"],
         names=names,
         generate_overall=True,
     )
-    return {
+    results = {
         ("overall" if row == "OVERALL" else str(row)): {
             MOTMETRICS_NAMES[k]: float(summary.loc[row, k]) for k in MOTMETRICS_NAMES
         }
         for row in summary.index
     }
+    # motmetrics' overall MOTP is NaN as soon as one sequence has no match (0 * NaN); it is the
+    # match-weighted mean of the sequences' MOTP.
+    matches = summary["num_detections"].drop("OVERALL")
+    motp = summary["motp"].drop("OVERALL")
+    used = matches > 0
+    if used.any():
+        results["overall"]["motp"] = float(
+            (motp[used] * matches[used]).sum() / matches[used].sum()
+        )
+    return results
 
 
 @dataclass

@@ -75,3 +75,12 @@ def test_overall_combines_sequences_by_counts():
     assert m["overall"]["hota"] == pytest.approx(math.sqrt(0.75))
     assert m["overall"]["mota"] == pytest.approx(1 - 1 / 8)
     assert m["overall"]["id_switches"] == 1 and m["overall"]["frames"] == 8
+
+
+def test_overall_motp_ignores_a_sequence_without_people():
+    half = np.array([[0.0, 0.0, 10.0, 15.0]])  # IoU 0.75 with BOX: MOTP = 1 - 0.75
+    seen = [frame([1], BOX, [1], half) for _ in range(3)]
+    nobody = [frame([], NONE, [], NONE) for _ in range(3)]
+    m = tracking_metrics({"seen": seen, "nobody": nobody})
+    assert m["overall"]["motp"] == pytest.approx(0.25)
+    assert m["overall"]["frames"] == 6
