@@ -1174,10 +1174,10 @@ def _draw_people(
     pelvis, chest = fixed[:, _PELVIS].copy(), fixed[:, _CHEST].copy()  # C order for OpenCV
     # Limbs far to near; _LIMB_JOINTS is in descending joint order, so a stable sort breaks
     # depth ties by descending joint, like sorting (depth, joint) tuples in reverse.
-    limb_depth = depth[:, _LIMB_JOINTS]
-    limb_order = np.argsort(-limb_depth, axis=1, kind="stable")
-    limbs = np.take(_LIMB_JOINTS, limb_order)
-    behind = np.take_along_axis(limb_depth, limb_order, axis=1) > depth[:, _NECK_LOW, None]
+    negated_depth = -depth[:, _LIMB_JOINTS]
+    limbs = np.take(_LIMB_JOINTS, np.argsort(negated_depth, axis=1, kind="stable"))
+    # Each limb, far to near, farther than the neck (the sorted values need no index).
+    behind = np.sort(negated_depth, axis=1) < -depth[:, _NECK_LOW, None]
     # Line widths as the Python drawing code rounds them: leg, shoe, arm, forearm, neck, head.
     base = np.multiply.outer(stature, (LEG_THICKNESS, ARM_THICKNESS, NECK_THICKNESS))
     base *= px_per_m[:, None]
