@@ -1,8 +1,8 @@
 # Input of the committed screening run (seeknet screening --config results/screening_run.yaml
-# --out results --seed 0 --detector ground-truth): 20 s episodes to fit the CPU budget.
+# --out results --seed 0 --detector ground-truth): short episodes to fit the CPU budget left.
 methods: [Passive, ShortestPath, Greedy, SeekNet]
 robots: [1, 2]
 families: [5, 6]
-episodes_per_family: 2
-duration: 20.0
-report_times: [5.0, 10.0, 20.0]
+episodes_per_family: 1
+duration: 15.0
+report_times: [5.0, 10.0, 15.0]
