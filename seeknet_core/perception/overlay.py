@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("image", help="input image file (any size)")
     parser.add_argument("out", help="output PNG: input and overlay side by side")
     parser.add_argument("--checkpoint", default="", help="default: the packaged checkpoint")
-    parser.add_argument("--score-threshold", type=float, default=0.5)
+    parser.add_argument("--score-threshold", type=float, default=SegmenterConfig().score_threshold)
     parser.add_argument("--max-side", type=int, default=320, help="each panel's longer side")
     args = parser.parse_args(argv)
     bgr = cv2.imread(args.image, cv2.IMREAD_COLOR)
