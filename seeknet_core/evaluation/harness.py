@@ -27,6 +27,7 @@ import numpy as np
 
 from seeknet_core.config import help_field
 from seeknet_core.evaluation.tables import horizon_column
+from seeknet_core.perception.model import SegmenterConfig
 from seeknet_core.screening.ensemble import ScreeningConfig
 from seeknet_core.tracking.evaluate import frame_truth as tracking_frame_truth
 from seeknet_core.tracking.evaluate import reported
@@ -84,7 +85,9 @@ class EvalConfig:
     camera_height: int = help_field(240, "camera height, pixels")
     screening: ScreeningConfig = help_field(ScreeningConfig(), "Table II screeners and lambda")
     score_threshold: float = help_field(
-        0.5, "operating threshold: a person is recognised by a detection this confident"
+        SegmenterConfig().score_threshold,
+        "operating threshold: a person is recognised by a detection this confident (the "
+        "segmenter's default operating point)",
     )
     score_floor: float = help_field(
         0.1, "the segmenter keeps detections down to this score, for the tracker and the targets"

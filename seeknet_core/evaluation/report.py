@@ -37,7 +37,8 @@ frame of detection ... tracking accuracy (Acc_tr) ... change in classification a
   moved (t = 0).
 - **Acc_cls**: person classification accuracy on that frame, with the perception package's
   rule (`seeknet_core/perception/evaluate.py`, `match_people`): the evaluated people are those
-  with at least 16 visible pixels; detections at the operating threshold (score >= 0.5), in
+  with at least 16 visible pixels; detections at the operating threshold (the segmenter's
+  default score threshold, `score_threshold` in `config.yaml`), in
   descending score, each take the unmatched person of highest amodal-box IoU if that IoU is
   >= 0.5 (PASCAL VOC); Acc_cls = matched evaluated people / evaluated people.
 - **mIoU**: the mean, over the evaluated people of that frame, of the IoU between the matched
