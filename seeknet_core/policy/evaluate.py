@@ -8,7 +8,8 @@ policy's masks are the network's detections, target confidences its scores). Per
   (``PERSON_MATCH_DTYPE.evaluated``) whose confidence is below lambda: the weakly detected or
   missed people the robot should see better;
 - ``acc_1s`` / ``acc_3s``: the fraction of them detected (matched with a score of at least
-  ``detect_threshold``) on the frame 1 s / 3 s after the start (NaN without targets);
+  ``detect_threshold``, by default the segmenter's operating threshold) on the frame 1 s / 3 s
+  after the start (NaN without targets);
 - ``success``: the robot reached its goal within ``max_steps``; ``collision``: it collided.
 
 ``--network-steps N`` limits the perception network to the first N steps of each episode (the
@@ -193,6 +194,8 @@ def run(args: argparse.Namespace) -> int:
     needed = round(max(HORIZONS.values()) / 0.1)
     if 0 < args.network_steps < needed:
         raise UserError(f"--network-steps must be 0 or >= {needed} (the 3 s horizon)")
+    if args.detect_threshold is None:
+        args.detect_threshold = SegmenterConfig().score_threshold
     policy, policy_config, card = load_policy(args.policy)
     train_env = card.get("train_config", {}).get("env", {})
     surrogate = load_surrogate(card.get("train_config", {}).get("surrogate", ""))
@@ -227,6 +230,8 @@ def run(args: argparse.Namespace) -> int:
         "policy": str(args.policy),
         "perception": str(segmenter.checkpoint),
         "surrogate": surrogate.source,
+        "detect_threshold": args.detect_threshold,
+        "score_threshold": args.score_threshold,
         "wall_s": round(time.monotonic() - started, 1),
         "episodes": rows,
     }
