@@ -3,6 +3,6 @@
 methods: [Passive, ShortestPath, Greedy, SeekNet]
 robots: [1, 2]
 families: [5, 6]
-episodes_per_family: 1
-duration: 15.0
-report_times: [5.0, 10.0, 15.0]
+episodes_per_family: 3
+duration: 20.0
+report_times: [5.0, 10.0, 20.0]
