@@ -2,7 +2,7 @@
 #   seeknet_segmentation --ros-args --params-file config/segmentation.yaml
 # Every field is a field of seeknet_ros.segmentation_node.SegmentationNodeConfig, i.e. of
 # seeknet_core.perception.model.SegmenterConfig plus autostart (docs/perception.md explains
-# each). Floating-point parameters need a decimal point ("1.0", not "1").
+# each).
 /**/seeknet_segmentation:
   ros__parameters:
     checkpoint: ""  # .pt file (its .json card beside it); "" = packaged default; never downloads

@@ -1,8 +1,8 @@
 # Parameters of the simulator node:
 #   seeknet_sim --ros-args --params-file config/sim.yaml -p scenario:=3
 # Every name is a field of sim_bridge.sim_node.SimNodeConfig (and sim_bridge.config.SimConfig
-# under "sim"); docs/ros_interface.md lists them all. Floating-point parameters need a decimal
-# point ("1.0", not "1"): ROS parameters are typed and an integer is refused for a double.
+# under "sim"); docs/ros_interface.md lists them all. Float parameters
+# accept integers ("2" reads as 2.0).
 # Parameters not given here (e.g. sim.crowd.*) keep their defaults.
 seeknet_sim:
   ros__parameters:

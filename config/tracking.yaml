@@ -2,9 +2,9 @@
 #   seeknet_tracking --ros-args --params-file config/tracking.yaml
 # Node settings are fields of seeknet_ros.tracking_node.TrackingNodeConfig; everything under
 # "tracker" is a field of seeknet_core.tracking.TrackerConfig (docs/tracking.md explains each).
-# Floating-point parameters need a decimal point ("1.0", not "1"). Not listed here and left at
+# Not listed here and left at
 # their defaults: tracker.principal_x / principal_y (empty = image centre).
-seeknet_tracking:
+/**/seeknet_tracking:
   ros__parameters:
     queue_size: 5  # frames (stamps) waiting for their other inputs
     use_image: true  # wait for camera/image_raw and use it for the appearance cue
