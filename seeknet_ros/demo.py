@@ -562,7 +562,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from seeknet_core.policy.rewards import RewardConfig
+    from seeknet_core.rewards import RewardConfig
 
     arrival_radius = RewardConfig().arrival_radius
     params = checkpoint_params(args.segmentation_checkpoint, args.policy_checkpoint)

@@ -17,7 +17,8 @@ outside are clamped by the world, NaN/inf raise ``CommandError`` (a ``ValueError
 Reward (CrowdMove, Fan et al. 2018, with the constants the paper lists): ``r_arrival = 15``
 when within ``arrival_radius`` of the goal, else ``w_g * (previous distance - distance)`` with
 ``w_g = 2.5``; ``r_collision = -15`` on any contact; ``w_w * |w|`` with ``w_w = -0.1`` when
-``|w| > 0.7``. The terms are reported in ``info["reward_terms"]``.
+``|w| > 0.7``: the pure terms of ``seeknet_core.rewards``, shared with the policy. The terms
+are reported in ``info["reward_terms"]``.
 
 ``terminated`` is true when the robot reaches its goal or collides (a terminal state of the
 task); ``truncated`` is true when ``max_steps`` run out first (a time limit, not a state of the
@@ -41,6 +42,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from seeknet_core.config import help_field
+from seeknet_core.rewards import RewardConfig, collision_reward, goal_reward, rotation_reward
 from sim_bridge.config import SimConfig
 from sim_bridge.entities import CollisionEvent
 from sim_bridge.scenarios import TRAIN_FAMILIES, build_scenario
@@ -57,20 +59,15 @@ class EnvConfig:
     n_robots: int = help_field(2, "robots per episode (the PettingZoo env; Gymnasium uses 1)")
     max_steps: int = help_field(500, "steps before truncation")
     scan_stack: int = help_field(3, "LiDAR scans in an observation (the paper stacks 3)")
-    arrival_radius: float = help_field(0.3, "goal reached within this distance, metres")
-    r_arrival: float = help_field(15.0, "reward for reaching the goal")
-    w_goal: float = help_field(2.5, "reward per metre of progress toward the goal")
-    r_collision: float = help_field(-15.0, "reward for a collision")
-    w_rotation: float = help_field(-0.1, "reward per rad/s of |w| above the threshold")
-    rotation_threshold: float = help_field(0.7, "|w| above which rotation is penalised, rad/s")
+    rewards: RewardConfig = help_field(
+        RewardConfig(), "reward constants and the arrival radius (the paper's values)"
+    )
 
     def __post_init__(self) -> None:
         if not self.families or any(f not in range(1, 7) for f in self.families):
             raise ValueError(f"families must be a non-empty subset of 1..6, got {self.families}")
         if self.n_robots < 1 or self.max_steps < 1 or self.scan_stack < 1:
             raise ValueError("n_robots, max_steps and scan_stack must be >= 1")
-        if self.arrival_radius <= 0.0:
-            raise ValueError(f"arrival_radius must be > 0, got {self.arrival_radius}")
 
 
 def navigation_reward(
@@ -81,19 +78,11 @@ def navigation_reward(
     config: EnvConfig,
 ) -> dict[str, float]:
     """The CrowdMove reward terms of one robot for one step (metres, rad/s)."""
-    if distance < config.arrival_radius:
-        goal = config.r_arrival
-    else:
-        goal = config.w_goal * (previous_distance - distance)
-    rotation = (
-        config.w_rotation * abs(angular_velocity)
-        if abs(angular_velocity) > config.rotation_threshold
-        else 0.0
-    )
+    rewards = config.rewards
     return {
-        "goal": float(goal),
-        "collision": config.r_collision if collided else 0.0,
-        "rotation": float(rotation),
+        "goal": float(goal_reward(previous_distance, distance, rewards)),
+        "collision": float(collision_reward(collided, rewards)),
+        "rotation": float(rotation_reward(angular_velocity, rewards)),
     }
 
 
@@ -233,7 +222,7 @@ class NavigationEnv(_NavigationTask, gym.Env):
     ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         command = np.asarray(action, dtype=float).reshape(1, 2)
         terms, collided, events = self._advance(command)
-        arrived = bool(self._distances[0] < self.env_config.arrival_radius)
+        arrived = bool(self._distances[0] < self.env_config.rewards.arrival_radius)
         terminated = arrived or bool(collided[0])
         truncated = not terminated and self._steps >= self.env_config.max_steps
         info = {
@@ -317,7 +306,7 @@ class MultiNavigationEnv(_NavigationTask, ParallelEnv):
         for i, agent in enumerate(self.possible_agents):
             if agent not in self.agents:
                 continue
-            arrived = bool(self._distances[i] < self.env_config.arrival_radius)
+            arrived = bool(self._distances[i] < self.env_config.rewards.arrival_radius)
             observations[agent] = self.observe(i)
             rewards[agent] = float(sum(terms[i].values()))
             terminations[agent] = arrived or bool(collided[i])

@@ -14,7 +14,8 @@ CrowdMove style: every robot is one PPO "agent" with the same parameters). Each 
    within range, even out of view (looking away does not end a pursuit, or the r_n penalty),
    for at most ``targets.pursuit_timeout`` seconds; then it gives up on that person for the
    episode;
-4. reward per robot ``r = r_g + r_c + r_w + r_h`` (``rewards.py``, the paper's constants);
+4. reward per robot ``r = r_g + r_c + r_w + r_h`` (``seeknet_core/rewards.py``, the paper's
+   constants);
 5. a robot that reaches its goal or collides terminates; that ends the world's episode: the
    other robots are truncated (PPO bootstraps their value), as they all are after
    ``max_steps``. Ending the whole world keeps every observation exact (no robot is teleported
@@ -35,10 +36,10 @@ import numpy as np
 from seeknet_core.config import ConfigError, help_field
 from seeknet_core.policy.network import PolicyConfig
 from seeknet_core.policy.observation import ObservationHistory
-from seeknet_core.policy.rewards import RewardConfig, total_reward
 from seeknet_core.policy.safety import SafetyConfig, obstacle_ahead
 from seeknet_core.policy.surrogate import ConfidenceSurrogate
 from seeknet_core.policy.targets import TargetConfig, assign_targets
+from seeknet_core.rewards import RewardConfig, total_reward
 from sim_bridge.config import CameraConfig, SimConfig
 from sim_bridge.entities import WorldSpec
 from sim_bridge.scenarios import TRAIN_FAMILIES, build_scenario

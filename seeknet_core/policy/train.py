@@ -36,8 +36,8 @@ from seeknet_core.config import ConfigError, from_dict, help_field, load_yaml, t
 from seeknet_core.errors import UserError
 from seeknet_core.policy.env import EmbodiedRecognitionEnv, EnvConfig, GroundTruthView
 from seeknet_core.policy.network import PolicyConfig, SeekNetPolicy, policy_kwargs, save_policy
-from seeknet_core.policy.rewards import RewardConfig
 from seeknet_core.policy.surrogate import ConfidenceSurrogate, provisional_surrogate
+from seeknet_core.rewards import RewardConfig
 
 CHECKPOINT_DIR = Path(__file__).resolve().parents[1] / "checkpoints"
 DEFAULT_POLICY = CHECKPOINT_DIR / "policy_default.pt"

@@ -81,7 +81,10 @@ def mean_return(policy, config: TrainConfig, episodes: int = 4) -> float:
 
 def test_ppo_smoke_run_improves_the_return(tmp_path):
     torch.manual_seed(0)
-    config = small_config()
+    # Train against the same surrogate the returns are measured with, not the packaged fit.
+    surrogate_path = tmp_path / "surrogate.json"
+    provisional_surrogate().save(surrogate_path)
+    config = small_config(surrogate=str(surrogate_path))
     from seeknet_core.policy.train import build_model
 
     untrained = build_model(

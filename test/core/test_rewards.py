@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from seeknet_core.policy.rewards import (
+from seeknet_core.rewards import (
     RewardConfig,
     collision_reward,
     goal_reward,

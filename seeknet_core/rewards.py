@@ -1,4 +1,4 @@
-"""Reward terms of the embodied-recognition policy, each a pure function.
+"""Reward terms of navigation and embodied recognition, each a pure function.
 
 Paper, "Embodied Recognition", equations (overall reward, r_c, r_w, r_e) and their constants:
 ``r_arrival = 15, w_g = 2.5, r_collision = -15, w_w = -0.1, r_p = 2.5, r_n = -0.5``; the goal
