@@ -139,6 +139,18 @@ def test_ros_args_translation(tmp_path):
     ]
 
 
+@pytest.fixture(autouse=True)
+def _children_on_their_own_domain(monkeypatch):
+    """The launched children get a ROS domain no participant of this test process is on.
+
+    Fast DDS peers map each other's shared-memory segments; a participant of this process
+    (e.g. the session's in-process ROS context) that discovered a child would keep the
+    child's segment legitimately in use, and the launcher rightly would not delete it.
+    """
+    domain = int(os.environ.get("ROS_DOMAIN_ID", "0"))
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain % 100 + 1))
+
+
 def _launcher(nodes, stream, **kwargs) -> Launcher:
     description = LaunchDescription(nodes=tuple(nodes), **kwargs)
     return Launcher(description, NODES, stream=stream)
