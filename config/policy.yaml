@@ -2,12 +2,12 @@
 #   seeknet_policy --ros-args --params-file config/policy.yaml
 # Fields of seeknet_core.policy.runtime.PolicyNodeConfig (docs/policy.md explains each).
 # Floating-point parameters need a decimal point ("1.0", not "1").
-seeknet_policy:
+/**/seeknet_policy:  # any namespace, e.g. robot_0/
   ros__parameters:
     checkpoint: ""  # empty = seeknet_core/checkpoints/policy_default.pt
     controller: policy  # policy | passive | random | shortest_path (local map from the scan)
     confidence_threshold: 0.5  # lambda: tracks detected below this are pursued
-    rate: 10.0  # Hz; the policy was trained with 0.1 s steps
+    rate: 10.0  # Hz, watchdog: commands follow each camera frame; trained with 0.1 s steps
     range_max: 6.0  # metres; the simulator LiDAR's range (scan normalisation)
     deterministic: true  # most likely action, no sampling
     seed: 0  # random baseline only

@@ -2,7 +2,7 @@
 
 A lifecycle node (ros2/demos ``lifecycle_py`` pattern): parameters are declared in
 ``__init__``, the policy checkpoint is loaded in ``on_configure`` (a missing or mismatched
-checkpoint fails the transition with a clear log), subscriptions and the control timer start in
+checkpoint fails the transition with a clear log), subscriptions and the watchdog timer start in
 ``on_activate``. There is no lifecycle manager here, so ``main()`` configures and activates the
 node itself unless ``autostart`` is false. All logic is in
 ``seeknet_core.policy.runtime.PolicyRuntime``; this module converts messages in and out.
@@ -11,16 +11,23 @@ Subscribes (relative names):
 
 - ``scan`` (sensor_msgs/LaserScan), sensor-data QoS;
 - ``odom`` (nav_msgs/Odometry): pose in the odometry frame, velocity (v, w);
-- ``goal_pose`` (geometry_msgs/PoseStamped): the goal, in the odometry frame;
+- ``goal_pose`` (geometry_msgs/PoseStamped): the goal, in the odometry frame; subscribed twice,
+  transient-local (reliable, depth 1: a goal published once by a transient-local publisher
+  before activation still arrives) and volatile (reliable, depth 10: volatile publishers do not
+  match a transient-local subscription); a goal that arrives on both is simply set twice;
 - ``seeknet/tracks`` (sensor_msgs/PointCloud2 table of ``TRACK_DTYPE``; ``detection_index``
   is the row of the frame's amodal mask),
 - ``seeknet/track_labels`` (sensor_msgs/Image mono16, confirmed track id per visible pixel),
 - ``seeknet/amodal_masks`` (sensor_msgs/Image mono8, height ``N * H``, detection order).
 
 The three per-frame inputs are matched by header stamp (exact, as the tracker does); a frame is
-used once all three have arrived; older unmatched parts are dropped.
+used once all three have arrived; older unmatched parts, and parts of frames older than the last
+one used, are dropped.
 
-Publishes ``cmd_vel`` (geometry_msgs/Twist: linear.x = v, angular.z = w) at ``rate`` Hz. Safety
+Publishes ``cmd_vel`` (geometry_msgs/Twist: linear.x = v, angular.z = w) as soon as a frame is
+complete (one command per camera frame, no wait for a timer tick). A watchdog timer at ``rate``
+Hz computes the command when no frame did since its previous tick: that keeps the baselines
+(which need no frames) driving and stops the robot when perception dies. Safety
 first (``seeknet_core.policy.safety``): any required input older than ``safety.stale_after``
 -> zero; a LiDAR return within ``safety.safety_radius`` in the corridor ahead -> no forward
 motion; velocities clamped to ``safety.v_limits`` / ``safety.w_limits``; a NaN anywhere ->
@@ -33,6 +40,7 @@ passive / random / shortest_path, ``confidence_threshold`` (lambda), ``rate``, `
 
 from __future__ import annotations
 
+import math
 import sys
 from collections import OrderedDict
 
@@ -41,12 +49,18 @@ from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import (
+    DurabilityPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
 from sensor_msgs.msg import Image, LaserScan, PointCloud2
 
 from seeknet_core.config import ConfigError
 from seeknet_core.errors import UserError
 from seeknet_core.policy.runtime import PolicyNodeConfig, PolicyRuntime
+from seeknet_core.policy.safety import SafetyVerdict
 from seeknet_core.records import TRACK_DTYPE
 from seeknet_ros.conversions import (
     action_to_twist,
@@ -71,9 +85,10 @@ class PolicyNode(LifecycleNode):
         super().__init__("seeknet_policy", **kwargs)
         declare_config(self, PolicyNodeConfig)
         self.runtime: PolicyRuntime | None = None
-        self.counts = {"commands": 0, "malformed": 0, "dropped_frames": 0}
+        self.counts = {"commands": 0, "watchdog_commands": 0, "malformed": 0, "dropped_frames": 0}
         self.last_reason = ""
         self._frames: OrderedDict[float, dict] = OrderedDict()
+        self._last_frame = -math.inf  # stamp of the last frame used, seconds
         self._inputs: list = []
         self._timer = None
         self._publisher = None
@@ -96,15 +111,21 @@ class PolicyNode(LifecycleNode):
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         sensor = qos_profile_sensor_data
+        latched = QoSProfile(
+            depth=1,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
         self._inputs = [
             self.create_subscription(LaserScan, "scan", self._on_scan, sensor),
             self.create_subscription(Odometry, "odom", self._on_odom, 10),
+            self.create_subscription(PoseStamped, "goal_pose", self._on_goal, latched),
             self.create_subscription(PoseStamped, "goal_pose", self._on_goal, 10),
             self.create_subscription(PointCloud2, "seeknet/tracks", self._on_tracks, sensor),
             self.create_subscription(Image, "seeknet/track_labels", self._on_labels, sensor),
             self.create_subscription(Image, "seeknet/amodal_masks", self._on_masks, sensor),
         ]
-        self._timer = self.create_timer(1.0 / self.runtime.config.rate, self._on_timer)
+        self._timer = self.create_timer(1.0 / self.runtime.config.rate, self._on_watchdog)
         return TransitionCallbackReturn.SUCCESS
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -133,6 +154,7 @@ class PolicyNode(LifecycleNode):
             self.destroy_timer(self._timer)
             self._timer = None
         self._frames.clear()
+        self._last_frame = -math.inf
 
     # ------------------------------------------------------------------ inputs
 
@@ -185,6 +207,9 @@ class PolicyNode(LifecycleNode):
 
     def _add_part(self, stamp, name: str, value) -> None:
         key = stamp_to_seconds(stamp)
+        if key <= self._last_frame:
+            self.counts["dropped_frames"] += 1  # a late part of a frame already used or skipped
+            return
         frame = self._frames.setdefault(key, {})
         frame[name] = value
         if all(part in frame for part in FRAME_PARTS):
@@ -192,6 +217,7 @@ class PolicyNode(LifecycleNode):
                 del self._frames[older]
                 self.counts["dropped_frames"] += 1
             del self._frames[key]
+            self._last_frame = key
             self._use_frame(frame)
         while len(self._frames) > FRAME_BUFFER:
             self._frames.popitem(last=False)
@@ -204,11 +230,21 @@ class PolicyNode(LifecycleNode):
             self.runtime.on_frame(frame["tracks"], labels, masks, self._now())
         except (ValueError, UserError) as exc:
             self._drop("tracked frame", exc)
+            return
+        self._command()
 
     # ------------------------------------------------------------------ output
 
-    def _on_timer(self) -> None:
-        verdict = self.runtime.step(self._now())
+    def _on_watchdog(self) -> None:
+        verdict = self.runtime.watchdog(self._now())
+        if verdict is not None:
+            self.counts["watchdog_commands"] += 1
+            self._publish(verdict)
+
+    def _command(self) -> None:
+        self._publish(self.runtime.step(self._now()))
+
+    def _publish(self, verdict: SafetyVerdict) -> None:
         if verdict.is_error:
             self.get_logger().error(
                 "non-finite value in the command or the scan: publishing zero velocity",

@@ -1,4 +1,4 @@
-"""The policy node's core, ROS-free: inputs in, a safe (v, w) out, at a fixed control rate.
+"""The policy node's core, ROS-free: inputs in, a safe (v, w) out for each camera frame.
 
 ``seeknet_ros.policy_node`` converts messages and calls :class:`PolicyRuntime`:
 
@@ -9,7 +9,11 @@
   target (a confirmed, currently matched track with score below lambda: the one with the
   highest pursuit score; the current target is kept while it qualifies) and pushes that
   frame's per-track masks into the observation history;
-- ``step(now)`` runs the controller (the learned policy or a baseline) and the safety layer.
+- ``step(now)`` runs the controller (the learned policy or a baseline) and the safety layer;
+  the node calls it as soon as a frame is complete;
+- ``watchdog(now)``, called by the node's timer at ``rate`` Hz, steps only when no command was
+  computed since its previous call (perception is late or dead, or a baseline that needs no
+  frames is driving), so the robot still stops ``safety.stale_after`` after the last frame.
 """
 
 from __future__ import annotations
@@ -51,7 +55,11 @@ class PolicyNodeConfig:
     confidence_threshold: float = help_field(
         0.5, "lambda: tracks with a detection confidence below this are pursued, [0, 1]"
     )
-    rate: float = help_field(10.0, "control rate, Hz (training used 0.1 s steps)")
+    rate: float = help_field(
+        10.0,
+        "watchdog rate, Hz: a command is computed on each complete camera frame, and by the"
+        " timer in a 1/rate s period without one (training used 0.1 s steps)",
+    )
     range_max: float = help_field(6.0, "LiDAR range that normalises the scan input, metres")
     deterministic: bool = help_field(True, "take the most likely action instead of sampling")
     seed: int = help_field(0, "seed of the random baseline")
@@ -100,6 +108,7 @@ class PolicyRuntime:
         self.velocity = np.zeros(2)
         self.goal: np.ndarray | None = None
         self.target = -1  # track id
+        self.stepped = False  # a command was computed since the last watchdog() call
 
     # ------------------------------------------------------------------ inputs
 
@@ -184,8 +193,21 @@ class PolicyRuntime:
             angle_min=angle_min, angle_increment=increment,
         )  # fmt: skip
 
+    def watchdog(self, now: float) -> SafetyVerdict | None:
+        """The timer's command: :meth:`step` if none was computed since the previous call.
+
+        Returns ``None`` when a frame already produced a command in this period. Deciding by
+        "since the previous tick" rather than by elapsed time keeps the decision exact on a
+        quantised ``/clock``; once an input is older than ``safety.stale_after``, :meth:`step`
+        gives zero velocity, so the robot stops when perception dies.
+        """
+        verdict = None if self.stepped else self.step(now)
+        self.stepped = False
+        return verdict
+
     def step(self, now: float) -> SafetyVerdict:
-        """The command for this control tick, through the safety layer."""
+        """The command for the latest inputs, through the safety layer."""
+        self.stepped = True
         if self.goal is None:
             return SafetyVerdict(0.0, 0.0, "no goal")
         ages = self.ages(now)

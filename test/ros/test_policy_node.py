@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import Image, LaserScan, PointCloud2
 
 from seeknet_core.policy.network import PolicyConfig, build_policy, save_policy
@@ -19,6 +20,7 @@ from seeknet_core.records import TRACK_CONFIRMED, TRACK_DTYPE
 from seeknet_ros import conversions
 from seeknet_ros.policy_node import PolicyNode
 
+POLICY_YAML = Path(__file__).resolve().parents[2] / "config" / "policy.yaml"
 BEAMS = 181
 ANGLE_MIN, INCREMENT = -math.pi / 2, math.pi / 180
 H, W = 48, 64
@@ -122,6 +124,67 @@ def test_scan_and_masks_in_twist_out(ros_context, executor, spin, checkpoint):
     assert node.runtime.target == 7  # the weakly detected track with the highest pursuit
     masks = node.runtime.history.masks(0, np.array([7]))
     assert masks[0].any() and masks[1].any()  # visible and amodal mask of track 7
+    # Perception dies (scan and odometry keep coming): the watchdog stops the robot.
+    assert spin_fresh(executor, spin, probe, lambda: node.last_reason.startswith("stale"),
+                      frame=False)  # fmt: skip
+    probe.twists.clear()
+    assert spin_fresh(executor, spin, probe, lambda: len(probe.twists) >= 2, frame=False)
+    assert (probe.twists[-1].linear.x, probe.twists[-1].angular.z) == (0.0, 0.0)
+
+
+def test_each_complete_frame_is_commanded_at_once(ros_context, executor, spin, checkpoint):
+    # A 0.1 Hz watchdog cannot fire within the test: every command comes from a frame.
+    node = make_node(ros_context, checkpoint, rate=0.1)
+    probe = Probe(ros_context)
+    executor.add_node(node)
+    executor.add_node(probe.node)
+    assert spin(executor, lambda: probe.goal.get_subscription_count() > 0)
+    probe.send_goal()
+    assert spin(executor, lambda: node.runtime.goal is not None)
+    for k, stamp in enumerate([1.0, 1.1, 1.2]):
+        probe.send_state(stamp=stamp)
+        assert spin(executor, lambda: "odom" in node.runtime.received)
+        probe.send_frame(stamp=stamp)
+        assert spin(executor, lambda k=k: len(probe.twists) == k + 1)
+    probe.send_frame(stamp=1.1)  # a late copy of a frame already used: no command
+    assert not spin(executor, lambda: len(probe.twists) > 3, timeout=0.5)
+    assert node.counts["watchdog_commands"] == 0
+    assert node.counts["commands"] == 3
+
+
+def test_goal_sent_before_activation_is_kept(ros_context, executor, spin, checkpoint):
+    latched = QoSProfile(
+        depth=1,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+    sender = rclpy.create_node("policy_test_goal_sender", context=ros_context)
+    executor.add_node(sender)
+    goal = PoseStamped(header=conversions.make_header(0.0, "robot_0/odom"))
+    goal.pose = conversions.array_to_pose([2.5, -1.0, 0.0])
+    sender.create_publisher(PoseStamped, "goal_pose", latched).publish(goal)
+    executor.spin_once(timeout_sec=0.05)
+    node = make_node(ros_context, checkpoint)  # subscribes only now
+    executor.add_node(node)
+    assert spin(executor, lambda: node.runtime.goal is not None)
+    np.testing.assert_allclose(node.runtime.goal, [2.5, -1.0])
+
+
+def test_params_file_applies_in_a_namespace(ros_context, tmp_path):
+    text = POLICY_YAML.read_text()
+    assert "rate: 10.0" in text
+    params = tmp_path / "policy.yaml"
+    params.write_text(text.replace("rate: 10.0", "rate: 7.0"))  # same key, a visible value
+    node = PolicyNode(
+        context=ros_context,
+        namespace="/robot_0",
+        cli_args=["--ros-args", "--params-file", str(params)],
+    )
+    try:
+        assert node.get_fully_qualified_name() == "/robot_0/seeknet_policy"
+        assert node.get_parameter("rate").value == 7.0
+    finally:
+        node.destroy_node()
 
 
 def test_obstacle_ahead_and_stale_inputs_stop_the_robot(ros_context, executor, spin,
