@@ -9,7 +9,8 @@ goal, full speed once facing it; a collision stops them, as ir-sim's 'stop' mode
 320x240 camera frame per robot per step. ir-sim (``pip install -r requirements-bench.txt``)
 steps its own version of the world (RVO people, 'dash' robots, lidar) in the same process.
 
-Prints one JSON line: steps_per_s, steps_per_s_cameras, irsim_steps_per_s, ratio_vs_irsim.
+Prints one JSON line: steps_per_s, steps_per_s_cameras (wall clock), steps_per_cpu_s_cameras
+(per CPU second of this process, robust to other load), irsim_steps_per_s, ratio_vs_irsim.
 
     .venv/bin/python bench/sim_speed.py [--rounds 10] [--steps 300] [--irsim-steps 30]
 
@@ -68,16 +69,17 @@ class _Ours:
         self.world = _world()
         self.cameras = cameras
 
-    def run(self, steps: int) -> float:
+    def run(self, steps: int) -> tuple[float, float]:
+        """Wall-clock and CPU seconds of ``steps`` steps."""
         world = self.world
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         for _ in range(steps):
             world.step(_dash(world))
             world.scan_all()
             if self.cameras:
                 for index in range(len(world.robots)):
                     world.camera(index)
-        return time.perf_counter() - start
+        return time.perf_counter() - start, time.process_time() - start_cpu
 
 
 class _IrSim:
@@ -102,39 +104,40 @@ def main() -> int:
     parser.add_argument("--rounds", type=int, default=10, help="interleaved timing rounds")
     parser.add_argument("--steps", type=int, default=300, help="our steps per round")
     parser.add_argument("--irsim-steps", type=int, default=30, help="ir-sim steps per round")
-    parser.add_argument("--camera-steps", type=int, default=200, help="steps with cameras on")
+    parser.add_argument(
+        "--camera-steps", type=int, default=40, help="steps with cameras on, per round"
+    )
     args = parser.parse_args()
     cv2.setNumThreads(1)  # one core, as the camera target is stated (bench/camera_speed.py)
 
-    ours = _Ours(cameras=False)
+    ours, with_cameras = _Ours(cameras=False), _Ours(cameras=True)
     irsim_sim, note = None, None
     try:
         irsim_sim = _IrSim() if IRSIM_WORLD.is_file() else None
         note = None if irsim_sim else f"{IRSIM_WORLD} not found"
     except ImportError:
         note = "ir-sim not installed (pip install -r requirements-bench.txt)"
-    # Warm up, then alternate short rounds of each so that a change in machine load during
-    # the run affects both simulators alike; the rates are total steps / total time.
+    # Warm up (the camera's kernels compile or load from cache), then alternate short rounds
+    # of each so that a change in machine load during the run affects all three alike; the
+    # rates are total steps / total time.
     ours.run(20)
+    with_cameras.run(10)
     if irsim_sim:
         irsim_sim.run(5)
-    our_time = irsim_time = 0.0
+    our_time = camera_time = camera_cpu = irsim_time = 0.0
     for _ in range(args.rounds):
-        our_time += ours.run(args.steps)
+        our_time += ours.run(args.steps)[0]
+        wall, cpu = with_cameras.run(args.camera_steps)
+        camera_time, camera_cpu = camera_time + wall, camera_cpu + cpu
         if irsim_sim:
             irsim_time += irsim_sim.run(args.irsim_steps)
     steps_per_s = args.rounds * args.steps / our_time
-    result: dict[str, object] = {"steps_per_s": round(steps_per_s, 1)}
-    try:
-        import sim_bridge.camera  # noqa: F401
-
-        with_cameras = _Ours(cameras=True)
-        with_cameras.run(10)
-        camera_rate = args.camera_steps / with_cameras.run(args.camera_steps)
-        result["steps_per_s_cameras"] = round(camera_rate, 1)
-    except ImportError as exc:
-        result["steps_per_s_cameras"] = None
-        result["cameras_note"] = f"camera renderer unavailable: {exc}"
+    result: dict[str, object] = {
+        "steps_per_s": round(steps_per_s, 1),
+        "steps_per_s_cameras": round(args.rounds * args.camera_steps / camera_time, 1),
+        # The same per CPU second of this process: what one uncontended core would give.
+        "steps_per_cpu_s_cameras": round(args.rounds * args.camera_steps / camera_cpu, 1),
+    }
     if irsim_sim:
         irsim_rate = args.rounds * args.irsim_steps / irsim_time
         result["irsim_steps_per_s"] = round(irsim_rate, 1)
