@@ -1,7 +1,6 @@
 # Parameters of the policy node:
 #   seeknet_policy --ros-args --params-file config/policy.yaml
 # Fields of seeknet_core.policy.runtime.PolicyNodeConfig (docs/policy.md explains each).
-# Floating-point parameters need a decimal point ("1.0", not "1").
 /**/seeknet_policy:  # any namespace, e.g. robot_0/
   ros__parameters:
     checkpoint: ""  # empty = seeknet_core/checkpoints/policy_default.pt

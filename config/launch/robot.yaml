@@ -9,6 +9,7 @@ sigterm_timeout: 3.0
 nodes:
   - name: segmentation
     executable: seeknet_segmentation
+    parameters: [../segmentation.yaml]
     respawn: true
   - name: tracking
     executable: seeknet_tracking
@@ -16,4 +17,5 @@ nodes:
     respawn: true
   - name: policy
     executable: seeknet_policy
+    parameters: [../policy.yaml]
     respawn: true

@@ -11,6 +11,7 @@ nodes:
     required: true
   - name: robot_0/segmentation
     executable: seeknet_segmentation
+    parameters: [../segmentation.yaml]
     namespace: robot_0
     use_sim_time: true
     respawn: true
@@ -22,11 +23,13 @@ nodes:
     respawn: true
   - name: robot_0/policy
     executable: seeknet_policy
+    parameters: [../policy.yaml]
     namespace: robot_0
     use_sim_time: true
     respawn: true
   - name: robot_1/segmentation
     executable: seeknet_segmentation
+    parameters: [../segmentation.yaml]
     namespace: robot_1
     use_sim_time: true
     respawn: true
@@ -38,6 +41,7 @@ nodes:
     respawn: true
   - name: robot_1/policy
     executable: seeknet_policy
+    parameters: [../policy.yaml]
     namespace: robot_1
     use_sim_time: true
     respawn: true

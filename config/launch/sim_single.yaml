@@ -15,6 +15,7 @@ nodes:
     required: true
   - name: robot_0/segmentation
     executable: seeknet_segmentation
+    parameters: [../segmentation.yaml]
     namespace: robot_0
     use_sim_time: true
     respawn: true
@@ -26,6 +27,7 @@ nodes:
     respawn: true
   - name: robot_0/policy
     executable: seeknet_policy
+    parameters: [../policy.yaml]
     namespace: robot_0
     use_sim_time: true
     respawn: true
