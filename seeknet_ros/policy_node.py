@@ -44,10 +44,8 @@ import math
 import sys
 from collections import OrderedDict
 
-import rclpy
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import (
     DurabilityPolicy,
@@ -72,6 +70,7 @@ from seeknet_ros.conversions import (
     stamp_to_seconds,
     table_to_records,
 )
+from seeknet_ros.lifecycle import run_lifecycle_node
 from seeknet_ros.params import declare_config, read_config
 
 FRAME_PARTS = ("tracks", "labels", "masks")
@@ -258,22 +257,7 @@ class PolicyNode(LifecycleNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PolicyNode()
-        if node.get_parameter("autostart").value:
-            if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
-                return 1
-            node.trigger_activate()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_lifecycle_node(PolicyNode, args)
 
 
 if __name__ == "__main__":

@@ -35,8 +35,6 @@ import sys
 import threading
 from dataclasses import dataclass
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image, PointCloud2
@@ -53,6 +51,7 @@ from seeknet_ros.conversions import (
     masks_to_image,
     records_to_table,
 )
+from seeknet_ros.lifecycle import run_lifecycle_node
 from seeknet_ros.params import declare_config, read_config
 
 INPUT_ENCODINGS = ("rgb8", "bgr8", "mono8")
@@ -226,22 +225,7 @@ class SegmentationNode(LifecycleNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SegmentationNode()
-        if node.get_parameter("autostart").value:
-            if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
-                return 1
-            node.trigger_activate()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_lifecycle_node(SegmentationNode, args)
 
 
 if __name__ == "__main__":

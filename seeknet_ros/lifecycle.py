@@ -1,0 +1,33 @@
+"""Running a lifecycle node without a lifecycle manager (there is none in this distribution)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+
+
+def run_lifecycle_node(make_node: Callable[[], LifecycleNode], args: list[str] | None) -> int:
+    """Create the node and spin it until Ctrl-C / SIGTERM.
+
+    With the node's ``autostart`` parameter true it is configured and activated first; a failed
+    configure (e.g. a missing checkpoint, logged by the node) returns exit code 1.
+    """
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = make_node()
+        if node.get_parameter("autostart").value:
+            if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                return 1
+            node.trigger_activate()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
