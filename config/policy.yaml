@@ -12,7 +12,7 @@
     seed: 0  # random baseline only
     autostart: true  # configure and activate at start-up
     safety:
-      stale_after: 0.5  # seconds without scan/odom/tracks -> zero velocity
+      stale_after: 0.3  # seconds without scan/odom/tracks -> zero velocity (stop within 0.5 s)
       safety_radius: 0.35  # metres ahead of the robot centre that must be free to drive
       sector_half_width: 0.25  # metres either side of the heading (robot radius + 5 cm)
       lookahead_time: 0.0  # seconds of travel added to the checked distance (v * t)

@@ -19,7 +19,9 @@ from seeknet_core.config import ConfigError, help_field
 class SafetyConfig:
     """Limits and thresholds of the safety layer."""
 
-    stale_after: float = help_field(0.5, "inputs older than this stop the robot, seconds (issue)")
+    # Issue 5: stale inputs (over 0.5 s) -> zero; issue 6: the robot stops within 0.5 s of its
+    # perception dying. 0.3 s leaves one 10 Hz watchdog period and a /clock step for the stop.
+    stale_after: float = help_field(0.3, "inputs older than this stop the robot, seconds")
     safety_radius: float = help_field(
         0.35, "a LiDAR range below this ahead of the robot stops it, metres"
     )

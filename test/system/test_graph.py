@@ -37,7 +37,7 @@ pytestmark = [
     pytest.mark.slow,
 ]
 SCENARIO, SEED = 1, 0
-STOP_WITHIN = 0.5  # sim seconds: the policy's stale-input limit (issue 5)
+STOP_WITHIN = 0.5  # sim seconds from the last tracks input to the stop (issue 6)
 
 
 class Probe:
@@ -287,12 +287,9 @@ def test_killing_segmentation_stops_the_robot_and_restart_resumes(graph):
         last_input = max(sim for wall, sim, _ in probe.tracks if wall <= commands[stop][0])
     delay = commands[stop][1] - last_input
     print(f"robot stopped {delay:.2f} s (sim) after the last tracks input")
-    # Limit: the policy's 0.5 s stale-input rule, plus one 10 Hz control period for the check
-    # to run, one 20 Hz physics step of /clock resolution, and 0.15 s of scheduling delay on
-    # two shared cores.
-    assert delay <= STOP_WITHIN + 0.1 + 0.05 + 0.15, (
-        f"stopped {delay:.2f} s (sim) after its last tracks input"
-    )
+    # The policy's 0.3 s stale-input rule, one 10 Hz watchdog period and a 20 Hz /clock step
+    # fit in the limit.
+    assert delay <= STOP_WITHIN, f"stopped {delay:.2f} s (sim) after its last tracks input"
     assert launcher.wait_until(lambda: any(map(_moving, probe.commands_since(respawned))), 90.0), (
         "the robot did not drive again after the segmentation node came back"
     )
