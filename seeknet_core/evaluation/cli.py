@@ -24,7 +24,7 @@ import subprocess
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import yaml
@@ -51,6 +51,8 @@ from seeknet_core.evaluation.training_views import (
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_TRAIN_CONFIG = REPO / "seeknet_core" / "checkpoints" / "segmenter.train.yaml"
 # --quick: one episode of one held-out family per cell, horizons up to 1 s.
+T = TypeVar("T")
+
 QUICK = {"families": [5], "episodes_per_family": 1, "horizons": [0.08, 0.16, 0.32, 1.0]}
 
 
@@ -87,16 +89,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
 
 
-def load_config(args: argparse.Namespace) -> EvalConfig:
-    """The EvalConfig from ``--config`` with ``--quick``, ``--seed`` and ``--episodes`` applied."""
+def config_from_args(cls: type[T], args: argparse.Namespace, quick: dict[str, Any]) -> T:
+    """``cls`` from ``--config`` with ``--quick`` (the ``quick`` fields), ``--seed`` and
+    ``--episodes`` applied: the shared command line of ``seeknet eval`` and ``seeknet screening``.
+    """
     data = load_yaml(args.config) if args.config else {}
     if args.quick:
-        data = {**data, **QUICK}
+        data = {**data, **quick}
     if args.seed is not None:
         data["seed"] = args.seed
     if args.episodes is not None:
         data["episodes_per_family"] = args.episodes
-    return from_dict(EvalConfig, data)
+    return from_dict(cls, data)
+
+
+def load_config(args: argparse.Namespace) -> EvalConfig:
+    """The EvalConfig of ``seeknet eval``'s command line."""
+    return config_from_args(EvalConfig, args, QUICK)
 
 
 def command_line(args: argparse.Namespace) -> str:

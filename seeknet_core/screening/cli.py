@@ -21,7 +21,8 @@ from pathlib import Path
 import yaml
 from tqdm import tqdm
 
-from seeknet_core.config import from_dict, load_yaml, to_dict
+from seeknet_core.config import to_dict
+from seeknet_core.evaluation.cli import config_from_args
 from seeknet_core.evaluation.harness import EvalConfig
 from seeknet_core.evaluation.stats import Estimate
 from seeknet_core.evaluation.tables import format_estimate
@@ -85,14 +86,7 @@ def markdown(rows: list[dict], report_times: tuple[float, ...]) -> str:
 def run(args: argparse.Namespace) -> int:
     from seeknet_core.evaluation.methods import Pipeline
 
-    data = load_yaml(args.config) if args.config else {}
-    if args.quick:
-        data = {**data, **QUICK}
-    if args.seed is not None:
-        data["seed"] = args.seed
-    if args.episodes is not None:
-        data["episodes_per_family"] = args.episodes
-    config = from_dict(ScreeningExperimentConfig, data)
+    config = config_from_args(ScreeningExperimentConfig, args, QUICK)
     out = Path(args.out)
     started = time.time()
     eval_config = EvalConfig(
