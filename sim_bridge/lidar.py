@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from sim_bridge.config import LidarConfig
@@ -66,9 +67,8 @@ class LidarCaster:
         self.angle_min, _, increment = scan_angles(config)
         self.offsets = beam_offsets(config)
         self._inv_step = 1.0 / increment if increment > 0.0 else 1.0
-        # Beam directions (cos, sin) in the sensor frame, tiled per sensor on first use.
+        # Beam directions (cos, sin) in the sensor frame.
         self._units = np.stack([np.cos(self.offsets), np.sin(self.offsets)], axis=1)
-        self._tiled: dict[int, np.ndarray] = {}
         self._layouts: dict[tuple[int, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def cast(
@@ -143,37 +143,19 @@ class LidarCaster:
         width = intervals[:, 1]
         payload = intervals[:, 2:]
 
-        start = (low - self.angle_min) * self._inv_step
-        first = np.maximum(np.ceil(start - 1e-9), 0.0)
-        last = np.minimum(np.floor(start + width * self._inv_step + 1e-9), beams - 1.0)
-        count = np.maximum(last - first + 1.0, 0.0).astype(np.int64)
-        count[width < 0.0] = 0
-        # Expand to (beam, primitive) pairs: flat beam index and the primitive's payload.
-        offset = sensor_base + first.astype(np.int64) - (np.cumsum(count) - count)
-        flat = np.arange(int(count.sum())) + np.repeat(offset, count)
-        pairs = np.repeat(payload, count, axis=0)
-        direction = np.take(self._tiled_units(n_sensors), flat, axis=0)
-        n_seg_pairs = int(count[: 2 * n_sensors * n_seg].sum())
-
-        hits = np.empty(len(flat))
-        d, q = direction[:n_seg_pairs], pairs[:n_seg_pairs]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = q[:, 0] / (d[:, 0] * q[:, 2] - d[:, 1] * q[:, 1])
-        t[~(t > 0.0)] = np.inf  # degenerate (edge-on) segments
-        hits[:n_seg_pairs] = t
-        d, q = direction[n_seg_pairs:], pairs[n_seg_pairs:]
-        along = d[:, 0] * q[:, 0] + d[:, 1] * q[:, 1]
-        perp = d[:, 0] * q[:, 1] - d[:, 1] * q[:, 0]
-        hits[n_seg_pairs:] = along - np.sqrt(np.maximum(q[:, 2] - perp * perp, 0.0))
         ranges = np.full(n_sensors * beams, float(config.range_max))
-        np.minimum.at(ranges, flat, hits)
+        _hit_kernel(
+            low,
+            width,
+            payload,
+            sensor_base,
+            2 * n_sensors * n_seg,
+            self._units,
+            self.angle_min,
+            self._inv_step,
+            ranges,
+        )
         return ranges.reshape(n_sensors, beams)
-
-    def _tiled_units(self, n_sensors: int) -> np.ndarray:
-        """(R * B, 2) beam directions, sensor-major."""
-        if n_sensors not in self._tiled:
-            self._tiled[n_sensors] = np.tile(self._units, (n_sensors, 1))
-        return self._tiled[n_sensors]
 
     def _layout(
         self, n_sensors: int, n_seg: int, n_circ: int
@@ -198,6 +180,44 @@ class LidarCaster:
             base = np.concatenate([seg_base, seg_base, circ_base, circ_base])
             self._layouts[key] = (layout, shift, base)
         return self._layouts[key]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _hit_kernel(low, width, payload, sensor_base, n_seg_rows, units, angle_min, inv_step, ranges):
+    """Intersect every beam inside each interval with its primitive; keep the nearest hit.
+
+    Row ``i`` of ``low`` / ``width`` (radians) / ``payload`` (3 numbers, see ``cast``) is one
+    primitive seen from the sensor whose first beam is ``sensor_base[i]`` in the flat
+    ``ranges`` (R * B, filled with range_max, updated in place); the first ``n_seg_rows`` rows
+    are segments, the rest circles. ``units``: (B, 2) beam directions in the sensor frame.
+    Beam ``b`` lies inside an interval when ``first <= b <= last`` (a 1e-9 beam tolerance on
+    both ends); a minimum that meets NaN is NaN, as ``np.minimum``.
+    """
+    last_beam = units.shape[0] - 1.0
+    for i in range(low.shape[0]):
+        if width[i] < 0.0:  # hidden: the sensor is inside it, or it is excluded
+            continue
+        start = (low[i] - angle_min) * inv_step
+        first = max(math.ceil(start - 1e-9), 0.0)
+        last = min(math.floor(start + width[i] * inv_step + 1e-9), last_beam)
+        q0, q1, q2 = payload[i, 0], payload[i, 1], payload[i, 2]
+        base = sensor_base[i]
+        for b in range(int(first), int(last) + 1):
+            d0, d1 = units[b, 0], units[b, 1]
+            if i < n_seg_rows:  # beam x edge crossing: cross(start, edge) / cross(beam, edge)
+                hit = q0 / (d0 * q2 - d1 * q1)
+                if not hit > 0.0:
+                    hit = np.inf  # degenerate (edge-on) segment
+            else:  # entry into the circle: along - sqrt(r^2 - perp^2)
+                along = d0 * q0 + d1 * q1
+                perp = d0 * q1 - d1 * q0
+                inside = q2 - perp * perp
+                if inside < 0.0:
+                    inside = 0.0
+                hit = along - math.sqrt(inside)
+            current = ranges[base + b]
+            if hit < current or hit != hit:
+                ranges[base + b] = hit
 
 
 def _wrap(angles: np.ndarray) -> np.ndarray:

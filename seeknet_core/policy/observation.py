@@ -8,6 +8,7 @@ the robot state into an :class:`ObservationHistory`; it returns the ``masks`` / 
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 
@@ -44,9 +45,42 @@ def downsample_scan(ranges: np.ndarray, beams: int, range_max: float) -> np.ndar
     if ranges.ndim != 1 or ranges.size < beams:
         raise UserError(f"scan must have at least {beams} beams, got shape {ranges.shape}")
     clean = np.where(np.isnan(ranges), 0.0, np.minimum(ranges, range_max))
-    edges = np.linspace(0, ranges.size, beams + 1).astype(np.int64)
-    pooled = np.minimum.reduceat(clean, edges[:-1])
+    pooled = np.minimum.reduceat(clean, _pool_starts(ranges.size, beams))
     return (pooled / range_max).astype(np.float32)
+
+
+@functools.lru_cache(maxsize=16)
+def _pool_starts(size: int, beams: int) -> np.ndarray:
+    """``(beams,)`` first beam of each min-pooled group of ``size`` beams (read-only)."""
+    starts = np.linspace(0, size, beams + 1).astype(np.int64)[:-1]
+    starts.flags.writeable = False
+    return starts
+
+
+class _MaskFrame:
+    """One frame's camera-resolution masks by id, resized to the policy size on first use.
+
+    Only the masks of targeted people are ever read, so most are never resized. The
+    camera-resolution arrays are kept by reference: callers hand over masks they do not
+    change afterwards (a rendered frame's masks, perception outputs, message buffers).
+    """
+
+    __slots__ = ("_raw", "_resized", "_size")
+
+    def __init__(self, raw: dict[int, tuple[np.ndarray | None, np.ndarray]], size: int) -> None:
+        self._raw = raw
+        self._resized: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._size = size
+
+    def get(self, person: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(visible, amodal)`` ``(S, S)`` uint8 masks of ``person``, None if not stored."""
+        pair = self._resized.get(person)
+        if pair is None and person in self._raw:
+            vis, amo = self._raw[person]
+            amodal = resize_mask(amo, self._size)
+            visible = resize_mask(vis, self._size) if vis is not None else np.zeros_like(amodal)
+            pair = self._resized[person] = (visible, amodal)
+        return pair
 
 
 def robot_state(
@@ -118,19 +152,21 @@ class ObservationHistory:
     ) -> None:
         """Store one frame's masks: id -> ``(H, W)`` bool at camera resolution.
 
-        Only ``ids`` (the people that may be targeted; all if None) are resized and kept.
+        Only ``ids`` (the people that may be targeted; all if None) are kept; a mask is resized
+        to ``mask_size`` (:func:`resize_mask`) when an observation first targets its person.
+
+        Raises:
+            UserError: a kept mask is not ``(H, W)``.
         """
-        size = self.config.mask_size
         keep = amodal.keys() if ids is None else [i for i in ids if i in amodal]
         frame = {}
         for person in keep:
-            vis = visible.get(person)
-            amo = resize_mask(amodal[person], size)
-            frame[person] = (
-                resize_mask(vis, size) if vis is not None else np.zeros_like(amo),
-                amo,
-            )
-        self._masks[robot].appendleft(frame)
+            pair = (visible.get(person), amodal[person])
+            for mask in pair:
+                if mask is not None and mask.ndim != 2:
+                    raise UserError(f"person {person}: mask must be (H, W), got {mask.shape}")
+            frame[person] = pair
+        self._masks[robot].appendleft(_MaskFrame(frame, self.config.mask_size))
 
     def push_scan(self, robot: int, ranges: np.ndarray) -> None:
         """Store one scan (``(B,)`` metres)."""
