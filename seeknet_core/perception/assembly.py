@@ -1,16 +1,21 @@
 """Box2Pix instance assembly (Uhrig et al. 2018, section 3.3) with amodal boxes and masks.
 
-1. Decoded prior boxes above the score threshold go through non-maximum suppression.
+1. Decoded prior boxes above the score threshold, clipped to the image (the ground truth the
+   network learns from is clipped to it), go through non-maximum suppression.
 2. Every person pixel (semantic argmax) votes for a centre: its own position plus its predicted
    offset. It joins the detection whose amodal box centre is nearest to that vote (Euclidean
    distance in pixels, as in Box2Pix), provided the pixel lies inside that box grown by
-   ``BOX_MARGIN``; otherwise it is left as background. The pixels of a detection are its
-   visible mask. (Distances in box-size units were measured slightly worse on validation
+   ``BOX_MARGIN``; otherwise it is left as background. Then each detection's centre moves to
+   the median vote of the pixels it got and the pixels are assigned once more
+   (``CENTRE_REFINEMENTS``): the votes locate a person's centre better than its regressed box
+   does. The pixels of a detection are its visible mask. (Distances in box-size units, and
+   restricting each pixel to the boxes that contain it, were measured no better on validation
    frames.)
 3. The amodal mask of a detection is its visible mask united with the amodal shape prior (the
    mean training amodal mask of people seen whole, in box-normalised coordinates, stored with
-   the checkpoint) placed in its amodal box; a box cut by the image border is first grown to
-   the median whole-figure aspect ratio on the cut side. Masks of different people may overlap.
+   the checkpoint) binarised at ``PRIOR_THRESHOLD`` and placed in its amodal box; a box cut by
+   the image border is first grown to the median whole-figure aspect ratio on the cut side.
+   Masks of different people may overlap.
 4. Detections with fewer than ``min_mask_pixels`` visible pixels are dropped; the rest are
    numbered 0..N-1 in descending score, and the label image carries index + 1.
 
@@ -27,6 +32,16 @@ from seeknet_core.records import DETECTION_DTYPE
 
 BOX_MARGIN = 0.1  # fraction of box width/height a pixel may lie outside its box and still join
 BORDER_TOLERANCE = 2.0  # pixels: a box edge this close to the image border is cut by it
+# Rounds of "centre = median vote of its pixels, then reassign" after the first assignment.
+# One round raised the visible mIoU on validation frames of families 1-4 by about one point;
+# a second gave nothing more (docs/perception.md).
+CENTRE_REFINEMENTS = 1
+MIN_REFINE_VOTES = 3  # a detection with fewer pixels keeps its box centre
+# The mean amodal mask is a probability of "inside the figure"; the prior covers the pixels
+# above this. The visible mask is added to it, so the prior only has to fill hidden parts, and
+# its safe core scores best: 0.8 gave the highest amodal mIoU on validation frames of
+# families 1-4 among 0.4-0.85 (0.5: 4 points lower; docs/perception.md).
+PRIOR_THRESHOLD = 0.8
 
 
 def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -68,7 +83,12 @@ def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max_keep: i
     return np.asarray(keep, dtype=np.int64)
 
 
-def assign_pixels(foreground: np.ndarray, offsets: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+def assign_pixels(
+    foreground: np.ndarray,
+    offsets: np.ndarray,
+    boxes: np.ndarray,
+    refinements: int = CENTRE_REFINEMENTS,
+) -> np.ndarray:
     """Box2Pix pixel-to-instance assignment (step 2 of the module docstring).
 
     Args:
@@ -76,6 +96,8 @@ def assign_pixels(foreground: np.ndarray, offsets: np.ndarray, boxes: np.ndarray
         offsets: ``(2, H, W)`` float (dx, dy) from each pixel centre to its amodal box centre,
             pixels.
         boxes: ``(K, 4)`` detection boxes in the same pixel frame.
+        refinements: rounds of moving each centre to the median vote of its pixels and
+            assigning again; 0 = plain Box2Pix (centres of the boxes).
 
     Returns:
         ``(H, W)`` int32 label image: detection index + 1, 0 for background.
@@ -92,20 +114,32 @@ def assign_pixels(foreground: np.ndarray, offsets: np.ndarray, boxes: np.ndarray
     vote_x = px + offsets[0, ys, xs]
     vote_y = py + offsets[1, ys, xs]
     boxes = np.asarray(boxes, np.float32)
-    bw = np.maximum(boxes[:, 2] - boxes[:, 0], 1.0)
-    bh = np.maximum(boxes[:, 3] - boxes[:, 1], 1.0)
+    mx = BOX_MARGIN * np.maximum(boxes[:, 2] - boxes[:, 0], 1.0)
+    my = BOX_MARGIN * np.maximum(boxes[:, 3] - boxes[:, 1], 1.0)
     cx = 0.5 * (boxes[:, 0] + boxes[:, 2])
     cy = 0.5 * (boxes[:, 1] + boxes[:, 3])
-    dist = (vote_x[:, None] - cx) ** 2 + (vote_y[:, None] - cy) ** 2
-    nearest = np.argmin(dist, axis=1)
-    mx, my = BOX_MARGIN * bw[nearest], BOX_MARGIN * bh[nearest]
-    inside = (
-        (px >= boxes[nearest, 0] - mx)
-        & (px <= boxes[nearest, 2] + mx)
-        & (py >= boxes[nearest, 1] - my)
-        & (py <= boxes[nearest, 3] + my)
-    )
-    labels[ys[inside], xs[inside]] = nearest[inside] + 1
+
+    def nearest(cx: np.ndarray, cy: np.ndarray) -> np.ndarray:
+        """Per pixel: index of the nearest centre, -1 if the pixel is outside that box."""
+        k = np.argmin((vote_x[:, None] - cx) ** 2 + (vote_y[:, None] - cy) ** 2, axis=1)
+        inside = (
+            (px >= boxes[k, 0] - mx[k])
+            & (px <= boxes[k, 2] + mx[k])
+            & (py >= boxes[k, 1] - my[k])
+            & (py <= boxes[k, 3] + my[k])
+        )
+        return np.where(inside, k, -1)
+
+    choice = nearest(cx, cy)
+    for _ in range(refinements):
+        cx, cy = cx.copy(), cy.copy()
+        for k in range(len(boxes)):
+            mine = choice == k
+            if np.count_nonzero(mine) >= MIN_REFINE_VOTES:
+                cx[k], cy[k] = np.median(vote_x[mine]), np.median(vote_y[mine])
+        choice = nearest(cx, cy)
+    hit = choice >= 0
+    labels[ys[hit], xs[hit]] = choice[hit] + 1
     return labels
 
 
@@ -145,7 +179,7 @@ def amodal_masks(
     Args:
         boxes: ``(K, 4)`` amodal boxes, pixels of the label image.
         template: ``(th, tw)`` float in [0, 1], mean amodal mask of whole figures in
-            box-normalised coordinates.
+            box-normalised coordinates; the prior is where it exceeds ``PRIOR_THRESHOLD``.
         visible_labels: ``(H, W)`` detection index + 1 per visible pixel.
         aspect: median width / height of whole figures; boxes cut by the image border are
             grown to it (:func:`full_extent`) before the prior is placed. 0 = do not grow.
@@ -160,7 +194,8 @@ def amodal_masks(
         x0, y0 = int(np.floor(box[0])), int(np.floor(box[1]))
         x1, y1 = int(np.ceil(box[2])), int(np.ceil(box[3]))
         if x1 - x0 >= 1 and y1 - y0 >= 1:
-            shape = cv2.resize(template, (x1 - x0, y1 - y0), interpolation=cv2.INTER_LINEAR) > 0.5
+            prior = cv2.resize(template, (x1 - x0, y1 - y0), interpolation=cv2.INTER_LINEAR)
+            shape = prior > PRIOR_THRESHOLD
             cx0, cy0, cx1, cy1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
             if cx1 > cx0 and cy1 > cy0:
                 out[k, cy0:cy1, cx0:cx1] = shape[cy0 - y0 : cy1 - y0, cx0 - x0 : cx1 - x0]

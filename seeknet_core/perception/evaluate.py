@@ -19,7 +19,8 @@ over every frame of the evaluation set:
   over all detections down to score 0.05.
 - **Acc_cls by visibility**: Acc_cls of the evaluated people with true visible fraction in
   [0, 0.3), [0.3, 0.6), [0.6, 1]; with the mean confidence (0 when missed) of each bucket and the
-  Spearman rank correlation between visible fraction and confidence of the detected people.
+  Spearman rank correlation (ties at their average rank) between visible fraction and
+  confidence, over the detected people and over all evaluated people (missed = 0).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import rankdata
 
 from seeknet_core.perception.assembly import box_iou
 from seeknet_core.perception.datasets.common import Sample
@@ -138,11 +140,16 @@ def average_precision(scores: np.ndarray, true_positive: np.ndarray, n_positives
     return float(np.sum((mrec[steps + 1] - mrec[steps]) * mpre[steps + 1]))
 
 
-def _spearman(x: np.ndarray, y: np.ndarray) -> float:
+def spearman(x: np.ndarray, y: np.ndarray) -> float:
+    """Spearman rank correlation with tied values given their average rank; NaN when fewer
+    than 3 values or one side is constant.
+
+    Ties matter here: about half the detected people are fully visible (visible fraction
+    exactly 1), and ranking them in input order instead biases the correlation.
+    """
     if len(x) < 3:
         return float("nan")
-    rx = np.argsort(np.argsort(x)).astype(float)
-    ry = np.argsort(np.argsort(y)).astype(float)
+    rx, ry = rankdata(x), rankdata(y)
     if rx.std() == 0 or ry.std() == 0:
         return float("nan")
     return float(np.corrcoef(rx, ry)[0, 1])
@@ -213,7 +220,12 @@ class MetricAccumulator:
             out[f"people_{name}"] = len(sel)
         hit = ev[ev["detected"]]
         out["spearman_visible_fraction_confidence"] = round(
-            _spearman(hit["visible_fraction"], hit["score"]), 4
+            spearman(hit["visible_fraction"], hit["score"]), 4
+        )
+        # Over every evaluated person, a missed one with confidence 0: what the embodied part
+        # sees (a person it cannot find is as good as a person of confidence 0).
+        out["spearman_visible_fraction_confidence_all"] = round(
+            spearman(ev["visible_fraction"], ev["score"]), 4
         )
         # Undefined values (no positives, fewer than 3 hits) are null, not NaN, in the JSON.
         return {

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from seeknet_core.perception.assembly import (
+    PRIOR_THRESHOLD,
     amodal_masks,
     assign_pixels,
     box_iou,
@@ -17,6 +18,7 @@ from seeknet_core.perception.evaluate import (
     MetricAccumulator,
     average_precision,
     greedy_match,
+    spearman,
 )
 from seeknet_core.perception.inference import SegmentationResult
 from seeknet_core.perception.preprocess import Letterbox
@@ -99,7 +101,58 @@ def test_boxes_cut_by_the_border_are_grown_to_the_figure_aspect():
     masks = amodal_masks(np.array([[10, 20, 30, 40]]), template, np.zeros((40, 60)), 0.25)
     assert masks[0, 20:40, 10:30].all() and masks.sum() == 400  # rows 20..60 of 20..100
     masks = amodal_masks(np.array([[10, 20, 30, 40]]), template, np.zeros((40, 60)), 0.0)
-    assert masks[0, 20:30, 10:30].all() and not masks[0, 30:].any()  # squashed into the box
+    # Squashed into the box: 8 template rows -> 20; the bilinear edge row 29 (0.7) is below
+    # PRIOR_THRESHOLD, so the prior is rows 20..28.
+    assert masks[0, 20:29, 10:30].all() and not masks[0, 29:].any()
+
+
+def test_amodal_prior_is_the_template_above_the_threshold():
+    # A template falling from 1 (top) to 0 (bottom): the prior is its rows above 0.8.
+    template = np.repeat(np.linspace(1.0, 0.0, 11, dtype=np.float32)[:, None], 4, axis=1)
+    masks = amodal_masks(np.array([[0, 0, 4, 11]], np.float32), template, np.zeros((11, 8)))
+    assert PRIOR_THRESHOLD == 0.8
+    assert masks[0, :, 0].tolist() == [
+        True,
+        True,
+        False,
+        False,
+        False,
+        False,
+        False,
+        False,
+        False,
+        False,
+        False,
+    ]  # 1.0, 0.9 > 0.8; 0.8 is not
+    # The visible mask is always part of the amodal mask, wherever the template is low.
+    visible = np.zeros((11, 8), np.uint16)
+    visible[9, 1] = 1
+    assert amodal_masks(np.array([[0, 0, 4, 11]]), template, visible)[0, 9, 1]
+
+
+def test_centre_refinement_moves_a_misplaced_box_centre_to_the_votes():
+    # Two people side by side, true centres x = 20 and x = 40. The offsets point to the true
+    # centres with noise; A's regressed box is shifted 12 px towards B, so its box centre is 32
+    # and B's noisy votes left of 36 go to A. The median of A's votes is near 20: after one
+    # refinement round B gets its pixels back. (A's pixels left of its shifted box stay
+    # background either way: refinement moves centres, not boxes.)
+    h, w = 40, 60
+    truth = np.zeros((h, w), np.int32)
+    truth[5:35, 12:29] = 1
+    truth[5:35, 32:49] = 2
+    centres = np.array([20.0, 40.0])
+    rng = np.random.default_rng(3)
+    ys, xs = np.nonzero(truth)
+    offsets = np.zeros((2, h, w), np.float32)
+    offsets[0, ys, xs] = centres[truth[ys, xs] - 1] - (xs + 0.5) + rng.normal(0, 4.0, len(ys))
+    offsets[1, ys, xs] = 20.0 - (ys + 0.5)
+    boxes = np.array([[22, 5, 42, 35], [31, 5, 49, 35]], np.float32)  # A shifted, B right
+    plain = assign_pixels(truth > 0, offsets, boxes, refinements=0)
+    refined = assign_pixels(truth > 0, offsets, boxes)
+    b_pixels = truth == 2
+    assert np.mean(plain[b_pixels] == 2) < 0.9  # 0.86 with this seed
+    assert np.mean(refined[b_pixels] == 2) > 0.97  # 0.99
+    assert np.mean(refined == truth) > np.mean(plain == truth)
 
 
 def test_drop_small_and_detection_table():
@@ -185,3 +238,15 @@ def test_average_precision_and_matching():
     gt = np.array([[0, 0, 10, 11]], float)
     # The higher-scoring duplicate takes the person; the other is a false positive.
     assert greedy_match(det, np.array([0.5, 0.9, 0.8]), gt, 0.5).tolist() == [-1, 0, -1]
+
+
+def test_spearman_gives_tied_values_their_average_rank():
+    # Half the people fully visible (tied at 1.0), as in the synthetic frames.
+    x = np.array([1.0, 1.0, 1.0, 0.2, 0.5, 1.0])
+    y = np.array([0.9, 0.1, 0.8, 0.3, 0.4, 0.7])
+    rx = np.array([4.5, 4.5, 4.5, 1, 2, 4.5])  # ranks by hand, ties averaged
+    ry = np.array([6, 1, 5, 2, 3, 4])
+    assert spearman(x, y) == pytest.approx(np.corrcoef(rx, ry)[0, 1])
+    assert spearman(x[::-1], y[::-1]) == pytest.approx(spearman(x, y))  # order-free
+    assert spearman(np.array([0.1, 0.5, 0.9]), np.array([1.0, 2.0, 3.0])) == pytest.approx(1.0)
+    assert np.isnan(spearman(np.ones(4), np.arange(4.0))) and np.isnan(spearman(x[:2], y[:2]))

@@ -95,6 +95,10 @@ def test_any_image_size_comes_back_at_source_resolution(checkpoint, shape):
     assert result.amodal_masks.shape == (n, h, w) and result.amodal_masks.dtype == bool
     assert result.instance_labels.max() <= n
     assert np.all(np.diff(result.detections["score"]) <= 0)  # descending confidence
+    # Boxes are clipped to the image (its ground truth is); the random net puts some outside.
+    det = result.detections
+    assert det["x_min"].min() >= -1e-3 and det["y_min"].min() >= -1e-3
+    assert det["x_max"].max() <= w + 1e-3 and det["y_max"].max() <= h + 1e-3
     for k in range(n):  # visible pixels lie inside the amodal mask
         assert not np.any((result.instance_labels == k + 1) & ~result.amodal_masks[k])
     with pytest.raises(UserError, match="uint8"):
