@@ -3,7 +3,7 @@
     seeknet eval --out results --seed 0                 # the full run (config in results/)
     seeknet eval --quick --out /tmp/eval                # CI: a few episodes, checks the pipeline
     seeknet eval --report --out results                 # regenerate docs/results.md only
-    seeknet eval --prepare-perception --time-budget 1800  # the Training column's two models
+    seeknet eval --prepare-perception --frames 4000 --train-steps 2500 --seed 1  # Training column
 
 Writes into ``--out``: ``config.yaml`` (the EvalConfig used), ``run.json`` (command, wall time,
 seeds, machine, git revision, notes), ``episodes.csv`` (one row per episode), ``table1.csv`` /
@@ -21,8 +21,10 @@ import os
 import platform
 import shlex
 import subprocess
+import sys
 import time
 from collections.abc import Sequence
+from functools import partial
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -47,6 +49,7 @@ from seeknet_core.evaluation.training_views import (
     training_commands,
     write_path_views,
 )
+from seeknet_core.evaluation.workers import run_tasks
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_TRAIN_CONFIG = REPO / "seeknet_core" / "checkpoints" / "segmenter.train.yaml"
@@ -64,6 +67,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="a few episodes: pipeline check")
     parser.add_argument("--report", action="store_true", help="only regenerate docs/results.md")
     parser.add_argument(
+        "--workers", type=int, default=1, help="processes running episodes (same results)"
+    )
+    parser.add_argument(
         "--docs", default=str(REPO / "docs" / "results.md"), help="results page to write"
     )
     parser.add_argument("--no-docs", action="store_true", help="do not write the results page")
@@ -77,8 +83,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     prepare.add_argument("--paths", nargs="+", default=["Passive", "ShortestPath"],
                          choices=VIEW_PATHS, help="training paths")  # fmt: skip
     prepare.add_argument("--frames", type=int, default=3000, help="frames per training set")
-    prepare.add_argument("--time-budget", type=float, default=1800.0,
-                         help="training seconds per model (the same for every path)")  # fmt: skip
+    prepare.add_argument("--train-steps", type=int, default=2500,
+                         help="optimiser steps per model (the same for every path)")  # fmt: skip
     prepare.add_argument("--data-root", default="data/perception_views",
                          help="where the training sets go (not committed)")  # fmt: skip
     prepare.add_argument("--checkpoint-root", default="checkpoints",
@@ -120,6 +126,8 @@ def command_line(args: argparse.Namespace) -> str:
         parts += ["--episodes", str(args.episodes)]
     if args.quick:
         parts.append("--quick")
+    if args.workers != 1:
+        parts += ["--workers", str(args.workers)]
     return shlex.join(parts)
 
 
@@ -135,28 +143,52 @@ def git_revision() -> str:
         return "unknown"
 
 
+class EpisodeWorker:
+    """One process's episodes: ``(training, testing, family, seed) -> EpisodeResult``.
+
+    Models are loaded once per process and runners built once per cell; every episode reseeds
+    what it draws from (``run_episode``), so its result depends only on its task.
+    """
+
+    def __init__(self, config: EvalConfig, screening: bool) -> None:
+        from seeknet_core.evaluation.methods import Pipeline
+
+        self.config = config
+        self.screening = screening
+        self.pipeline = Pipeline(config, seed=config.seed)
+        self.runners: dict[tuple[str, str], tuple[Any, Any]] = {}
+
+    def __call__(self, task: tuple[str, str, int, int]) -> EpisodeResult:
+        training, testing, family, seed = task
+        if (training, testing) not in self.runners:
+            self.runners[training, testing] = self.pipeline.runner(
+                training, testing, screening=self.screening
+            )
+        runner, view = self.runners[training, testing]
+        return run_episode(runner, view, training, testing, family, seed, self.config,
+                           self.pipeline.tracker())  # fmt: skip
+
+
 def run_cells(
     config: EvalConfig,
     cells: Sequence[tuple[str, str]],
     screening: bool,
-    progress: tqdm,
+    workers: int = 1,
+    progress: tqdm | None = None,
 ) -> list[EpisodeResult]:
-    """Every episode of every cell (the same worlds for every cell)."""
-    from seeknet_core.evaluation.methods import Pipeline
+    """Every episode of every cell (the same worlds for every cell), cell by cell, over
+    ``workers`` processes; the same results in the same order for any ``workers``."""
+    tasks = [
+        (training, testing, family, seed) for training, testing in cells
+        for family, seed in config.episode_seeds()
+    ]  # fmt: skip
 
-    pipeline = Pipeline(config, seed=config.seed)
-    results = []
-    for training, testing in cells:
-        runner, view = pipeline.runner(training, testing, screening=screening)
-        for family, seed in config.episode_seeds():
-            progress.set_postfix_str(f"{training}/{testing} f{family} s{seed}")
-            results.append(
-                run_episode(
-                    runner, view, training, testing, family, seed, config, pipeline.tracker()
-                )
-            )
+    def tick(task: tuple[str, str, int, int]) -> None:
+        if progress is not None:
+            progress.set_postfix_str("{}/{} f{} s{}".format(*task))
             progress.update(1)
-    return results
+
+    return run_tasks(tasks, partial(EpisodeWorker, config, screening), workers, tick)
 
 
 def curve_rows(results: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
@@ -225,32 +257,40 @@ def notes(config: EvalConfig, cells: Sequence[tuple[str, str]]) -> list[str]:
 
 
 def prepare_perception(args: argparse.Namespace) -> int:
-    """Render one training set per path, then train one model per set, one at a time."""
-    from seeknet_core.perception import train
-
+    """Render the training set of each path (unless already there), then train one model per
+    set, all at once, each a ``seeknet train-perception`` child on one thread (its output in
+    ``<checkpoint>.out``); a rerun resumes unfinished trainings."""
     seed = 0 if args.seed is None else args.seed
     data_root, checkpoint_root = Path(args.data_root), Path(args.checkpoint_root)
-    commands = training_commands(tuple(args.paths), data_root, checkpoint_root,
-                                 args.time_budget, seed, args.train_config)  # fmt: skip
     policy = None
     if "SeekNet" in args.paths:
         from seeknet_core.evaluation.methods import Pipeline
 
         policy = Pipeline(load_config(args)).policy()
     for path in args.paths:
+        if (data_root / path / "meta.json").is_file():
+            print(f"{data_root / path}: already rendered", flush=True)
+            continue
         config = PathViewsConfig(path=path, frames=args.frames)
         command = (f"seeknet eval --prepare-perception --paths {path} --frames {args.frames} "
                    f"--seed {seed}")  # fmt: skip
         with tqdm(total=config.frames, desc=f"views along {path}", unit="frame") as bar:
             write_path_views(config, data_root / path, seed, command, policy, bar.update)
+    checkpoint_root.mkdir(parents=True, exist_ok=True)
+    commands = training_commands(tuple(args.paths), data_root, checkpoint_root,
+                                 args.train_steps, seed, args.train_config)  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    children = []
     for command in commands:
-        print("seeknet " + shlex.join(command), flush=True)
-        parser = argparse.ArgumentParser(prog="seeknet train-perception")
-        train.add_arguments(parser)
-        code = int(train.run(parser.parse_args(command[1:])) or 0)
-        if code != 0:
-            return code
-    return 0
+        log = Path(command[command.index("--out") + 1]).with_suffix(".out")
+        print(f"seeknet {shlex.join(command)}  > {log}", flush=True)
+        with log.open("a") as handle:
+            child = [sys.executable, "-m", "seeknet_ros.cli", *command]
+            children.append(
+                subprocess.Popen(child, stdout=handle, stderr=subprocess.STDOUT, env=env)
+            )
+    codes = [child.wait() for child in children]
+    return max(codes)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -269,8 +309,8 @@ def run(args: argparse.Namespace) -> int:
     cells1, cells2 = list(config.table1_cells), list(config.table2_cells)
     total = (len(cells1) + len(cells2)) * len(config.episode_seeds())
     with tqdm(total=total, desc="seeknet eval", unit="episode") as progress:
-        table1 = run_cells(config, cells1, screening=False, progress=progress)
-        table2 = run_cells(config, cells2, screening=True, progress=progress)
+        table1 = run_cells(config, cells1, False, args.workers, progress)
+        table2 = run_cells(config, cells2, True, args.workers, progress)
     horizons = tuple(config.horizons)
     columns = metric_columns(horizons)
     episodes = [

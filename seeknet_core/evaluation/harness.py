@@ -29,6 +29,7 @@ from seeknet_core.config import help_field
 from seeknet_core.evaluation.tables import horizon_column
 from seeknet_core.perception.model import SegmenterConfig
 from seeknet_core.screening.ensemble import ScreeningConfig
+from seeknet_core.screening.multi_robot import ScreeningView
 from seeknet_core.tracking.evaluate import frame_truth as tracking_frame_truth
 from seeknet_core.tracking.evaluate import reported
 from seeknet_core.tracking.metrics import FrameTruth, tracking_metrics
@@ -198,11 +199,12 @@ def frame_truth(record: FrameRecord, tracks: np.ndarray, min_visible: float) -> 
     """Tracking ground truth and reported tracks of one frame, as ``seeknet eval-tracking``.
 
     Ground truth: people with visible fraction >= ``min_visible`` (amodal boxes); people seen
-    less are "ignore" boxes; reported tracks: confirmed tracks matched this frame
-    (``seeknet_core.tracking.evaluate.frame_truth`` and ``reported``).
+    less are "ignore" boxes; reported tracks: confirmed tracks matched this frame, their boxes
+    clipped to the image as the ground truth's are (``seeknet_core.tracking.evaluate.frame_truth``
+    and ``reported``).
     """
     gt_ids, gt_boxes, ignore = tracking_frame_truth(record.frame, min_visible)
-    track_ids, track_boxes = reported(tracks)
+    track_ids, track_boxes = reported(tracks, record.frame.rgb.shape[:2])
     return FrameTruth(gt_ids, gt_boxes, track_ids, track_boxes.reshape(-1, 4), ignore)
 
 
@@ -215,6 +217,13 @@ def recognised(matches: np.ndarray, score_threshold: float) -> np.ndarray:
     segmenter runs at the threshold itself.
     """
     return matches["detected"] & (matches["score"] >= score_threshold)
+
+
+def reseed_screening(env: Any, family: int, seed: int) -> None:
+    """Give the environment's ``ScreeningView`` (if any) the generator of episode
+    ``(family, seed)``: the same screener noise for the same world in every cell."""
+    if isinstance(env.view, ScreeningView):
+        env.view.rng = np.random.default_rng((family, seed))
 
 
 def run_episode(
@@ -233,8 +242,13 @@ def run_episode(
         family, seed: the world.
         config: horizons, dt.
         tracker: a ``seeknet_core.tracking.tracker.Tracker`` (reset here).
+
+    The screeners' noise (a ``ScreeningView``'s generator) is reseeded from ``(family, seed)``
+    before the episode, so that its result depends only on the episode, not on the episodes the
+    runner ran before (what makes ``--workers`` deterministic).
     """
     tracker.reset()
+    reseed_screening(runner.env, family, seed)
     obs = runner.reset(seed, family)
     env = runner.env
     first = FrameRecord(*view.last)  # the reset frame

@@ -7,25 +7,24 @@ on the training families 1-4, in the perception package's synthetic dataset form
 appearance, lighting and noise randomisation as ``seeknet make-perception-data``; only the
 robot's motion differs), and trains one model per path with the same command and budget:
 
-    seeknet eval --prepare-perception --paths Passive ShortestPath --frames 3000 \\
-        --time-budget 1800 --seed 0
+    seeknet eval --prepare-perception --paths Passive ShortestPath --frames 4000 \\
+        --train-steps 2500 --seed 1
 
 writes ``data/perception_views/<path>/`` (not committed) and
-``checkpoints/perception_<path>.pt`` with their cards, one training at a time.
+``checkpoints/perception_<path>.pt`` with their cards, the trainings in parallel, one thread
+each.
 """
 
 from __future__ import annotations
 
-import json
-import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from seeknet_core.config import help_field, to_dict
+from seeknet_core.config import help_field
 from seeknet_core.errors import UserError
 
 VIEW_PATHS = ("Passive", "ShortestPath", "SeekNet")
@@ -65,59 +64,65 @@ class _LastFrame:
         return self.view(frame)
 
 
-def render_path_frames(
-    config: PathViewsConfig, seed: int, policy: tuple[Any, Any] | None = None
-) -> Iterator[tuple[Any, int, int, int]]:
-    """Yield ``(CameraFrame, family, episode_seed, step)`` along ``config.path``.
-
-    Episode ``e`` draws family ``families[e % n]`` with scenario seed ``seed * 100003 + e``
-    (the seeds ``make-perception-data`` uses), randomised appearance, lighting and noise; the
-    robot is driven by the policy package's controller of the path (``policy``: the SeekNet
-    policy and its config, needed for the SeekNet path).
+class PathMotion:
+    """The synthetic generator's ``motion`` (``synthetic.RobotMotion``): the robot driven along
+    ``path`` by the policy package's controller of that path, in its environment at its 0.1 s
+    step (``policy``: the SeekNet policy and its config, needed for the SeekNet path).
     """
-    from seeknet_core.perception.datasets.synthetic import _randomise_people
-    from seeknet_core.policy import baselines
-    from seeknet_core.policy.env import EmbodiedRecognitionEnv, EnvConfig, GroundTruthView
-    from seeknet_core.policy.network import PolicyConfig
-    from seeknet_core.policy.train import load_surrogate
 
-    policy_config = policy[1] if policy is not None else PolicyConfig()
-    if config.path == "Passive":
-        controller: Any = baselines.Passive()
-    elif config.path == "ShortestPath":
-        controller = baselines.ShortestPath()
-    elif policy is None:
-        raise UserError("the SeekNet path needs the policy checkpoint")
-    else:
-        controller = baselines.LearnedPolicy(*policy)
-    view = _LastFrame(GroundTruthView(load_surrogate("")))
-    env_config = EnvConfig(families=tuple(config.families), camera_width=320, camera_height=240,
-                           policy=policy_config, max_steps=10**9)  # fmt: skip
-    env = EmbodiedRecognitionEnv(env_config, view, seed=seed)
-    runner = baselines.Runner(env, controller)
-    rng = np.random.default_rng(seed)
-    produced, episode = 0, 0
-    base_camera = env.world.config.camera
-    while produced < config.frames:
-        family = config.families[episode % len(config.families)]
-        episode_seed = seed * 100003 + episode
-        episode += 1
-        low, high = config.lighting_range
-        camera = replace(
-            base_camera,
-            lighting=round(float(rng.uniform(low, high)), 1),
-            noise_std=float(rng.choice(config.noise_levels)),
-        )
-        env.world.config = replace(env.world.config, camera=camera)
-        obs = runner.reset(episode_seed, family)
-        _randomise_people(env.world.people, rng)
-        for _ in range(config.frames_per_episode):
-            for _ in range(config.steps_between_frames):
-                obs, *_ = env.step(runner.act(obs))
-            yield view.frame, family, episode_seed, env.world.step_count
-            produced += 1
-            if produced >= config.frames:
-                return
+    def __init__(self, path: str, families: tuple[int, ...], seed: int,
+                 policy: tuple[Any, Any] | None = None) -> None:  # fmt: skip
+        from seeknet_core.policy import baselines
+        from seeknet_core.policy.env import EmbodiedRecognitionEnv, EnvConfig, GroundTruthView
+        from seeknet_core.policy.network import PolicyConfig
+        from seeknet_core.policy.train import load_surrogate
+
+        if path not in VIEW_PATHS:
+            raise UserError(f"path must be one of {VIEW_PATHS}, got {path!r}")
+        if path == "Passive":
+            controller: Any = baselines.Passive()
+        elif path == "ShortestPath":
+            controller = baselines.ShortestPath()
+        elif policy is None:
+            raise UserError("the SeekNet path needs the policy checkpoint")
+        else:
+            controller = baselines.LearnedPolicy(*policy)
+        policy_config = policy[1] if policy is not None else PolicyConfig()
+        self.path = path
+        self.view = _LastFrame(GroundTruthView(load_surrogate("")))
+        env_config = EnvConfig(families=tuple(families), camera_width=320, camera_height=240,
+                               policy=policy_config, max_steps=10**9)  # fmt: skip
+        self.env = EmbodiedRecognitionEnv(env_config, self.view, seed=seed)
+        self.runner = baselines.Runner(self.env, controller)
+        self.obs: dict[str, np.ndarray] = {}
+
+    def start(self, family: int, episode_seed: int, camera: Any) -> Any:
+        size = self.env.world.config.camera
+        camera = replace(camera, width=size.width, height=size.height)
+        self.env.world.config = replace(self.env.world.config, camera=camera)
+        self.obs = self.runner.reset(episode_seed, family)
+        return self.env.world
+
+    def advance(self, world: Any, steps: int, rng: np.random.Generator) -> Any:
+        for _ in range(steps):
+            self.obs, *_ = self.env.step(self.runner.act(self.obs))
+        return self.view.frame
+
+    def describe(self) -> dict:
+        return {"name": "path", "path": self.path, "dt": self.env.world.config.dt}
+
+
+def synthetic_config(config: PathViewsConfig) -> Any:
+    """The synthetic generator's settings for ``config`` (its aiming fields are unused)."""
+    from seeknet_core.perception.datasets.synthetic import SyntheticConfig
+
+    return SyntheticConfig(
+        families=tuple(config.families), frames=config.frames,
+        frames_per_episode=config.frames_per_episode,
+        steps_between_frames=config.steps_between_frames,
+        lighting_range=tuple(config.lighting_range), noise_levels=tuple(config.noise_levels),
+        shard_size=config.shard_size,
+    )  # fmt: skip
 
 
 def write_path_views(
@@ -128,59 +133,41 @@ def write_path_views(
     policy: tuple[Any, Any] | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> dict:
-    """Render :func:`render_path_frames` into ``out_dir`` in the synthetic dataset format.
+    """Write a training set of views along ``config.path`` into ``out_dir``.
+
+    The synthetic generator (``seeknet_core.perception.datasets.synthetic.generate``) with the
+    same appearance, lighting and noise randomisation and episode seeds as
+    ``seeknet make-perception-data``, and :class:`PathMotion` as its motion.
 
     Returns:
-        The ``meta.json`` contents.
+        The ``meta.json`` contents (``motion`` names the path).
 
     Raises:
         UserError: if ``out_dir`` already holds a dataset.
     """
     from seeknet_core.perception.datasets import synthetic
 
-    if (out_dir / "meta.json").exists():
-        raise UserError(f"{out_dir}: already holds a dataset (meta.json); choose another folder")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    shards: list[str] = []
-    buffer: list[tuple[Any, int, int, int]] = []
-    shape = None
-    for item in render_path_frames(config, seed, policy):
-        buffer.append(item)
-        shape = item[0].rgb.shape
-        if progress is not None:
-            progress(1)
-        if len(buffer) == config.shard_size:
-            shards.append(f"shard_{len(shards):05d}.npz")
-            synthetic._write_shard(out_dir / shards[-1], buffer)
-            buffer = []
-    if buffer:
-        shards.append(f"shard_{len(shards):05d}.npz")
-        synthetic._write_shard(out_dir / shards[-1], buffer)
-    meta = {
-        "format": synthetic.FORMAT,
-        "version": synthetic.VERSION,
-        "families": list(config.families),
-        "frames": config.frames,
-        "seed": seed,
-        "image_size": [shape[1], shape[0]] if shape else None,
-        "generator": {"views_along": config.path, **to_dict(config)},
-        "shards": shards,
-        "command": command,
-    }
-    (out_dir / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
-    return meta
+    motion = PathMotion(config.path, tuple(config.families), seed, policy)
+    return synthetic.generate(synthetic_config(config), out_dir, seed, command, progress, motion)
 
 
 def training_commands(
-    paths: tuple[str, ...], data_root: Path, checkpoint_root: Path, time_budget: float,
-    seed: int, train_config: str,
+    paths: tuple[str, ...], data_root: Path, checkpoint_root: Path, steps: int, seed: int,
+    train_config: str,
 ) -> list[list[str]]:  # fmt: skip
-    """The ``seeknet train-perception`` argument lists, one per path, with the same budget."""
-    if time_budget <= 0 or not math.isfinite(time_budget):
-        raise UserError(f"--time-budget must be > 0 seconds, got {time_budget}")
-    return [
-        ["train-perception", "--config", train_config, "--data", str(data_root / path),
-         "--out", str(checkpoint_root / f"perception_{path.lower()}.pt"),
-         "--time-budget", f"{time_budget:g}", "--seed", str(seed)]
-        for path in paths
-    ]  # fmt: skip
+    """The ``seeknet train-perception`` argument lists, one per path: the same config, seed,
+    number of optimiser steps and one thread for every path (a step budget, not wall time, so a
+    loaded machine changes when a model finishes, not what it is); ``--resume`` where the
+    path's training state (``<checkpoint>.train.pt``) exists."""
+    if steps < 1:
+        raise UserError(f"--train-steps must be >= 1, got {steps}")
+    commands = []
+    for path in paths:
+        out = checkpoint_root / f"perception_{path.lower()}.pt"
+        command = ["train-perception", "--config", train_config, "--data", str(data_root / path),
+                   "--out", str(out), "--max-steps", str(steps), "--seed", str(seed),
+                   "--threads", "1"]  # fmt: skip
+        if out.with_suffix(".train.pt").is_file():
+            command.append("--resume")
+        commands.append(command)
+    return commands

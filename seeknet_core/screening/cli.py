@@ -16,7 +16,9 @@ import argparse
 import json
 import shlex
 import time
+from functools import partial
 from pathlib import Path
+from typing import Any
 
 import yaml
 from tqdm import tqdm
@@ -27,7 +29,10 @@ from seeknet_core.evaluation.harness import EvalConfig
 from seeknet_core.evaluation.stats import Estimate
 from seeknet_core.evaluation.tables import format_estimate
 from seeknet_core.screening.experiment import (
+    ScreeningEpisode,
     ScreeningExperimentConfig,
+    experiment_tasks,
+    run_episode,
     run_experiment,
     summary_rows,
     write_outputs,
@@ -50,6 +55,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument("--perception", default="", help="segmenter checkpoint ('' = default)")
     parser.add_argument("--policy", default="", help="SeekNet policy checkpoint ('' = default)")
+    parser.add_argument(
+        "--workers", type=int, default=1, help="processes running episodes (same results)"
+    )
 
 
 def command_line(args: argparse.Namespace) -> str:
@@ -66,6 +74,8 @@ def command_line(args: argparse.Namespace) -> str:
         parts += ["--episodes", str(args.episodes)]
     if args.quick:
         parts.append("--quick")
+    if args.workers != 1:
+        parts += ["--workers", str(args.workers)]
     return shlex.join(parts)
 
 
@@ -83,9 +93,32 @@ def markdown(rows: list[dict], report_times: tuple[float, ...]) -> str:
     return "\n".join(lines)
 
 
-def run(args: argparse.Namespace) -> int:
-    from seeknet_core.evaluation.methods import Pipeline
+class ScreeningWorker:
+    """One process's episodes: ``(method, robots, family, seed) -> ScreeningEpisode``, models
+    loaded once per process, one runner per (method, robots) cell."""
 
+    def __init__(self, eval_config: EvalConfig, config: ScreeningExperimentConfig,
+                 detector: str) -> None:  # fmt: skip
+        from seeknet_core.evaluation.methods import Pipeline
+
+        self.config = config
+        self.detector = detector
+        self.pipeline = Pipeline(eval_config, seed=config.seed)
+        self.runners: dict[tuple[str, int], Any] = {}
+
+    def __call__(self, task: tuple[str, int, int, int]) -> ScreeningEpisode:
+        method, robots, family, seed = task
+        if (method, robots) not in self.runners:
+            self.runners[method, robots], _ = self.pipeline.runner(
+                "SeekNet", method, screening=True, n_robots=robots, dt=SCREENING_DT,
+                detector=self.detector, crowd_robots=max(self.config.robots),
+            )  # fmt: skip
+        runner = self.runners[method, robots]
+        steps = round(self.config.duration / runner.env.world.config.dt)
+        return run_episode(runner, method, robots, family, seed, steps)
+
+
+def run(args: argparse.Namespace) -> int:
     config = config_from_args(ScreeningExperimentConfig, args, QUICK)
     out = Path(args.out)
     started = time.time()
@@ -94,19 +127,10 @@ def run(args: argparse.Namespace) -> int:
         perception_shortestpath=args.perception, perception_seeknet=args.perception,
         policy_checkpoint=args.policy,
     )  # fmt: skip
-    pipeline = Pipeline(eval_config, seed=config.seed)
-
-    def make_runner(method: str, robots: int):
-        runner, _ = pipeline.runner(
-            "SeekNet", method, screening=True, n_robots=robots, dt=SCREENING_DT,
-            detector=args.detector, crowd_robots=max(config.robots),
-        )  # fmt: skip
-        return runner
-
-    total = len(config.methods) * len(config.robots) * len(config.families)
-    total *= config.episodes_per_family
+    make_worker = partial(ScreeningWorker, eval_config, config, args.detector)
+    total = len(experiment_tasks(config))
     with tqdm(total=total, desc="seeknet screening", unit="episode") as progress:
-        episodes = run_experiment(config, make_runner, progress.update)
+        episodes = run_experiment(config, make_worker, args.workers, lambda _: progress.update(1))
     write_outputs(out, episodes, config)
     rows = summary_rows(episodes, config.report_times)
     table = markdown(rows, config.report_times)
@@ -114,7 +138,8 @@ def run(args: argparse.Namespace) -> int:
     wall = time.time() - started
     (out / "screening_run.json").write_text(json.dumps({
         "command": command_line(args), "wall_time_s": round(wall, 1),
-        "detector": args.detector, "dt": SCREENING_DT, "config": to_dict(config),
+        "detector": args.detector, "dt": SCREENING_DT, "workers": args.workers,
+        "config": to_dict(config),
     }, indent=2) + "\n")  # fmt: skip
     (out / "screening_config.yaml").write_text(yaml.safe_dump(to_dict(config), sort_keys=False))
     print(table)

@@ -25,8 +25,10 @@ from typing import Any
 import numpy as np
 
 from seeknet_core.config import help_field
+from seeknet_core.evaluation.harness import reseed_screening
 from seeknet_core.evaluation.plots import plot_curves, plot_trajectories
 from seeknet_core.evaluation.stats import PERCENT, mean_ci, mean_ci_curve
+from seeknet_core.evaluation.workers import run_tasks
 from seeknet_core.screening.ensemble import ScreeningConfig
 
 METHODS = ("Passive", "ShortestPath", "Greedy", "SeekNet")
@@ -76,11 +78,6 @@ class ScreeningEpisode:
     # detects (NaN: nobody detected)
 
 
-# (method, n_robots) -> an object with ``env`` (EmbodiedRecognitionEnv whose view is a
-# ScreeningView), ``reset(seed, family) -> obs`` and ``act(obs) -> (R, 2)`` velocities.
-RunnerFactory = Callable[[str, int], Any]
-
-
 def _robot_records(env: Any) -> tuple[np.ndarray, np.ndarray]:
     positions = np.array([robot.pose[:2] for robot in env.world.robots], float)
     confidence = np.array([
@@ -92,7 +89,9 @@ def _robot_records(env: Any) -> tuple[np.ndarray, np.ndarray]:
 
 def run_episode(runner: Any, method: str, robots: int, family: int, seed: int,
                 steps: int) -> ScreeningEpisode:  # fmt: skip
-    """Run one episode with ``runner`` and record the screening state after every step."""
+    """Run one episode with ``runner`` and record the screening state after every step (the
+    screeners' noise reseeded from ``(family, seed)``, so the episode depends only on itself)."""
+    reseed_screening(runner.env, family, seed)
     obs = runner.reset(seed, family)
     env = runner.env
     dt = env.world.config.dt
@@ -117,26 +116,36 @@ def run_episode(runner: Any, method: str, robots: int, family: int, seed: int,
     )  # fmt: skip
 
 
+def experiment_tasks(config: ScreeningExperimentConfig) -> list[tuple[str, int, int, int]]:
+    """``(method, robots, family, seed)`` of every episode, cell by cell; the same worlds in
+    every cell."""
+    return [
+        (method, robots, family, config.seed + e)
+        for method in config.methods for robots in config.robots for family in config.families
+        for e in range(config.episodes_per_family)
+    ]  # fmt: skip
+
+
 def run_experiment(
     config: ScreeningExperimentConfig,
-    make_runner: RunnerFactory,
-    progress: Callable[[int], None] | None = None,
+    make_worker: Callable[[], Callable[[tuple[str, int, int, int]], ScreeningEpisode]],
+    workers: int = 1,
+    progress: Callable[[Any], None] | None = None,
 ) -> list[ScreeningEpisode]:
-    """Every (method, robots, family, episode) of ``config``; fixed seeds, same worlds per cell."""
-    episodes = []
-    for method in config.methods:
-        for robots in config.robots:
-            runner = make_runner(method, robots)
-            dt = runner.env.world.config.dt
-            steps = round(config.duration / dt)
-            for family in config.families:
-                for e in range(config.episodes_per_family):
-                    episodes.append(
-                        run_episode(runner, method, robots, family, config.seed + e, steps)
-                    )
-                    if progress is not None:
-                        progress(1)
-    return episodes
+    """Every episode of ``config`` (:func:`experiment_tasks`) over ``workers`` processes.
+
+    Args:
+        config: the runs.
+        make_worker: picklable factory of the per-process callable
+            ``(method, robots, family, seed) -> ScreeningEpisode`` (``seeknet screening``'s
+            ``ScreeningWorker``).
+        workers: processes (``seeknet_core.evaluation.workers.run_tasks``).
+        progress: called with each task as it finishes.
+
+    Returns:
+        The episodes in task order, the same for any ``workers``.
+    """
+    return run_tasks(experiment_tasks(config), make_worker, workers, progress)
 
 
 def _label(method: str, robots: int) -> str:

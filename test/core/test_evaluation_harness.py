@@ -90,3 +90,22 @@ def test_notes_say_when_training_paths_share_a_checkpoint():
     text = " ".join(notes(config, [("Passive", "Passive"), ("ShortestPath", "SeekNet")]))
     assert "Passive, ShortestPath" in text and "same perception checkpoint" in text
     assert notes(EvalConfig(), [("Passive", "Passive"), ("ShortestPath", "SeekNet")]) == []
+
+
+def test_reported_track_boxes_are_clipped_to_the_image_like_the_ground_truth():
+    from types import SimpleNamespace
+
+    from seeknet_core.evaluation.harness import FrameRecord, frame_truth
+    from seeknet_core.records import GT_PERSON_DTYPE, TRACK_CONFIRMED, TRACK_DTYPE
+
+    people = np.zeros(1, GT_PERSON_DTYPE)
+    people["person_id"], people["visible_fraction"] = 4, 0.5
+    tracks = np.zeros(1, TRACK_DTYPE)
+    tracks["track_id"], tracks["state"] = 9, TRACK_CONFIRMED
+    for key, truth, track in zip(("x_min", "y_min", "x_max", "y_max"), (300, 50, 320, 240),
+                                 (290, 40, 350, 260), strict=True):  # fmt: skip
+        people[key], tracks[key] = truth, track  # the track runs past the right and bottom edges
+    frame = SimpleNamespace(people=people, rgb=np.zeros((240, 320, 3), np.uint8))
+    truth = frame_truth(FrameRecord(frame, None, np.zeros(0)), tracks, min_visible=0.1)
+    np.testing.assert_allclose(truth.gt_boxes, [[300.0, 50.0, 320.0, 240.0]])
+    np.testing.assert_allclose(truth.track_boxes, [[290.0, 40.0, 320.0, 240.0]])

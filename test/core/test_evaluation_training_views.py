@@ -7,17 +7,20 @@ import pytest
 
 from seeknet_core.errors import UserError
 from seeknet_core.evaluation.training_views import (
+    PathMotion,
     PathViewsConfig,
-    render_path_frames,
     training_commands,
     write_path_views,
 )
 from seeknet_core.perception.datasets.synthetic import SyntheticDataset
+from sim_bridge.config import CameraConfig
 
 
 def poses(path: str) -> np.ndarray:
-    config = PathViewsConfig(path=path, families=(1,), frames=4, frames_per_episode=4)
-    return np.array([frame.pose[:3] for frame, *_ in render_path_frames(config, seed=0)])
+    motion = PathMotion(path, (1,), seed=0)
+    world = motion.start(1, 0, CameraConfig(lighting=0.8))
+    rng = np.random.default_rng(0)
+    return np.array([motion.advance(world, 4, rng).pose[:3] for _ in range(4)])
 
 
 def test_passive_views_stand_still_and_shortest_path_views_move():
@@ -30,7 +33,7 @@ def test_passive_views_stand_still_and_shortest_path_views_move():
 def test_written_views_read_back_as_a_perception_dataset(tmp_path):
     config = PathViewsConfig(path="ShortestPath", frames=5, frames_per_episode=5, shard_size=2)
     meta = write_path_views(config, tmp_path / "views", seed=1, command="test")
-    assert meta["generator"]["views_along"] == "ShortestPath" and len(meta["shards"]) == 3
+    assert meta["motion"]["path"] == "ShortestPath" and len(meta["shards"]) == 3
     frames = list(SyntheticDataset(tmp_path / "views"))
     assert len(frames) == 5
     assert frames[0].sample.image.shape == (240, 320, 3)
@@ -38,17 +41,20 @@ def test_written_views_read_back_as_a_perception_dataset(tmp_path):
         write_path_views(config, tmp_path / "views", seed=1, command="test")
 
 
-def test_both_models_get_the_same_training_command_and_budget():
-    commands = training_commands(("Passive", "ShortestPath"), Path("d"), Path("c"), 600.0, 3,
+def test_both_models_get_the_same_training_command_and_step_budget(tmp_path):
+    commands = training_commands(("Passive", "ShortestPath"), Path("d"), tmp_path, 1500, 3,
                                  "train.yaml")  # fmt: skip
     assert [c[c.index("--out") + 1] for c in commands] == [
-        "c/perception_passive.pt",
-        "c/perception_shortestpath.pt",
+        str(tmp_path / "perception_passive.pt"),
+        str(tmp_path / "perception_shortestpath.pt"),
     ]
-    without_paths = [[a for a in c if not a.startswith(("d/", "c/"))] for c in commands]
-    assert without_paths[0] == without_paths[1]  # same config, budget and seed
-    assert "600" in commands[0] and "--seed" in commands[0]
-    with pytest.raises(UserError, match="time-budget"):
-        training_commands(("Passive",), Path("d"), Path("c"), 0.0, 0, "t.yaml")
+    without_paths = [[a for a in c if not a.startswith(("d/", str(tmp_path)))] for c in commands]
+    assert without_paths[0] == without_paths[1]  # same config, step budget, seed, one thread
+    assert without_paths[0][without_paths[0].index("--max-steps") + 1] == "1500"
+    assert "--threads" in commands[0] and "--resume" not in commands[0]
+    (tmp_path / "perception_passive.train.pt").write_bytes(b"state")  # an unfinished training
+    assert "--resume" in training_commands(("Passive",), Path("d"), tmp_path, 1500, 3, "t")[0]
+    with pytest.raises(UserError, match="train-steps"):
+        training_commands(("Passive",), Path("d"), tmp_path, 0, 0, "t.yaml")
     with pytest.raises(ValueError, match="path"):
         PathViewsConfig(path="Teleport")

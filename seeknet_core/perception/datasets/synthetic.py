@@ -2,15 +2,20 @@
 
 Generation (``generate``): for each episode, a world of scenario family ``families[e % n]`` is
 built with seed ``seed * 100003 + e``; people get random clothing, skin and hair colours, and
-the camera a random brightness (``lighting``) and pixel noise. The robot then moves with random
-velocity commands; before each rendered frame it is turned, with probability ``aim_probability``,
-towards a random person (plus Gaussian jitter) so that most frames contain people, seen whole,
-cut by the image border, or hidden behind others and obstacles.
+the camera a random brightness (``lighting``) and pixel noise. How the robot moves while recording
+is the ``motion`` option (a :class:`RobotMotion`). By default (:class:`RandomAimMotion`, what
+``seeknet make-perception-data`` writes) it moves with random velocity commands and, before each
+rendered frame, is turned with probability ``aim_probability`` towards a random person (plus
+Gaussian jitter), so that most frames contain people, seen whole, cut by the image border, or
+hidden behind others and obstacles. Another motion (for example a navigation controller
+driving the robot along its path, ``seeknet_core.evaluation.training_views``) gives the same
+appearance, lighting and noise randomisation along other views.
 
 On-disk format (``format = "seeknet-perception-synthetic"``, ``version = 1``), one folder:
 
 - ``meta.json``: format, version, families, frame count, seed, generator and camera settings,
-  the list of shard files, and the command that made it.
+  the list of shard files, the command that made it, and ``motion`` (the motion's
+  ``describe()``) when it is not the default.
 - ``shard_NNNNN.npz`` (numpy ``savez_compressed``), with N frames and M person rows:
 
   ============== ======================= ==================================================
@@ -37,6 +42,7 @@ import math
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -98,12 +104,90 @@ def _randomise_people(people: list, rng: np.random.Generator) -> None:
         )
 
 
-def render_frames(config: SyntheticConfig, seed: int) -> Iterator[tuple[object, int, int, int]]:
-    """Yield ``(CameraFrame, family, episode_seed, step)`` for ``config.frames`` frames."""
-    from sim_bridge.camera import render
-    from sim_bridge.config import CameraConfig, SimConfig
-    from sim_bridge.world import World
+class RobotMotion(Protocol):
+    """How the robot moves while recording: the generator's ``motion`` option.
 
+    The generator calls ``start`` once per episode, then re-colours the people (with
+    ``randomise_appearance``), then ``advance`` once per recorded frame.
+    """
+
+    def start(self, family: int, episode_seed: int, camera: Any) -> Any:
+        """Build the episode's world (robot 0 at its start) and return it.
+
+        Args:
+            family: scenario family.
+            episode_seed: ``build_scenario`` seed of the episode.
+            camera: the episode's ``sim_bridge.config.CameraConfig`` (randomised lighting and
+                noise); the world must render with it.
+        """
+        ...
+
+    def advance(self, world: Any, steps: int, rng: np.random.Generator) -> Any:
+        """Move robot 0 ``steps`` simulation steps and return the frame to record.
+
+        Args:
+            world: the world ``start`` returned.
+            steps: ``steps_between_frames``.
+            rng: the generator's seeded Generator (for random motions).
+
+        Returns:
+            The ``sim_bridge.camera.CameraFrame`` of robot 0 after the steps.
+        """
+        ...
+
+    def describe(self) -> dict:
+        """JSON-able description written to ``meta.json``."""
+        ...
+
+
+@dataclass(frozen=True)
+class RandomAimMotion:
+    """The default motion: random velocity commands (v ~ U[0, 0.6] m/s, w ~ U[-1, 1] rad/s per
+    step), then, with probability ``aim_probability``, the robot is turned towards a random
+    person with Gaussian heading jitter ``aim_jitter`` (radians) before the frame."""
+
+    aim_probability: float
+    aim_jitter: float
+
+    def start(self, family: int, episode_seed: int, camera: Any) -> Any:
+        from sim_bridge.config import SimConfig
+        from sim_bridge.world import World
+
+        return World.from_scenario(family, episode_seed, SimConfig(camera=camera))
+
+    def advance(self, world: Any, steps: int, rng: np.random.Generator) -> Any:
+        from sim_bridge.camera import render
+
+        robot = world.robots[0]
+        for _ in range(steps):
+            world.step(np.array([[rng.uniform(0.0, 0.6), rng.uniform(-1.0, 1.0)]]))
+        if world.people and rng.random() < self.aim_probability:
+            target = world.people[int(rng.integers(len(world.people)))].position
+            dx, dy = np.asarray(target, float) - robot.pose[:2]
+            pose = robot.pose.copy()
+            pose[2] = math.atan2(dy, dx) + rng.normal(0.0, self.aim_jitter)
+            robot.pose = pose
+        return render(world, 0, world.config.camera, world.rng)
+
+    def describe(self) -> dict:
+        return {"name": "random-aim", **to_dict(self)}
+
+
+def render_frames(
+    config: SyntheticConfig, seed: int, motion: RobotMotion | None = None
+) -> Iterator[tuple[object, int, int, int]]:
+    """Yield ``(CameraFrame, family, episode_seed, step)`` for ``config.frames`` frames.
+
+    Args:
+        config: generator settings.
+        seed: master seed.
+        motion: how the robot moves while recording (None = :class:`RandomAimMotion` with
+            ``config.aim_probability`` and ``config.aim_jitter``).
+    """
+    from sim_bridge.config import CameraConfig
+
+    if motion is None:
+        motion = RandomAimMotion(config.aim_probability, config.aim_jitter)
     rng = np.random.default_rng(seed)
     produced, episode = 0, 0
     while produced < config.frames:
@@ -113,21 +197,13 @@ def render_frames(config: SyntheticConfig, seed: int) -> Iterator[tuple[object, 
         low, high = config.lighting_range
         lighting = round(float(rng.uniform(low, high)), 1)
         noise = float(rng.choice(config.noise_levels))
-        camera = CameraConfig(lighting=lighting, noise_std=noise)
-        world = World.from_scenario(family, episode_seed, SimConfig(camera=camera))
+        world = motion.start(
+            family, episode_seed, CameraConfig(lighting=lighting, noise_std=noise)
+        )
         if config.randomise_appearance:
             _randomise_people(world.people, rng)
-        robot = world.robots[0]
         for _ in range(config.frames_per_episode):
-            for _ in range(config.steps_between_frames):
-                world.step(np.array([[rng.uniform(0.0, 0.6), rng.uniform(-1.0, 1.0)]]))
-            if world.people and rng.random() < config.aim_probability:
-                target = world.people[int(rng.integers(len(world.people)))].position
-                dx, dy = np.asarray(target, float) - robot.pose[:2]
-                pose = robot.pose.copy()
-                pose[2] = math.atan2(dy, dx) + rng.normal(0.0, config.aim_jitter)
-                robot.pose = pose
-            frame = render(world, 0, camera, world.rng)
+            frame = motion.advance(world, config.steps_between_frames, rng)
             yield frame, family, episode_seed, world.step_count
             produced += 1
             if produced >= config.frames:
@@ -160,7 +236,12 @@ def _write_shard(path: Path, frames: list[tuple[object, int, int, int]]) -> None
 
 
 def generate(
-    config: SyntheticConfig, out_dir: str | Path, seed: int, command: str = "", progress=None
+    config: SyntheticConfig,
+    out_dir: str | Path,
+    seed: int,
+    command: str = "",
+    progress=None,
+    motion: RobotMotion | None = None,
 ) -> dict:
     """Render ``config.frames`` frames and write them to ``out_dir`` in the format above.
 
@@ -170,6 +251,8 @@ def generate(
         seed: master seed; the same seed and config give the same files.
         command: the command line, recorded in ``meta.json``.
         progress: optional callable ``progress(n)`` called after every frame.
+        motion: how the robot moves while recording (None = the default
+            :class:`RandomAimMotion` of ``config``).
 
     Returns:
         The ``meta.json`` contents.
@@ -181,7 +264,7 @@ def generate(
     shards: list[str] = []
     buffer: list[tuple[object, int, int, int]] = []
     camera = None
-    for item in render_frames(config, seed):
+    for item in render_frames(config, seed, motion):
         buffer.append(item)
         camera = item[0].rgb.shape
         if progress is not None:
@@ -204,6 +287,8 @@ def generate(
         "shards": shards,
         "command": command,
     }
+    if motion is not None:
+        meta["motion"] = motion.describe()
     (out / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
     return meta
 
