@@ -21,11 +21,14 @@ import sys
 from collections.abc import Sequence
 
 import numpy as np
-from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Pose, Quaternion, Twist
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Point, Pose, Quaternion, Twist
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import CameraInfo, Image, LaserScan, PointCloud2, PointField
-from std_msgs.msg import Header
+from std_msgs.msg import ColorRGBA, Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from seeknet_core.records import TRACK_CONFIRMED, TRACK_LOST
 
 # encoding -> (element dtype, channels). Colour arrays are always RGB in memory; the encoding
 # only decides the byte order on the wire.
@@ -567,3 +570,82 @@ def camera_info_to_K(msg: CameraInfo) -> np.ndarray:
     if not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
         raise ValueError(f"camera_info has no valid intrinsics (K = {K.reshape(9).tolist()})")
     return K
+
+
+# --------------------------------------------------------------------------------------------
+# Track markers
+
+# RGBA per track state: confirmed green, lost grey, tentative amber.
+TRACK_STATE_COLOURS: dict[int, tuple[float, float, float, float]] = {
+    TRACK_CONFIRMED: (0.1, 0.85, 0.2, 1.0),
+    TRACK_LOST: (0.6, 0.6, 0.6, 0.8),
+}
+TENTATIVE_COLOUR = (1.0, 0.7, 0.0, 0.8)
+
+
+def tracks_to_markers(
+    tracks: np.ndarray,
+    header: Header,
+    focal_px: float,
+    principal: tuple[float, float],
+    person_height: float,
+    lifetime: float,
+) -> MarkerArray:
+    """Markers for RViz/Foxglove: a rectangle and an id label per track, in the camera frame.
+
+    A box ``(u0, v0, u1, v1)`` is placed at the depth ``Z = f * person_height / h`` its pixel
+    height implies and back-projected through the pinhole model (optical frame: x right,
+    y down, z forward), so the rectangles stand where the people are. The first marker
+    deletes every marker of the previous frame.
+
+    Args:
+        tracks: ``TRACK_DTYPE`` rows.
+        header: the source image's header (stamp and optical frame).
+        focal_px: focal length, pixels.
+        principal: ``(px, py)`` principal point, pixels.
+        person_height: assumed person height, metres.
+        lifetime: seconds each marker lives without an update.
+
+    Returns:
+        ``DELETEALL``, then per track a ``LINE_STRIP`` (ns ``tracks``) and a
+        ``TEXT_VIEW_FACING`` "id p=pursuit" (ns ``track_ids``), both with id = track id.
+    """
+    if focal_px <= 0.0 or person_height <= 0.0 or lifetime < 0.0:
+        raise ValueError(
+            f"need focal_px > 0, person_height > 0 and lifetime >= 0, got {focal_px}, "
+            f"{person_height}, {lifetime}"
+        )
+    px, py = principal
+    seconds = int(lifetime)
+    life = Duration(sec=seconds, nanosec=round((lifetime - seconds) * 1e9))
+    markers = [Marker(header=header, action=Marker.DELETEALL)]
+    for row in tracks:
+        height = max(float(row["y_max"] - row["y_min"]), 1.0)
+        depth = focal_px * person_height / height
+        x0, x1 = ((float(row[k]) - px) * depth / focal_px for k in ("x_min", "x_max"))
+        y0, y1 = ((float(row[k]) - py) * depth / focal_px for k in ("y_min", "y_max"))
+        colour = ColorRGBA()
+        colour.r, colour.g, colour.b, colour.a = TRACK_STATE_COLOURS.get(
+            int(row["state"]), TENTATIVE_COLOUR
+        )
+        box = Marker(header=header, ns="tracks", id=int(row["track_id"]), type=Marker.LINE_STRIP)
+        box.action = Marker.ADD
+        box.pose.orientation.w = 1.0
+        box.scale.x = 0.03
+        box.color = colour
+        box.lifetime = life
+        box.points = [
+            Point(x=x, y=y, z=depth) for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0))
+        ]
+        text = Marker(
+            header=header, ns="track_ids", id=int(row["track_id"]), type=Marker.TEXT_VIEW_FACING
+        )
+        text.action = Marker.ADD
+        text.pose.position = Point(x=0.5 * (x0 + x1), y=y0 - 0.1, z=depth)
+        text.pose.orientation.w = 1.0
+        text.scale.z = 0.25
+        text.color = colour
+        text.lifetime = life
+        text.text = f"{int(row['track_id'])} p={float(row['pursuit']):.2f}"
+        markers += [box, text]
+    return MarkerArray(markers=markers)

@@ -33,21 +33,17 @@ import sys
 from collections import Counter, deque
 from dataclasses import dataclass
 
-import numpy as np
 import rclpy
-from builtin_interfaces.msg import Duration
-from geometry_msgs.msg import Point
 from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import Image, PointCloud2
-from std_msgs.msg import ColorRGBA, Header
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import MarkerArray
 
 from seeknet_core.config import ConfigError, help_field
 from seeknet_core.errors import UserError
-from seeknet_core.records import DETECTION_DTYPE, TRACK_CONFIRMED, TRACK_LOST
+from seeknet_core.records import DETECTION_DTYPE
 from seeknet_core.tracking import Tracker, TrackerConfig
 from seeknet_ros.conversions import (
     image_to_array,
@@ -58,15 +54,9 @@ from seeknet_ros.conversions import (
     records_to_table,
     stamp_to_seconds,
     table_to_records,
+    tracks_to_markers,
 )
 from seeknet_ros.params import declare_config, read_config
-
-# RGBA per track state for the markers: confirmed green, lost grey, tentative amber.
-_STATE_COLOURS = {
-    TRACK_CONFIRMED: (0.1, 0.85, 0.2, 1.0),
-    TRACK_LOST: (0.6, 0.6, 0.6, 0.8),
-}
-_TENTATIVE_COLOUR = (1.0, 0.7, 0.0, 0.8)
 
 
 @dataclass(frozen=True)
@@ -88,65 +78,6 @@ class TrackingNodeConfig:
             raise ValueError(f"odom_tolerance must be >= 0, got {self.odom_tolerance}")
         if self.marker_lifetime < 0.0:
             raise ValueError(f"marker_lifetime must be >= 0, got {self.marker_lifetime}")
-
-
-def tracks_to_markers(
-    tracks: np.ndarray,
-    header: Header,
-    config: TrackerConfig,
-    image_shape: tuple[int, int],
-    lifetime: float,
-) -> MarkerArray:
-    """Markers for RViz/Foxglove: a rectangle and an id label per track, in the camera frame.
-
-    A box ``(u0, v0, u1, v1)`` is placed at the depth ``Z = f * person_height / h`` its pixel
-    height implies and back-projected through the pinhole model (optical frame: x right,
-    y down, z forward), so the rectangles stand where the people are. The first marker
-    deletes every marker of the previous frame.
-
-    Args:
-        tracks: ``TRACK_DTYPE`` rows.
-        header: the source image's header (stamp and optical frame).
-        config: focal length, principal point and person height.
-        image_shape: ``(H, W)`` of the source image, pixels (default principal point).
-        lifetime: seconds each marker lives without an update.
-    """
-    px = config.principal_x if config.principal_x is not None else 0.5 * image_shape[1]
-    py = config.principal_y if config.principal_y is not None else 0.5 * image_shape[0]
-    f = config.focal_px
-    seconds = int(lifetime)
-    life = Duration(sec=seconds, nanosec=round((lifetime - seconds) * 1e9))
-    markers = [Marker(header=header, action=Marker.DELETEALL)]
-    for row in tracks:
-        height = max(float(row["y_max"] - row["y_min"]), 1.0)
-        depth = f * config.person_height / height
-        x0, x1 = ((float(row[k]) - px) * depth / f for k in ("x_min", "x_max"))
-        y0, y1 = ((float(row[k]) - py) * depth / f for k in ("y_min", "y_max"))
-        colour = ColorRGBA()
-        colour.r, colour.g, colour.b, colour.a = _STATE_COLOURS.get(
-            int(row["state"]), _TENTATIVE_COLOUR
-        )
-        box = Marker(header=header, ns="tracks", id=int(row["track_id"]), type=Marker.LINE_STRIP)
-        box.action = Marker.ADD
-        box.pose.orientation.w = 1.0
-        box.scale.x = 0.03
-        box.color = colour
-        box.lifetime = life
-        box.points = [
-            Point(x=x, y=y, z=depth) for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0))
-        ]
-        text = Marker(
-            header=header, ns="track_ids", id=int(row["track_id"]), type=Marker.TEXT_VIEW_FACING
-        )
-        text.action = Marker.ADD
-        text.pose.position = Point(x=0.5 * (x0 + x1), y=y0 - 0.1, z=depth)
-        text.pose.orientation.w = 1.0
-        text.scale.z = 0.25
-        text.color = colour
-        text.lifetime = life
-        text.text = f"{int(row['track_id'])} p={float(row['pursuit']):.2f}"
-        markers += [box, text]
-    return MarkerArray(markers=markers)
 
 
 class TrackingNode(Node):
@@ -253,12 +184,18 @@ class TrackingNode(Node):
         self.frames_tracked += 1
         self.tracks_pub.publish(records_to_table(output.tracks, header))
         self.labels_pub.publish(labels_to_image(output.labels, header))
+        camera = self.config.tracker
+        principal = (
+            camera.principal_x if camera.principal_x is not None else 0.5 * labels.shape[1],
+            camera.principal_y if camera.principal_y is not None else 0.5 * labels.shape[0],
+        )
         self.markers_pub.publish(
             tracks_to_markers(
                 output.tracks,
                 header,
-                self.config.tracker,
-                labels.shape,
+                camera.focal_px,
+                principal,
+                camera.person_height,
                 self.config.marker_lifetime,
             )
         )

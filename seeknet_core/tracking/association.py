@@ -7,7 +7,8 @@ Cues, each a cost in ``[0, 1]`` or a distance (lower is more alike):
   ``seeknet_core.perception.priors.d_change``), the detection box as the reference box;
 - visible-mask overlap: ``1 - IoU`` of the detection's visible mask and the track's last
   visible mask moved by the track's predicted displacement;
-- appearance: Bhattacharyya distance between hue-saturation histograms of visible pixels.
+- appearance: Bhattacharyya distance between soft-binned hue-saturation histograms of the
+  visible pixels (``ColourHistograms``).
 """
 
 from __future__ import annotations
@@ -58,43 +59,63 @@ class MaskCrop:
         return cls(x0, y0, mask, area) if area else None
 
 
-def _pixel_windows(boxes: np.ndarray, shape: tuple[int, ...]) -> list[list[int]]:
-    """Integer pixel windows ``[x0, y0, x1, y1]`` covering ``(D, 4)`` boxes, inside the image."""
+def _pixel_windows(boxes: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """``(D, 4)`` integer pixel windows ``[x0, y0, x1, y1]`` covering boxes, inside the image."""
     boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
     height, width = shape[0], shape[1]
     limits = np.array([width, height, width, height])
     corners = np.concatenate([np.floor(boxes[:, :2]), np.ceil(boxes[:, 2:])], axis=1)
-    return np.minimum(np.maximum(corners, 0), limits).astype(int).tolist()
+    return np.minimum(np.maximum(corners, 0), limits).astype(int)
 
 
-def mask_crops_from_labels(
-    labels: np.ndarray, boxes: np.ndarray, label_values: np.ndarray
-) -> list[MaskCrop | None]:
-    """Visible masks of detections, cut from a label image within each detection's box.
+class FrameMasks:
+    """One frame's per-detection masks, each cut out as a ``MaskCrop`` the first time it is used.
 
-    Args:
-        labels: ``(H, W)`` uint16 label image (detection index + 1 per visible pixel).
-        boxes: ``(D, 4)`` amodal boxes in pixels; the visible pixels are looked for inside.
-        label_values: ``(D,)`` the label value of each detection.
-
-    Returns:
-        One ``MaskCrop`` per detection, ``None`` where it has no visible pixel in its box.
+    Only the pairs the association actually compares need a mask, so most are never cut.
+    Build with ``from_labels`` (visible masks from a label image) or ``from_stack`` (amodal
+    masks); ``crop(row)`` looks inside detection ``row``'s box only.
     """
-    crops: list[MaskCrop | None] = []
-    windows = _pixel_windows(boxes, labels.shape)
-    for (x0, y0, x1, y1), value in zip(windows, np.asarray(label_values).tolist(), strict=True):
-        crops.append(MaskCrop.of(x0, y0, labels[y0:y1, x0:x1] == value))
-    return crops
 
+    def __init__(
+        self,
+        boxes: np.ndarray,
+        labels: np.ndarray | None = None,
+        label_values: np.ndarray | None = None,
+        stack: np.ndarray | None = None,
+        slots: np.ndarray | None = None,
+    ) -> None:
+        shape = labels.shape if labels is not None else stack.shape[1:]
+        self._windows = _pixel_windows(boxes, shape).tolist()
+        self._labels, self._values = labels, label_values
+        self._stack, self._slots = stack, slots
+        self._crops: dict[int, MaskCrop | None] = {}
 
-def mask_crops_from_stack(masks: np.ndarray, boxes: np.ndarray) -> list[MaskCrop | None]:
-    """Masks of a ``(D, H, W)`` bool stack as crops within each detection's ``(D, 4)`` box."""
-    crops: list[MaskCrop | None] = []
-    for mask_image, (x0, y0, x1, y1) in zip(
-        masks, _pixel_windows(boxes, masks.shape[1:]), strict=True
-    ):
-        crops.append(MaskCrop.of(x0, y0, mask_image[y0:y1, x0:x1].copy()))
-    return crops
+    @classmethod
+    def from_labels(
+        cls, labels: np.ndarray, boxes: np.ndarray, label_values: np.ndarray
+    ) -> FrameMasks:
+        """Visible masks: the pixels of ``labels`` (``(H, W)`` uint16) equal to each detection's
+        label value (``(D,)``), inside its ``(D, 4)`` amodal box."""
+        return cls(boxes, labels=labels, label_values=np.asarray(label_values).tolist())
+
+    @classmethod
+    def from_stack(cls, masks: np.ndarray, boxes: np.ndarray, slots: np.ndarray) -> FrameMasks:
+        """Masks of a ``(N, H, W)`` bool stack, detection ``d`` being slot ``slots[d]``."""
+        return cls(boxes, stack=masks, slots=np.asarray(slots).tolist())
+
+    def __len__(self) -> int:
+        return len(self._windows)
+
+    def crop(self, row: int) -> MaskCrop | None:
+        """Detection ``row``'s mask inside its box, or ``None`` if it has no pixel there."""
+        if row not in self._crops:
+            x0, y0, x1, y1 = self._windows[row]
+            if self._labels is not None:
+                mask = self._labels[y0:y1, x0:x1] == self._values[row]
+            else:
+                mask = self._stack[self._slots[row], y0:y1, x0:x1].copy()
+            self._crops[row] = MaskCrop.of(x0, y0, mask)
+        return self._crops[row]
 
 
 def shifted_mask_iou(track: MaskCrop, shift: tuple[int, int], detection: MaskCrop) -> float:
@@ -115,36 +136,103 @@ def shifted_mask_iou(track: MaskCrop, shift: tuple[int, int], detection: MaskCro
     return inter / union if union > 0 else 0.0
 
 
-def hue_saturation_histograms(
-    hsv_image: np.ndarray, crops: list[MaskCrop | None], bins: tuple[int, int]
-) -> tuple[np.ndarray, np.ndarray]:
-    """Normalised hue-saturation histograms of the pixels under each mask crop.
+def soft_binning(fine: int, coarse: int, circular: bool) -> np.ndarray:
+    """``(fine, coarse)`` weights that spread each fine bin over its two nearest coarse bins.
 
-    Hue and saturation ignore most of the brightness change between views of a person.
+    A fine bin whose centre lies a fraction ``w`` of the way from coarse centre ``k`` to
+    ``k + 1`` gives ``1 - w`` of its count to bin ``k`` and ``w`` to ``k + 1`` (linear
+    interpolation, as in soft-binned HOG/SIFT histograms). A colour near a coarse boundary then
+    splits its vote instead of jumping between bins when the shading changes a little. Hue wraps
+    around (``circular``); beyond the first and last centres the vote stays in the end bin.
+    """
+    centres = (np.arange(fine) + 0.5) * coarse / fine - 0.5  # in units of coarse bins
+    low = np.floor(centres).astype(int)
+    upper = centres - low
+    high = low + 1
+    if circular:
+        low, high = low % coarse, high % coarse
+    else:
+        low, high = np.clip(low, 0, coarse - 1), np.clip(high, 0, coarse - 1)
+    weights = np.zeros((fine, coarse))
+    np.add.at(weights, (np.arange(fine), low), 1.0 - upper)
+    np.add.at(weights, (np.arange(fine), high), upper)
+    return weights
+
+
+class ColourHistograms:
+    """Soft-binned hue-saturation histograms of every detection's visible pixels in one pass.
+
+    One ``cv2.calcHist`` call counts the image's pixels by (hue, saturation, label) on a grid
+    ``FINE`` times finer than ``bins``; the fine counts are then spread linearly onto the coarse
+    bins (``soft_binning``). Hue and saturation ignore most of the brightness change between
+    views of a person; soft binning stops a colour that lies near a bin boundary (the hue of dark
+    brown cloth, for one) from flipping between bins from frame to frame.
 
     Args:
-        hsv_image: ``(H, W, 3)`` uint8 image in OpenCV's HSV (hue 0-179).
-        crops: masks of the visible pixels, ``None`` for none.
         bins: ``(hue bins, saturation bins)``.
-
-    Returns:
-        ``(histograms (D, hue_bins * saturation_bins) float64 summing to 1, valid (D,) bool)``.
     """
-    histograms = np.zeros((len(crops), bins[0] * bins[1]))
-    valid = np.zeros(len(crops), dtype=bool)
-    for i, crop in enumerate(crops):
-        if crop is None:
-            continue
-        h, w = crop.mask.shape
-        patch = hsv_image[crop.y0 : crop.y0 + h, crop.x0 : crop.x0 + w]
-        hist = cv2.calcHist(
-            [patch], [0, 1], crop.mask.view(np.uint8), list(bins), [0, 180, 0, 256]
-        ).ravel()
-        total = float(hist.sum())
-        if total > 0.0:
-            histograms[i] = hist / total
-            valid[i] = True
-    return histograms, valid
+
+    FINE = 4  # fine bins per coarse bin along each axis
+
+    def __init__(self, bins: tuple[int, int]) -> None:
+        self.bins = (int(bins[0]), int(bins[1]))
+        self._hue = soft_binning(self.FINE * self.bins[0], self.bins[0], circular=True).T
+        self._saturation = soft_binning(self.FINE * self.bins[1], self.bins[1], circular=False)
+        self._hue, self._saturation = (
+            np.ascontiguousarray(self._hue, dtype=np.float32),
+            np.ascontiguousarray(self._saturation, dtype=np.float32),
+        )
+
+    @property
+    def size(self) -> int:
+        """Length of one histogram, ``hue bins * saturation bins``."""
+        return self.bins[0] * self.bins[1]
+
+    def __call__(
+        self, rgb: np.ndarray, labels: np.ndarray, label_values: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Histograms of the pixels of each listed label.
+
+        Args:
+            rgb: ``(H, W, 3)`` uint8 RGB image.
+            labels: ``(H, W)`` uint16 label image, 0 = background.
+            label_values: ``(D,)`` the label value (>= 1) of each detection.
+
+        Returns:
+            ``(histograms (D, size) float64, each summing to 1 or all 0 without pixels,
+            pixels (D,) int: how many pixels carry each label)``.
+        """
+        values = np.asarray(label_values, dtype=np.int64).reshape(-1)
+        if not len(values):
+            return np.zeros((0, self.size)), np.zeros(0, dtype=np.int64)
+        if values.min() < 1:
+            raise ValueError(f"label values must be >= 1 (0 is background), got {values.min()}")
+        if labels.dtype != np.uint16 or labels.shape != rgb.shape[:2]:
+            raise ValueError(
+                f"labels must be uint16 of the image's size {rgb.shape[:2]}, got {labels.dtype} "
+                f"{labels.shape}"
+            )
+        hsv = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV)
+        top = int(values.max())
+        # calcHist wants one depth for every plane: 8 bits unless a label needs more. The
+        # labelled pixels are the mask, so the background costs (almost) nothing.
+        if int(labels.max(initial=0)) < 256:
+            label_plane = labels.astype(np.uint8)
+            planes, mask = [hsv, label_plane], label_plane
+        else:
+            planes, mask = [hsv.astype(np.uint16), labels], (labels > 0).view(np.uint8)
+        fine = cv2.calcHist(
+            planes,
+            [0, 1, 3],
+            mask,
+            [self.FINE * self.bins[0], self.FINE * self.bins[1], top],
+            [0, 180, 0, 256, 1, top + 1],
+        )  # (fine hue, fine saturation, label - 1); labels above ``top`` are left out
+        per_label = np.ascontiguousarray(fine.transpose(2, 0, 1)[values - 1])
+        coarse = (self._hue @ (per_label @ self._saturation)).reshape(len(values), self.size)
+        pixels = per_label.sum(axis=(1, 2)).round().astype(np.int64)
+        totals = np.maximum(pixels, 1)[:, None]
+        return coarse.astype(np.float64) / totals, pixels
 
 
 def bhattacharyya_matrix(hist_a: np.ndarray, hist_b: np.ndarray) -> np.ndarray:

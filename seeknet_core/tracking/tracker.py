@@ -40,13 +40,11 @@ from seeknet_core.records import (
 )
 from seeknet_core.tracking.association import (
     INFEASIBLE,
-    MaskCrop,
+    ColourHistograms,
+    FrameMasks,
     assign,
     bhattacharyya_matrix,
-    hue_saturation_histograms,
     iou_matrix,
-    mask_crops_from_labels,
-    mask_crops_from_stack,
     shifted_mask_iou,
 )
 from seeknet_core.tracking.kalman import ConstantVelocityKalman, cxcywh_to_xyxy, xyxy_to_cxcywh
@@ -220,9 +218,34 @@ class _Track:
     visible_fraction: float = 0.0
     detection_index: int = -1
     appearance: np.ndarray | None = None
-    mask: MaskCrop | None = None
+    masks: FrameMasks | None = None  # the frame of the last mask, and its row there
+    mask_row: int = -1
     mask_centre: tuple[float, float] = (0.0, 0.0)
     tracked_last_frame: bool = True
+
+
+class _View(NamedTuple):
+    """The predicted tracks of one frame as arrays, row k = ``Tracker._tracks[k]``."""
+
+    boxes: np.ndarray  # (T, 4) predicted boxes clipped to the image, pixels
+    states: np.ndarray  # (T,) TRACK_* state
+    unseen: np.ndarray  # (T,) bool: missed at least the previous frame
+    appearance: np.ndarray  # (T, K) colour histograms, zeros where has_appearance is False
+    has_appearance: np.ndarray  # (T,) bool
+
+
+class _Cues(NamedTuple):
+    """What one frame's detections offer the association, row d = detection d."""
+
+    boxes: np.ndarray  # (D, 4) amodal boxes, pixels
+    masks: FrameMasks | None  # their masks, None when the mask cue is off or has no input
+    histograms: np.ndarray  # (D, K) colour histograms
+    valid_hist: np.ndarray  # (D,) bool: the histogram may be used
+
+
+def _pairs(track_rows: np.ndarray, rows: np.ndarray, matches: np.ndarray) -> list[list[int]]:
+    """``[track index, detection row]`` of each ``assign`` match of a stage's sub-problem."""
+    return np.stack([track_rows[matches[:, 0]], rows[matches[:, 1]]], axis=1).tolist()
 
 
 def _track_boxes(tracks: list, shape: tuple[int, int] | None = None) -> np.ndarray:
@@ -347,6 +370,7 @@ class Tracker:
         self._kalman = ConstantVelocityKalman(
             self.config.std_weight_position, self.config.std_weight_velocity
         )
+        self._histograms = ColourHistograms(self.config.appearance_bins)
         self.reset()
 
     def reset(self) -> None:
@@ -405,71 +429,61 @@ class Tracker:
 
         self._predict(odometry, shape)
 
-        crops_mask: list[MaskCrop | None] = [None] * len(detections)
-        if config.mask_source == "amodal" and amodal_masks is not None:
-            crops_mask = mask_crops_from_stack(amodal_masks[indices], boxes)
-        elif config.mask_source == "visible" and labels is not None:
-            crops_mask = mask_crops_from_labels(labels, boxes, indices + 1)
-        histograms = np.zeros((len(detections), math.prod(config.appearance_bins)))
+        masks: FrameMasks | None = None
+        if config.mask_weight > 0.0:
+            if config.mask_source == "amodal" and amodal_masks is not None:
+                masks = FrameMasks.from_stack(amodal_masks, boxes, indices)
+            elif config.mask_source == "visible" and labels is not None:
+                masks = FrameMasks.from_labels(labels, boxes, indices + 1)
+        histograms = np.zeros((len(detections), self._histograms.size))
         valid_hist = np.zeros(len(detections), dtype=bool)
         if image is not None and labels is not None and config.appearance_weight > 0.0:
-            visible = (
-                crops_mask
-                if config.mask_source == "visible"
-                else mask_crops_from_labels(labels, boxes, indices + 1)
-            )
-            seen = detections["visible_fraction"] >= config.appearance_min_visible
-            visible = [
-                c if c is not None and ok and c.area >= config.appearance_min_pixels else None
-                for c, ok in zip(visible, seen.tolist(), strict=True)
-            ]
-            hsv = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2HSV)
-            histograms, valid_hist = hue_saturation_histograms(
-                hsv, visible, config.appearance_bins
+            histograms, pixels = self._histograms(image, labels, indices + 1)
+            valid_hist = (pixels >= config.appearance_min_pixels) & (
+                detections["visible_fraction"] >= config.appearance_min_visible
             )
 
         high = np.flatnonzero(scores >= config.high_score)
         low = np.flatnonzero((scores >= config.low_score) & (scores < config.high_score))
+        view = self._view()
+        cues = _Cues(boxes, masks, histograms, valid_hist)
 
         # Stage 1a: confident detections to the tracks seen in the previous frame, all cues.
-        tracked = [t for t in self._tracks if t.state == TRACK_CONFIRMED]
-        cost = self._fused_cost(tracked, high, boxes, crops_mask, histograms, valid_hist, False)
-        matches, left_tracked, left_high = assign(cost)
-        matched = [(tracked[a], high[b]) for a, b in matches]
+        tracked = np.flatnonzero(view.states == TRACK_CONFIRMED)
+        matches, left_tracked, left_high = assign(self._fused_cost(view, tracked, high, cues))
+        matched = _pairs(tracked, high, matches)
         high = high[left_high]
 
         # Stage 1b: the rest to lost tracks, with re-identification by appearance. Seen tracks
         # go first (DeepSORT's matching cascade) so an old prediction never takes a detection
         # from a person tracked a frame ago.
-        lost = [t for t in self._tracks if t.state == TRACK_LOST]
-        cost = self._fused_cost(lost, high, boxes, crops_mask, histograms, valid_hist, True)
-        matches, _, left_high = assign(cost)
-        matched += [(lost[a], high[b]) for a, b in matches]
+        lost = np.flatnonzero(view.states == TRACK_LOST)
+        matches, _, left_high = assign(self._fused_cost(view, lost, high, cues, allow_reid=True))
+        matched += _pairs(lost, high, matches)
         high = high[left_high]
 
         # Stage 2: weak detections to seen tracks still unmatched, box IoU only (ByteTrack).
-        remaining = [tracked[a] for a in left_tracked]
-        if remaining and len(low):
-            iou = iou_matrix(_track_boxes(remaining, self._shape), boxes[low])
-            cost = np.where(iou >= config.low_iou_gate, 1.0 - iou, INFEASIBLE)
-            matches, _, _ = assign(cost)
-            matched += [(remaining[a], low[b]) for a, b in matches]
+        remaining = tracked[left_tracked]
+        if len(remaining) and len(low):
+            iou = iou_matrix(view.boxes[remaining], boxes[low])
+            matches, _, _ = assign(np.where(iou >= config.low_iou_gate, 1.0 - iou, INFEASIBLE))
+            matched += _pairs(remaining, low, matches)
 
         # Stage 3: the rest of the confident detections to tentative tracks.
-        tentative = [t for t in self._tracks if t.state == TRACK_TENTATIVE]
-        cost = self._fused_cost(tentative, high, boxes, crops_mask, histograms, valid_hist, False)
-        matches, _, new_rows = assign(cost)
-        matched += [(tentative[a], high[b]) for a, b in matches]
+        tentative = np.flatnonzero(view.states == TRACK_TENTATIVE)
+        matches, _, new_rows = assign(self._fused_cost(view, tentative, high, cues))
+        matched += _pairs(tentative, high, matches)
 
-        self._correct(matched, boxes, detections, crops_mask, histograms, valid_hist)
-        matched_ids = {id(t) for t, _ in matched}
+        pairs = [(self._tracks[a], row) for a, row in matched]
+        self._correct(pairs, detections, cues)
+        matched_ids = {id(t) for t, _ in pairs}
         for track in self._tracks:
             if id(track) not in matched_ids:
                 self._miss(track)
         self._merge_duplicates()
         for row in high[new_rows]:
             if scores[row] >= config.new_track_score:
-                self._start(row, boxes, detections, crops_mask, histograms, valid_hist)
+                self._start(row, detections, cues)
         self._tracks = [t for t in self._tracks if t.state != TRACK_REMOVED]
         return TrackerOutput(self._table(), self._relabel(labels, indices))
 
@@ -545,22 +559,40 @@ class Tracker:
         if runaway.any():
             self._tracks = [t for t, gone in zip(self._tracks, runaway, strict=True) if not gone]
 
+    def _view(self) -> _View:
+        """Arrays of the predicted tracks that every association stage reads."""
+        tracks = self._tracks
+        appearance = np.zeros((len(tracks), self._histograms.size))
+        has_appearance = np.zeros(len(tracks), dtype=bool)
+        for k, track in enumerate(tracks):
+            if track.appearance is not None:
+                appearance[k] = track.appearance
+                has_appearance[k] = True
+        return _View(
+            boxes=_track_boxes(tracks, self._shape),
+            states=np.array([t.state for t in tracks], dtype=np.int64),
+            unseen=np.array([t.frames_since_seen > 0 for t in tracks], dtype=bool),
+            appearance=appearance,
+            has_appearance=has_appearance,
+        )
+
     def _fused_cost(
         self,
-        tracks: list[_Track],
+        view: _View,
+        track_rows: np.ndarray,
         rows: np.ndarray,
-        boxes: np.ndarray,
-        crops: list[MaskCrop | None],
-        histograms: np.ndarray,
-        valid_hist: np.ndarray,
-        allow_reid: bool,
+        cues: _Cues,
+        allow_reid: bool = False,
     ) -> np.ndarray:
-        """``(T, len(rows))`` fused costs in [0, 1], ``INFEASIBLE`` outside the gates."""
+        """``(len(track_rows), len(rows))`` fused costs in [0, 1], ``INFEASIBLE`` outside gates.
+
+        ``track_rows`` index ``self._tracks`` (and ``view``), ``rows`` the detections.
+        """
         config = self.config
-        if not tracks or not len(rows):
-            return np.zeros((len(tracks), len(rows)))
-        predicted = _track_boxes(tracks, self._shape)
-        det_boxes = boxes[rows]
+        if not len(track_rows) or not len(rows):
+            return np.zeros((len(track_rows), len(rows)))
+        predicted = view.boxes[track_rows]
+        det_boxes = cues.boxes[rows]
         if config.motion_cost == "iou":
             iou = iou_matrix(predicted, det_boxes)
             motion = 1.0 - iou
@@ -572,21 +604,17 @@ class Tracker:
         total = config.motion_weight * motion
         weights = np.full(motion.shape, config.motion_weight)
 
-        track_hist_valid = np.array([t.appearance is not None for t in tracks])
+        track_hist_valid = view.has_appearance[track_rows]
+        det_hist_valid = cues.valid_hist[rows]
         appearance_ok = np.ones(motion.shape, dtype=bool)
         reid_ok = np.zeros(motion.shape, dtype=bool)
-        if config.appearance_weight > 0.0 and track_hist_valid.any() and valid_hist[rows].any():
-            blank = np.zeros(histograms.shape[1])
-            track_hist = np.array(
-                [t.appearance if t.appearance is not None else blank for t in tracks]
-            )
-            distance = bhattacharyya_matrix(track_hist, histograms[rows])
-            both = track_hist_valid[:, None] & valid_hist[rows][None, :]
+        if config.appearance_weight > 0.0 and track_hist_valid.any() and det_hist_valid.any():
+            distance = bhattacharyya_matrix(view.appearance[track_rows], cues.histograms[rows])
+            both = track_hist_valid[:, None] & det_hist_valid[None, :]
             total += np.where(both, config.appearance_weight * distance, 0.0)
             weights += np.where(both, config.appearance_weight, 0.0)
             appearance_ok = ~both | (distance <= config.appearance_veto)
             if allow_reid:
-                lost = np.array([t.frames_since_seen > 0 for t in tracks])
                 centre_gap = np.hypot(
                     0.5 * (predicted[:, None, 0] + predicted[:, None, 2])
                     - 0.5 * (det_boxes[None, :, 0] + det_boxes[None, :, 2]),
@@ -595,47 +623,42 @@ class Tracker:
                 )
                 heights = np.maximum(predicted[:, 3] - predicted[:, 1], 1.0)[:, None]
                 reid_ok = (
-                    lost[:, None]
+                    view.unseen[track_rows][:, None]
                     & both
                     & (distance <= config.reid_appearance_gate)
                     & (centre_gap <= config.reid_distance_gate * heights)
                 )
         feasible = (motion_ok | reid_ok) & appearance_ok
 
-        if config.mask_weight > 0.0:
+        if cues.masks is not None:
             # A pair that is the only option of both its track and its detection is assigned
             # whatever its cost: the mask overlap, the dearest cue, is computed for the others.
             contested = (feasible.sum(axis=1) > 1)[:, None] | (feasible.sum(axis=0) > 1)[None, :]
             for a, b in zip(*np.nonzero(feasible & contested), strict=True):
-                track, crop = tracks[a], crops[rows[b]]
-                if track.mask is None or crop is None:
+                track = self._tracks[track_rows[a]]
+                if track.masks is None or track.frames_since_seen > config.mask_max_age:
                     continue
-                if track.frames_since_seen > config.mask_max_age:
+                before, now = track.masks.crop(track.mask_row), cues.masks.crop(int(rows[b]))
+                if before is None or now is None:
                     continue
                 shift = (
                     round(track.mean[0] - track.mask_centre[0]),
                     round(track.mean[1] - track.mask_centre[1]),
                 )
-                overlap = shifted_mask_iou(track.mask, shift, crop)
+                overlap = shifted_mask_iou(before, shift, now)
                 total[a, b] += config.mask_weight * (1.0 - overlap)
                 weights[a, b] += config.mask_weight
         return np.where(feasible, total / weights, INFEASIBLE)
 
     def _correct(
-        self,
-        matched: list[tuple[_Track, int]],
-        boxes: np.ndarray,
-        detections: np.ndarray,
-        crops: list[MaskCrop | None],
-        histograms: np.ndarray,
-        valid_hist: np.ndarray,
+        self, matched: list[tuple[_Track, int]], detections: np.ndarray, cues: _Cues
     ) -> None:
         if not matched:
             return
         config = self.config
         tracks = [t for t, _ in matched]
         rows = np.array([r for _, r in matched])
-        measured, cut = censor_at_border(boxes[rows], _track_boxes(tracks), self._shape)
+        measured, cut = censor_at_border(cues.boxes[rows], _track_boxes(tracks), self._shape)
         mean, cov = self._kalman.update(
             np.array([t.mean for t in tracks]),
             np.array([t.cov for t in tracks]),
@@ -647,6 +670,9 @@ class Tracker:
         scores = detections["score"][rows].tolist()
         fractions = detections["visible_fraction"][rows].tolist()
         centres = mean[:, :2].tolist()
+        # Appearance models move toward confident, visible enough detections (moving average).
+        learn = (cues.valid_hist[rows] & (detections["score"][rows] >= config.high_score)).tolist()
+        momentum = config.appearance_momentum
         for k, (track, row) in enumerate(zip(tracks, rows.tolist(), strict=True)):
             track.mean, track.cov = mean[k], cov[k]
             track.hits += 1
@@ -660,17 +686,16 @@ class Tracker:
                 track.state == TRACK_TENTATIVE and track.hits >= config.min_hits
             ):
                 track.state = TRACK_CONFIRMED
-            if crops[row] is not None:
-                track.mask = crops[row]
+            if cues.masks is not None:
+                track.masks, track.mask_row = cues.masks, row
                 track.mask_centre = (centres[k][0], centres[k][1])
-            if valid_hist[row] and track.score >= config.high_score:
-                if track.appearance is None:
-                    track.appearance = histograms[row].copy()
-                else:
-                    track.appearance = (
-                        config.appearance_momentum * track.appearance
-                        + (1.0 - config.appearance_momentum) * histograms[row]
-                    )
+            if learn[k]:
+                histogram = cues.histograms[row]
+                track.appearance = (
+                    histogram.copy()
+                    if track.appearance is None
+                    else momentum * track.appearance + (1.0 - momentum) * histogram
+                )
 
     def _merge_duplicates(self) -> None:
         """Merge each lost track into a matched one that covers the same person.
@@ -698,7 +723,7 @@ class Tracker:
             keep, drop = (old, current) if old.age > current.age else (current, old)
             if keep is old:
                 for name in ("mean", "cov", "score", "visible_fraction", "detection_index",
-                             "mask", "mask_centre", "appearance"):  # fmt: skip
+                             "masks", "mask_row", "mask_centre", "appearance"):  # fmt: skip
                     setattr(old, name, getattr(current, name))
                 old.scores.extend(current.scores)
                 old.frames_since_seen, old.tracked_last_frame = 0, True
@@ -709,6 +734,8 @@ class Tracker:
         track.frames_since_seen += 1
         track.tracked_last_frame = False
         track.detection_index = -1
+        if track.frames_since_seen > self.config.mask_max_age:
+            track.masks = None  # too old to compare; let go of that frame's label image
         if track.state == TRACK_TENTATIVE:
             track.state = TRACK_REMOVED
         elif track.frames_since_seen > self.config.max_lost_frames:
@@ -716,16 +743,8 @@ class Tracker:
         else:
             track.state = TRACK_LOST
 
-    def _start(
-        self,
-        row: int,
-        boxes: np.ndarray,
-        detections: np.ndarray,
-        crops: list[MaskCrop | None],
-        histograms: np.ndarray,
-        valid_hist: np.ndarray,
-    ) -> None:
-        mean, cov = self._kalman.initiate(xyxy_to_cxcywh(boxes[row]))
+    def _start(self, row: int, detections: np.ndarray, cues: _Cues) -> None:
+        mean, cov = self._kalman.initiate(xyxy_to_cxcywh(cues.boxes[row]))
         score = float(detections["score"][row])
         track = _Track(
             track_id=self._next_id,
@@ -736,8 +755,9 @@ class Tracker:
             score=score,
             visible_fraction=float(detections["visible_fraction"][row]),
             detection_index=int(row),
-            appearance=histograms[row].copy() if valid_hist[row] else None,
-            mask=crops[row],
+            appearance=cues.histograms[row].copy() if cues.valid_hist[row] else None,
+            masks=cues.masks,
+            mask_row=int(row),
             mask_centre=(float(mean[0, 0]), float(mean[0, 1])),
         )
         self._next_id += 1
@@ -787,6 +807,11 @@ def relabel(labels: np.ndarray, indices: np.ndarray, pairs: list[tuple[int, int]
     lookup = np.zeros(int(np.max(indices, initial=0)) + 3, dtype=np.uint16)
     for track_id, row in pairs:
         lookup[int(indices[row]) + 1] = track_id
+    if len(lookup) <= 256 and int(labels.max(initial=0)) < 256:
+        # Every label fits 8 bits: OpenCV's table look-up, twice as fast as np.take here.
+        table = np.zeros(256, dtype=np.uint16)
+        table[: len(lookup)] = lookup
+        return cv2.LUT(labels.astype(np.uint8), table)
     return np.take(lookup, labels, mode="clip")
 
 

@@ -3,7 +3,6 @@
 import copy
 import math
 
-import cv2
 import numpy as np
 import pytest
 
@@ -12,9 +11,8 @@ from seeknet_core.errors import UserError
 from seeknet_core.records import DETECTION_DTYPE, TRACK_CONFIRMED, TRACK_LOST, TRACK_TENTATIVE
 from seeknet_core.tracking import SortTracker, Tracker, TrackerConfig
 from seeknet_core.tracking.association import (
-    hue_saturation_histograms,
+    ColourHistograms,
     iou_matrix,
-    mask_crops_from_labels,
 )
 from seeknet_core.tracking.synthetic import render_people
 from seeknet_core.tracking.tracker import (
@@ -322,10 +320,8 @@ def test_a_lost_duplicate_is_merged_into_the_older_id_only_when_alike():
 
 def colour_histogram(frame):
     """The hue-saturation histogram of the first detection of a synthetic frame."""
-    hsv = cv2.cvtColor(frame.image, cv2.COLOR_RGB2HSV)
-    boxes = np.stack([frame.detections[k] for k in ("x_min", "y_min", "x_max", "y_max")], 1)
-    crops = mask_crops_from_labels(frame.labels, boxes, frame.detections["index"] + 1)
-    return hue_saturation_histograms(hsv, crops, (16, 8))[0][0]
+    histograms, _ = ColourHistograms((16, 8))(frame.image, frame.labels, [1])
+    return histograms[0]
 
 
 def test_occluded_detections_neither_use_nor_update_appearance():

@@ -9,8 +9,15 @@ import pytest
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Quaternion, Twist
 from sensor_msgs.msg import Image, LaserScan, PointField
+from visualization_msgs.msg import Marker
 
-from seeknet_core.records import DETECTION_DTYPE, GT_PERSON_DTYPE, TRACK_DTYPE
+from seeknet_core.records import (
+    DETECTION_DTYPE,
+    GT_PERSON_DTYPE,
+    TRACK_CONFIRMED,
+    TRACK_DTYPE,
+    TRACK_TENTATIVE,
+)
 from seeknet_ros import conversions as cv
 
 
@@ -327,3 +334,40 @@ def test_camera_info_round_trip(header):
         cv.camera_info_from_K(np.zeros((3, 3)), 320, 240, header)
     with pytest.raises(ValueError, match="no valid intrinsics"):
         cv.camera_info_to_K(type(msg)())
+
+
+# ---- track markers ------------------------------------------------------------------------
+
+
+def test_tracks_to_markers_back_projects_each_box_at_its_depth(header):
+    tracks = np.zeros(2, dtype=TRACK_DTYPE)
+    tracks["track_id"] = [4, 9]
+    # Track 4: 100 px tall, centred 40 px right of the principal point; track 9 tentative.
+    tracks["x_min"], tracks["x_max"] = [180.0, 10.0], [220.0, 30.0]
+    tracks["y_min"], tracks["y_max"] = [70.0, 100.0], [170.0, 150.0]
+    tracks["state"] = [TRACK_CONFIRMED, TRACK_TENTATIVE]
+    tracks["pursuit"] = [0.25, 0.0]
+    msg = cv.tracks_to_markers(tracks, header, 200.0, (160.0, 120.0), 1.7, 0.25)
+    assert msg.markers[0].action == Marker.DELETEALL
+    boxes = {m.id: m for m in msg.markers if m.ns == "tracks"}
+    texts = {m.id: m for m in msg.markers if m.ns == "track_ids"}
+    assert sorted(boxes) == sorted(texts) == [4, 9]
+    box = boxes[4]
+    assert box.type == Marker.LINE_STRIP and len(box.points) == 5
+    depth = 200.0 * 1.7 / 100.0  # Z = f * person_height / h = 3.4 m
+    corners = [(p.x, p.y, p.z) for p in box.points]
+    assert corners[0] == pytest.approx((20.0 * depth / 200.0, -50.0 * depth / 200.0, depth))
+    assert corners[2] == pytest.approx((60.0 * depth / 200.0, 50.0 * depth / 200.0, depth))
+    assert corners[4] == corners[0]  # the rectangle is closed
+    assert texts[4].text == "4 p=0.25" and texts[4].type == Marker.TEXT_VIEW_FACING
+    assert (box.lifetime.sec, box.lifetime.nanosec) == (0, 250_000_000)
+    assert box.color.g > box.color.r  # confirmed: green
+    assert boxes[9].color.r > boxes[9].color.b  # tentative: amber
+    assert all(m.header == header for m in msg.markers)
+
+
+def test_tracks_to_markers_rejects_a_bad_camera(header):
+    with pytest.raises(ValueError, match="focal_px"):
+        cv.tracks_to_markers(np.zeros(0, dtype=TRACK_DTYPE), header, 0.0, (1.0, 1.0), 1.7, 0.5)
+    empty = cv.tracks_to_markers(np.zeros(0, dtype=TRACK_DTYPE), header, 200.0, (1, 1), 1.7, 0)
+    assert [m.action for m in empty.markers] == [Marker.DELETEALL]
