@@ -1135,41 +1135,34 @@ def _draw_people(
     fx, fy = math.cos(yaw), math.sin(yaw)
     figure = _figure_points(people, camera_xy, fx, fy)
     depth = figure["depth"]  # (N, 21) camera depth of every key point
-    px_per_m_points = focal / np.maximum(depth, NEAR_CLIP)
-    uv = np.empty((*depth.shape, 2))  # (N, 21, 2) level pixel of every key point
-    np.multiply(figure["lateral"], px_per_m_points, out=uv[:, :, 0])
-    np.multiply(config.mount_height - figure["height"], px_per_m_points, out=uv[:, :, 1])
-    uv += (tables.level_cx, tables.level_cy)
     centre_depth, centre_lateral = figure["centre_depth"], figure["centre_lateral"]
     table["person_id"] = [p.id for p in people]
     table["distance"] = figure["distance"]
     table["bearing"] = np.arctan2(-centre_lateral, centre_depth)
     table["map_x"], table["map_y"] = figure["map_xy"].T
-    # Figure boxes in the level image: key points plus limb and head half-widths.
-    stature = figure["stature"]
-    px_per_m = focal / np.maximum(centre_depth, NEAR_CLIP)
-    side = np.maximum(0.5 * LEG_THICKNESS * stature, figure["head_half_width"])
-    side = side * px_per_m + 2.0
-    box = np.empty((4, len(people)))  # u0, v0, u1, v1
-    box[:2] = uv.min(axis=1).T
-    box[2:] = uv.max(axis=1).T
-    box[0] -= side
-    box[1] -= HEAD_HALF_HEIGHT * stature * px_per_m + 2
-    box[2:] += side
-    np.floor(box[:2], out=box[:2])
-    np.ceil(box[2:], out=box[2:])
-    box[2:] += 1
-    np.maximum(box, 0.0, out=box)
-    np.minimum(box, np.array([[level_w], [level_h], [level_w], [level_h]]), out=box)
-    box = box.astype(int)
-    drawn = (depth.min(axis=1) > NEAR_CLIP) & (centre_depth < config.range_max)
-    drawn &= (box[0] < box[2]) & (box[1] < box[3])
+    n = len(people)
+    box = np.empty((4, n), dtype=np.int64)  # u0, v0, u1, v1
+    drawn = np.empty(n, dtype=np.bool_)
+    fixed = np.empty((n, depth.shape[1], 2), dtype=np.int32)
+    widths = np.empty((n, 7), dtype=np.int64)
+    inputs = ("depth", "lateral", "height", "centre_depth", "stature", "head_half_width")
+    _layout_kernel(
+        *(np.ascontiguousarray(figure[name]) for name in inputs),  # one compiled layout
+        focal,
+        tables.level_cx,
+        tables.level_cy,
+        config.mount_height,
+        config.range_max,
+        float(level_w),
+        float(level_h),
+        box,
+        drawn,
+        fixed,
+        widths,
+    )
     if not drawn.any():
         return []
     # Everything the drawing loop needs, per person, as Python lists (one conversion each).
-    uv *= _SCALE
-    fixed = np.rint(uv, out=uv).astype(np.int32)  # (N, 21, 2) with _SHIFT fraction bits
-    fixed -= (box[:2].T << _SHIFT).astype(np.int32)[:, None, :]  # relative to the box
     points = fixed.tolist()
     pelvis, chest = fixed[:, _PELVIS].copy(), fixed[:, _CHEST].copy()  # C order for OpenCV
     # Limbs far to near; _LIMB_JOINTS is in descending joint order, so a stable sort breaks
@@ -1178,19 +1171,9 @@ def _draw_people(
     limbs = np.take(_LIMB_JOINTS, np.argsort(negated_depth, axis=1, kind="stable"))
     # Each limb, far to near, farther than the neck (the sorted values need no index).
     behind = np.sort(negated_depth, axis=1) < -depth[:, _NECK_LOW, None]
-    # Line widths as the Python drawing code rounds them: leg, shoe, arm, forearm, neck, head.
-    base = np.multiply.outer(stature, (LEG_THICKNESS, ARM_THICKNESS, NECK_THICKNESS))
-    base *= px_per_m[:, None]
-    base = np.maximum(np.rint(base), 1.0)
-    widths = np.empty((len(people), 7))
-    widths[:, [0, 2, 4]] = base
-    widths[:, [1, 3]] = np.maximum(np.rint(base[:, :2] * (0.6, 0.8)), 1.0)
-    widths[:, 5] = figure["head_half_width"] * px_per_m * _SCALE
-    widths[:, 6] = HEAD_HALF_HEIGHT * stature * px_per_m * _SCALE
-    widths[:, 5:] = np.maximum(np.rint(widths[:, 5:]), 1.0)
     palette = _person_palette(figure["colors"], centre_depth, config)
     facing_camera = (figure["facing"] > -0.3).tolist()
-    widths_list = widths.astype(int).tolist()
+    widths_list = widths.tolist()
     limbs_list, behind_list = limbs.tolist(), behind.tolist()
     ids = (table["person_id"].astype(np.int64) + 1).tolist()
     figures = []
@@ -1223,6 +1206,75 @@ def _draw_people(
         )
         figures.append((row, (x0, y0), buffer))
     return figures
+
+
+@numba.njit(cache=True, nogil=True)
+def _layout_kernel(
+    depth,
+    lateral,
+    height,
+    centre_depth,
+    stature,
+    head_half_width,
+    focal,
+    cx,
+    cy,
+    mount_height,
+    range_max,
+    level_w,
+    level_h,
+    box,
+    drawn,
+    fixed,
+    widths,
+):
+    """Per figure: its box in the level image, whether it is drawn, its key points in box
+    pixels and its line widths (outputs filled in place).
+
+    Inputs are the (N, K) key points' camera ``depth``, ``lateral`` offset and ``height``
+    (metres) and per person the ``centre_depth``, ``stature`` and ``head_half_width``
+    (metres); ``focal`` in pixels, (``cx``, ``cy``) the level principal point, the camera's
+    ``mount_height`` and ``range_max`` (metres), the level image size. The box is the key
+    points grown by the limb and head half-widths, pixel edges (max exclusive) clipped to the
+    image: ``box`` (4, N) u0, v0, u1, v1. A figure is ``drawn`` when all its key points are
+    past the near clip, its centre within range and its box not empty. ``fixed`` (N, K, 2):
+    key points relative to the box with ``_SHIFT`` fraction bits. ``widths`` (N, 7): leg,
+    shoe, arm, forearm and neck thickness, head half-axes (pixels; axes with ``_SHIFT``
+    fraction bits), at least 1.
+    """
+    n, k = depth.shape
+    uv = np.empty((k, 2))
+    for i in range(n):
+        px_per_m = focal / max(centre_depth[i], NEAR_CLIP)
+        u_min, v_min, u_max, v_max, depth_min = np.inf, np.inf, -np.inf, -np.inf, np.inf
+        for j in range(k):
+            px = focal / max(depth[i, j], NEAR_CLIP)
+            u = lateral[i, j] * px + cx
+            v = (mount_height - height[i, j]) * px + cy
+            uv[j, 0], uv[j, 1] = u, v
+            u_min, u_max = min(u_min, u), max(u_max, u)
+            v_min, v_max = min(v_min, v), max(v_max, v)
+            depth_min = min(depth_min, depth[i, j])
+        side = max(0.5 * LEG_THICKNESS * stature[i], head_half_width[i]) * px_per_m + 2.0
+        head = HEAD_HALF_HEIGHT * stature[i] * px_per_m + 2.0
+        u0 = min(max(np.floor(u_min - side), 0.0), level_w)
+        v0 = min(max(np.floor(v_min - head), 0.0), level_h)
+        u1 = min(max(np.ceil(u_max + side) + 1.0, 0.0), level_w)
+        v1 = min(max(np.ceil(v_max + side) + 1.0, 0.0), level_h)
+        box[0, i], box[1, i], box[2, i], box[3, i] = int(u0), int(v0), int(u1), int(v1)
+        drawn[i] = depth_min > NEAR_CLIP and centre_depth[i] < range_max and u0 < u1 and v0 < v1
+        origin_u, origin_v = np.int32(int(u0) << _SHIFT), np.int32(int(v0) << _SHIFT)
+        for j in range(k):
+            fixed[i, j, 0] = np.int32(np.rint(uv[j, 0] * _SCALE)) - origin_u
+            fixed[i, j, 1] = np.int32(np.rint(uv[j, 1] * _SCALE)) - origin_v
+        leg = max(np.rint(stature[i] * LEG_THICKNESS * px_per_m), 1.0)
+        arm = max(np.rint(stature[i] * ARM_THICKNESS * px_per_m), 1.0)
+        neck = max(np.rint(stature[i] * NECK_THICKNESS * px_per_m), 1.0)
+        widths[i, 0], widths[i, 2], widths[i, 4] = int(leg), int(arm), int(neck)
+        widths[i, 1] = int(max(np.rint(leg * 0.6), 1.0))
+        widths[i, 3] = int(max(np.rint(arm * 0.8), 1.0))
+        widths[i, 5] = int(max(np.rint(head_half_width[i] * px_per_m * _SCALE), 1.0))
+        widths[i, 6] = int(max(np.rint(HEAD_HALF_HEIGHT * stature[i] * px_per_m * _SCALE), 1.0))
 
 
 @numba.njit(cache=True, nogil=True)

@@ -1,8 +1,10 @@
 """The fast paths of the training loop give exactly what the plain computations give.
 
 The LiDAR's compiled beam/primitive kernel against the numpy pair expansion it replaced, the
-policy masks (resized only when a target reads them) against resizing every camera mask, and
-the cached scan pooling against a per-group minimum; all on seeded inputs, bit for bit.
+camera's compiled figure layout (boxes, key points, line widths) against its numpy
+formulation, the policy masks (resized only when a target reads them) against resizing every
+camera mask, and the cached scan pooling against a per-group minimum; all on seeded inputs,
+bit for bit.
 """
 
 import itertools
@@ -57,8 +59,10 @@ def test_lidar_kernel_equals_the_numpy_pair_expansion(fov):
     for _ in range(20):
         n_rows, n_seg_rows = 60, 35
         low = rng.uniform(-math.pi - 2 * math.pi, math.pi, n_rows)
-        width = rng.uniform(-0.5, 1.5, n_rows)  # negative: a hidden primitive
-        payload = rng.normal(0.0, 2.0, (n_rows, 3))
+        rows = np.empty((n_rows, 4))  # strided views, as LidarCaster.cast passes them
+        width, payload = rows[:, 0], rows[:, 1:]
+        width[:] = rng.uniform(-0.5, 1.5, n_rows)  # negative: a hidden primitive
+        payload[:] = rng.normal(0.0, 2.0, (n_rows, 3))
         payload[n_seg_rows:, 2] = rng.uniform(0.0, 1.0, n_rows - n_seg_rows)  # r^2
         payload[n_seg_rows : n_seg_rows + 3, 2] = 0.0  # tangent beams
         payload[:2, 1:] = 0.0  # degenerate edges: 0 / 0 and x / 0
@@ -82,13 +86,79 @@ def test_lidar_kernel_keeps_nan_like_np_minimum():
     config = LidarConfig(beams=8, fov=2 * math.pi, range_max=5.0)
     caster = lidar.LidarCaster(config, np.zeros((0, 2)), np.zeros((0, 2)))
     units = np.stack([np.cos(caster.offsets), np.sin(caster.offsets)], axis=1)
-    # One circle row over every beam with a NaN centre: every hit is NaN.
+    # A circle row over every beam with a NaN centre: every hit is NaN.
     ranges = np.full(8, 5.0)
+    # Rows: width, payload (strided views, as cast passes them); the second one is hidden.
+    rows = np.array([[2 * math.pi, np.nan, 0.0, 1.0], [-1.0, 1.0, 0.0, 1.0]])
     lidar._hit_kernel(
-        np.array([-math.pi]), np.array([2 * math.pi]), np.array([[np.nan, 0.0, 1.0]]),
-        np.array([0]), 0, units, caster.angle_min, 8 / (2 * math.pi), ranges,
+        np.array([-math.pi, 0.0]), rows[:, 0], rows[:, 1:], np.array([0, 0]), 0, units,
+        caster.angle_min, 8 / (2 * math.pi), ranges,
     )  # fmt: skip
     assert np.isnan(ranges).all()
+
+
+def _numpy_layout(depth, lateral, height, centre_depth, stature, head, cam, level_w, level_h):
+    """The figure layout of ``camera._layout_kernel`` as whole-array numpy operations."""
+    from sim_bridge import camera as c
+
+    focal, cx, cy = cam
+    px_points = focal / np.maximum(depth, c.NEAR_CLIP)
+    uv = np.stack(
+        [lateral * px_points + cx, (c.CameraConfig().mount_height - height) * px_points + cy], -1
+    )
+    px = focal / np.maximum(centre_depth, c.NEAR_CLIP)
+    side = np.maximum(0.5 * c.LEG_THICKNESS * stature, head) * px + 2.0
+    box = np.empty((4, len(depth)))
+    box[:2], box[2:] = uv.min(axis=1).T, uv.max(axis=1).T
+    box[0] -= side
+    box[1] -= c.HEAD_HALF_HEIGHT * stature * px + 2
+    box[2:] += side
+    box[:2], box[2:] = np.floor(box[:2]), np.ceil(box[2:]) + 1
+    box = np.minimum(np.maximum(box, 0.0), [[level_w], [level_h], [level_w], [level_h]])
+    box = box.astype(int)
+    drawn = (depth.min(axis=1) > c.NEAR_CLIP) & (centre_depth < 10.0)
+    drawn &= (box[0] < box[2]) & (box[1] < box[3])
+    fixed = np.rint(uv * c._SCALE).astype(np.int32)
+    fixed -= (box[:2].T << c._SHIFT).astype(np.int32)[:, None, :]
+    base = np.multiply.outer(stature, (c.LEG_THICKNESS, c.ARM_THICKNESS, c.NECK_THICKNESS))
+    base = np.maximum(np.rint(base * px[:, None]), 1.0)
+    widths = np.empty((len(depth), 7))
+    widths[:, [0, 2, 4]] = base
+    widths[:, [1, 3]] = np.maximum(np.rint(base[:, :2] * (0.6, 0.8)), 1.0)
+    widths[:, 5] = head * px * c._SCALE
+    widths[:, 6] = c.HEAD_HALF_HEIGHT * stature * px * c._SCALE
+    widths[:, 5:] = np.maximum(np.rint(widths[:, 5:]), 1.0)
+    return box, drawn, fixed, widths.astype(int)
+
+
+def test_figure_layout_kernel_equals_its_numpy_formulation():
+    from sim_bridge import camera
+
+    rng = np.random.default_rng(4)
+    n, level_w, level_h = 40, 64, 48
+    cam = (55.4, 31.5, 23.5)
+    for _ in range(10):
+        centre_depth = rng.uniform(-1.0, 12.0, n)  # behind the camera to beyond range
+        depth = centre_depth[:, None] + rng.normal(0.0, 0.15, (n, 21))
+        lateral = rng.uniform(-6.0, 6.0, n)[:, None] + rng.normal(0.0, 0.2, (n, 21))
+        height = rng.uniform(0.0, 1.9, (n, 21))
+        stature = rng.uniform(1.0, 2.0, n)
+        head = rng.uniform(0.05, 0.1, n)
+        box = np.empty((4, n), dtype=np.int64)
+        drawn = np.empty(n, dtype=np.bool_)
+        fixed = np.empty((n, 21, 2), dtype=np.int32)
+        widths = np.empty((n, 7), dtype=np.int64)
+        camera._layout_kernel(
+            depth, lateral, height, centre_depth, stature, head, *cam,
+            camera.CameraConfig().mount_height, 10.0, float(level_w), float(level_h),
+            box, drawn, fixed, widths,
+        )  # fmt: skip
+        expected = _numpy_layout(
+            depth, lateral, height, centre_depth, stature, head, cam, level_w, level_h
+        )
+        assert 0 < drawn.sum() < n  # both kinds occur
+        for got, want in zip((box, drawn, fixed, widths), expected, strict=True):
+            assert got.dtype == want.dtype and got.tobytes() == want.tobytes()
 
 
 def _frames(seed: int, steps: int):
@@ -149,3 +219,19 @@ def test_scan_pooling_is_the_minimum_of_each_group(size, beams):
     )
     for _ in range(2):  # the second call uses the cached group starts
         assert downsample_scan(ranges, beams, 10.0).tobytes() == expected.tobytes()
+
+
+def test_the_new_kernels_compile_once_for_every_kind_of_scene():
+    from sim_bridge import camera
+
+    for family in (1, 4):
+        for robots in (1, 2):
+            for pitch in (0.0, 0.2):
+                config = SimConfig(camera=CameraConfig(width=64, height=48, pitch=pitch))
+                world = World(lambda s, f=family, r=robots: build_scenario(f, s, r), config, 3)
+                world.step(np.zeros((robots, 2)))
+                world.scan_all()
+                world.camera(robots - 1)
+    # One specialisation each: a new argument type would compile again in every process.
+    for kernel in (camera._layout_kernel, lidar._hit_kernel):
+        assert len(kernel.signatures) == 1, kernel.signatures
