@@ -238,6 +238,29 @@ def trajectory_runs(results: Sequence[EpisodeResult], config: EvalConfig) -> lis
     return runs
 
 
+def perception_models(config: EvalConfig, cells: Sequence[tuple[str, str]]) -> list[dict]:
+    """What each training path's perception checkpoint is, read from its card: where its
+    training data came from and its budget (for ``run.json`` and the results page)."""
+    from seeknet_core.perception.inference import card_path, default_checkpoint
+
+    models = []
+    for training in dict.fromkeys(t for t, _ in cells):
+        checkpoint = config.perception_checkpoint(training) or str(default_checkpoint())
+        card_file = card_path(checkpoint)
+        card = json.loads(card_file.read_text()) if card_file.is_file() else {}
+        trained = card.get("training", {})
+        data = trained.get("data_meta") or {}
+        models.append({
+            "training": training,
+            "checkpoint": os.path.relpath(checkpoint, REPO),
+            "steps": trained.get("steps"),
+            "train_wall_time_s": trained.get("wall_time_s"),
+            "frames": data.get("frames"),
+            "data_command": data.get("command"),
+        })  # fmt: skip
+    return models
+
+
 def notes(config: EvalConfig, cells: Sequence[tuple[str, str]]) -> list[str]:
     """Honest remarks about this run that the results page must show."""
     out = []
@@ -253,6 +276,14 @@ def notes(config: EvalConfig, cells: Sequence[tuple[str, str]]) -> list[str]:
                 f"{checkpoint}: in this run the Training column does not change the perception "
                 "model, only the label."
             )
+    if ("SeekNet", "SeekNet") not in cells:
+        out.append(
+            "The paper's SeekNet/SeekNet row (perception trained on views along the SeekNet "
+            "policy's path) was not run: no perception model was trained on SeekNet views "
+            "(`seeknet eval --prepare-perception --paths SeekNet` makes one)."
+            + (" Default/SeekNet is the deployed system: the packaged perception and policy."
+               if ("Default", "SeekNet") in cells else "")
+        )  # fmt: skip
     return out
 
 
@@ -347,6 +378,8 @@ def run(args: argparse.Namespace) -> int:
         "families": list(config.families),
         "seeds": f"{config.seed}-{config.seed + config.episodes_per_family - 1}",
         "columns": columns,
+        "workers": args.workers,
+        "perception_models": perception_models(config, cells1 + cells2),
         "notes": notes(config, cells1 + cells2),
     }
     (out / "run.json").write_text(json.dumps(run_info, indent=2) + "\n")

@@ -77,10 +77,13 @@ Why our numbers differ from the paper's:
   confidence intervals these columns barely differ from the first frame; we add 1/3/5 s.
 - **Confidence intervals.** The paper reports single numbers without intervals; where our
   intervals overlap, our data do not order the methods.
-- **Training column.** "Default" means the packaged perception checkpoint, trained on
-  `seeknet make-perception-data`'s views (a randomly moving robot turned towards people), not
-  on views along a path; the Passive- and ShortestPath-trained models come from
-  `seeknet eval --prepare-perception` and appear only if that was run (see the notes above).
+- **Training column.** Passive and ShortestPath mean perception models trained on views
+  rendered while the robot stood at its start or drove the shortest path to its goal, on
+  families 1-4, with the same training config, seed and number of optimiser steps (table
+  "Perception models" above); "Default" is the packaged checkpoint, trained on
+  `seeknet make-perception-data`'s views (a randomly moving robot turned towards people) for
+  longer. The paper trains on OCHuman and JTA, so its Training column changes more than ours
+  can: our views along a path differ from each other mostly in viewpoint, not in image source.
 - **Budget.** Everything here was trained and run on 2 shared CPU cores in one afternoon;
   the run's episode count and wall time are stated above. The paper trained on two GPUs.
 """
@@ -180,6 +183,23 @@ def _figure(results: Path, docs_dir: Path, name: str, caption: str) -> str | Non
     return f"![{caption}]({os.path.relpath(path, docs_dir)})\n\n*{caption}*"
 
 
+def _models_section(run: Mapping[str, Any]) -> list[str]:
+    """The perception model behind each training path (from ``run.json``, read off the
+    checkpoints' cards)."""
+    models = run.get("perception_models") or []
+    if not models:
+        return []
+    out = ["Perception models (the Training column), from their checkpoint cards:", "",
+           "| Training | Checkpoint | Optimiser steps | Training wall time | Frames | Data |",
+           "|---|---|---|---|---|---|"]  # fmt: skip
+    for m in models:
+        wall = "-" if m.get("train_wall_time_s") is None else f"{m['train_wall_time_s']:.0f} s"
+        data = f"`{m['data_command']}`" if m.get("data_command") else "-"
+        out.append(f"| {m['training']} | `{m['checkpoint']}` | {m.get('steps') or '-'} | {wall} "
+                   f"| {m.get('frames') or '-'} | {data} |")  # fmt: skip
+    return [*out, ""]
+
+
 def _tables_section(results: Path, docs_path: Path) -> list[str]:
     """How the tables were made, the metrics, Table I and Table II (from run.json, CSVs)."""
     run = _load_run(results)
@@ -203,6 +223,7 @@ def _tables_section(results: Path, docs_path: Path) -> list[str]:
     ]
     if run.get("notes"):
         out += ["Notes on this run:", "", *[f"- {n}" for n in run["notes"]], ""]
+    out += _models_section(run)
     out += ["## Metrics", "", METRIC_DEFINITIONS, "## Table I: comparison with baselines", ""]
     out += ["Ours (percent, mean ± 95% CI half width, n = episodes):", ""]
     out += [markdown_table(table1, columns1), ""]

@@ -89,7 +89,11 @@ def test_notes_say_when_training_paths_share_a_checkpoint():
     config = EvalConfig(perception_passive="", perception_shortestpath="")
     text = " ".join(notes(config, [("Passive", "Passive"), ("ShortestPath", "SeekNet")]))
     assert "Passive, ShortestPath" in text and "same perception checkpoint" in text
-    assert notes(EvalConfig(), [("Passive", "Passive"), ("ShortestPath", "SeekNet")]) == []
+    # distinct checkpoints: only the missing SeekNet/SeekNet row is noted
+    (note,) = notes(EvalConfig(), [("Passive", "Passive"), ("ShortestPath", "SeekNet")])
+    assert "SeekNet/SeekNet row" in note and "deployed" not in note
+    assert "deployed system" in notes(EvalConfig(), [("Default", "SeekNet")])[-1]
+    assert not any("SeekNet/SeekNet" in n for n in notes(EvalConfig(), [("SeekNet", "SeekNet")]))
 
 
 def test_reported_track_boxes_are_clipped_to_the_image_like_the_ground_truth():
