@@ -2,13 +2,16 @@
 
 Prints one JSON line:
 
-- ``updates_per_s_20`` / ``updates_per_s_50``: ``Tracker.update`` calls per second with every
-  cue on (box, visible-mask overlap, HSV appearance; label image and RGB frame 320 x 240, the
-  simulator's camera) for 20 / 50 people walking across the image, occluding one another;
+- ``updates_per_s_20`` / ``updates_per_s_50``: ``Tracker.update`` calls per second with the
+  default tracker (box IoU and the soft-binned HSV appearance cue; label image and RGB frame
+  320 x 240, the simulator's camera) for 20 / 50 people walking across the image, occluding
+  one another;
+- ``updates_per_s_20_with_masks`` / ``..._50_with_masks``: the same with the visible-mask
+  overlap cue on as well (``mask_weight`` 1; off by default, see docs/tracking.md);
 - ``updates_per_s_20_boxes_only`` / ``..._50_boxes_only``: the same tracker on boxes alone;
 - ``sort_updates_per_s_20`` / ``sort_updates_per_s_50``: the IoU-only SORT baseline;
-- ``association_ms_50``: mean milliseconds of one frame's cost matrices and Hungarian
-  assignment at 50 people (the stage-1 fused cost and its ``linear_sum_assignment``).
+- ``association_ms_50``: mean milliseconds of one frame's cost matrix and Hungarian
+  assignment at 50 people (every live track against every detection, re-identification on).
 
 The frames are rendered before timing (``seeknet_core.tracking.synthetic``). Time is the
 process's CPU time (``time.process_time``) with every library held to one thread, i.e. updates
@@ -32,9 +35,10 @@ for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from seeknet_core.tracking import SortTracker, Tracker  # noqa: E402
-from seeknet_core.tracking.association import assign  # noqa: E402
+from seeknet_core.tracking import SortTracker, Tracker, TrackerConfig  # noqa: E402
+from seeknet_core.tracking.association import ColourHistograms, assign  # noqa: E402
 from seeknet_core.tracking.synthetic import render_people  # noqa: E402
+from seeknet_core.tracking.tracker import _Cues  # noqa: E402
 
 
 def make_frames(people: int, frames: int, rng: np.random.Generator) -> list:
@@ -69,22 +73,24 @@ def rate(make_tracker, frames: list, full: bool, repeats: int) -> float:
 
 
 def association_ms(frames: list, repeats: int) -> float:
-    """Mean time of stage 1 (fused cost + Hungarian) on a warmed-up tracker's state."""
+    """Mean time of one fused cost matrix + Hungarian solve on a warmed-up tracker's state."""
     tracker = Tracker()
     for frame in frames[:-1]:
         tracker.update(frame.detections, frame.labels, None, frame.image)
     last = frames[-1]
     boxes = np.stack([last.detections[k] for k in ("x_min", "y_min", "x_max", "y_max")], 1)
-    crops = [None] * len(boxes)
-    histograms = np.zeros((len(boxes), 128))
-    valid = np.zeros(len(boxes), dtype=bool)
-    pool = list(tracker._tracks)
+    histograms, pixels = ColourHistograms(tracker.config.appearance_bins)(
+        last.image, last.labels, last.detections["index"] + 1
+    )
+    cues = _Cues(boxes, None, histograms, pixels >= tracker.config.appearance_min_pixels)
+    view = tracker._view(np.array([t.mean for t in tracker._tracks]))
+    every_track = np.arange(len(tracker._tracks))
     rows = np.arange(len(boxes))
     best = float("inf")
     for _ in range(repeats):
         start = time.process_time()
         for _ in range(50):
-            assign(tracker._fused_cost(pool, rows, boxes, crops, histograms, valid, True))
+            assign(tracker._fused_cost(view, every_track, rows, cues, allow_reid=True))
         best = min(best, (time.process_time() - start) / 50 * 1e3)
     return best
 
@@ -100,6 +106,9 @@ def main() -> None:
     for people in (20, 50):
         frames = make_frames(people, args.frames, rng)
         result[f"updates_per_s_{people}"] = round(rate(Tracker, frames, True, args.repeats), 1)
+        result[f"updates_per_s_{people}_with_masks"] = round(
+            rate(lambda: Tracker(TrackerConfig(mask_weight=1.0)), frames, True, args.repeats), 1
+        )
         result[f"updates_per_s_{people}_boxes_only"] = round(
             rate(Tracker, frames, False, args.repeats), 1
         )

@@ -22,11 +22,11 @@
       max_lost_time: 8.0  # seconds a hidden person keeps their id
       frame_period: 0.1  # seconds between frames (camera_rate 10 Hz in config/sim.yaml)
       motion_weight: 1.0
-      mask_weight: 1.0  # 0.0 disables the mask-overlap cue
+      mask_weight: 0.0  # visible-mask overlap cue; off: it added nothing on families 1-4
       appearance_weight: 1.0  # 0.0 disables the colour-histogram cue
       mask_source: visible  # visible (seeknet/instances) or amodal (seeknet/amodal_masks)
       mask_max_age: 2  # frames
-      appearance_bins: [16, 8]  # hue, saturation
+      appearance_bins: [16, 8]  # hue, saturation (soft-binned)
       appearance_momentum: 0.9
       appearance_min_pixels: 40
       appearance_min_visible: 0.4  # occluded detections do not use or update appearance

@@ -212,15 +212,22 @@ class ColourHistograms:
                 f"labels must be uint16 of the image's size {rgb.shape[:2]}, got {labels.dtype} "
                 f"{labels.shape}"
             )
-        hsv = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV)
         top = int(values.max())
         # calcHist wants one depth for every plane: 8 bits unless a label needs more. The
-        # labelled pixels are the mask, so the background costs (almost) nothing.
+        # labelled pixels are the mask, and only their bounding rectangle is converted to HSV.
         if int(labels.max(initial=0)) < 256:
             label_plane = labels.astype(np.uint8)
-            planes, mask = [hsv, label_plane], label_plane
+            mask = label_plane
         else:
-            planes, mask = [hsv.astype(np.uint16), labels], (labels > 0).view(np.uint8)
+            label_plane, mask = labels, (labels > 0).view(np.uint8)
+        x, y, w, h = cv2.boundingRect(mask)
+        if w == 0 or h == 0:
+            return np.zeros((len(values), self.size)), np.zeros(len(values), dtype=np.int64)
+        window = (slice(y, y + h), slice(x, x + w))
+        hsv = cv2.cvtColor(np.ascontiguousarray(rgb[window]), cv2.COLOR_RGB2HSV)
+        if label_plane.dtype != np.uint8:
+            hsv = hsv.astype(np.uint16)
+        planes, mask = [hsv, np.ascontiguousarray(label_plane[window])], mask[window]
         fine = cv2.calcHist(
             planes,
             [0, 1, 3],

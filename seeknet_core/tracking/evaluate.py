@@ -240,9 +240,12 @@ def tracker_variants(base: TrackerConfig) -> dict[str, Callable[[], Any]]:
         "seeknet_boxes_only": lambda: Tracker(
             dataclasses.replace(base, mask_weight=0.0, appearance_weight=0.0)
         ),
+        "seeknet_with_masks": lambda: Tracker(dataclasses.replace(base, mask_weight=1.0)),
         "seeknet_no_ego_motion": lambda: Tracker(dataclasses.replace(base, ego_motion=False)),
         "seeknet_d_change": lambda: Tracker(dataclasses.replace(base, motion_cost="d_change")),
-        "seeknet_amodal_masks": lambda: Tracker(dataclasses.replace(base, mask_source="amodal")),
+        "seeknet_amodal_masks": lambda: Tracker(
+            dataclasses.replace(base, mask_weight=max(base.mask_weight, 1.0), mask_source="amodal")
+        ),
         "sort": lambda: SortTracker(SortConfig()),
     }
 

@@ -84,7 +84,7 @@ class TrackerConfig:
         0.1, "seconds between frames, to turn times into frames (simulator dt: 0.1 s)"
     )
     motion_weight: float = help_field(1.0, "weight of the box cost in the fused cost")
-    mask_weight: float = help_field(1.0, "weight of the mask-overlap cost (0 disables it)")
+    mask_weight: float = help_field(0.0, "weight of the mask-overlap cost (0 disables it)")
     appearance_weight: float = help_field(1.0, "weight of the appearance cost (0 disables it)")
     mask_source: Literal["visible", "amodal"] = help_field(
         "visible", "masks compared frame to frame: visible (label image) or amodal (mask stack)"
@@ -227,7 +227,8 @@ class _Track:
 class _View(NamedTuple):
     """The predicted tracks of one frame as arrays, row k = ``Tracker._tracks[k]``."""
 
-    boxes: np.ndarray  # (T, 4) predicted boxes clipped to the image, pixels
+    unclipped: np.ndarray  # (T, 4) predicted boxes, pixels
+    boxes: np.ndarray  # (T, 4) the same clipped to the image
     states: np.ndarray  # (T,) TRACK_* state
     unseen: np.ndarray  # (T,) bool: missed at least the previous frame
     appearance: np.ndarray  # (T, K) colour histograms, zeros where has_appearance is False
@@ -427,7 +428,7 @@ class Tracker:
         self._shape = shape
         self.frame_count += 1
 
-        self._predict(odometry, shape)
+        predicted = self._predict(odometry, shape)
 
         masks: FrameMasks | None = None
         if config.mask_weight > 0.0:
@@ -445,7 +446,7 @@ class Tracker:
 
         high = np.flatnonzero(scores >= config.high_score)
         low = np.flatnonzero((scores >= config.low_score) & (scores < config.high_score))
-        view = self._view()
+        view = self._view(predicted)
         cues = _Cues(boxes, masks, histograms, valid_hist)
 
         # Stage 1a: confident detections to the tracks seen in the previous frame, all cues.
@@ -474,9 +475,8 @@ class Tracker:
         matches, _, new_rows = assign(self._fused_cost(view, tentative, high, cues))
         matched += _pairs(tentative, high, matches)
 
-        pairs = [(self._tracks[a], row) for a, row in matched]
-        self._correct(pairs, detections, cues)
-        matched_ids = {id(t) for t, _ in pairs}
+        self._correct(matched, detections, cues, view)
+        matched_ids = {id(self._tracks[a]) for a, _ in matched}
         for track in self._tracks:
             if id(track) not in matched_ids:
                 self._miss(track)
@@ -520,11 +520,12 @@ class Tracker:
 
     def _predict(
         self, odometry: tuple[float, float, float] | None, shape: tuple[int, int]
-    ) -> None:
+    ) -> np.ndarray:
+        """Move every track to this frame; returns their ``(T, 8)`` predicted Kalman means."""
         config = self.config
         if not self._tracks:
             self._previous_odometry = odometry
-            return
+            return np.zeros((0, 8))
         mean = np.array([t.mean for t in self._tracks])
         cov = np.array([t.cov for t in self._tracks])
         if config.ego_motion and odometry is not None and self._previous_odometry is not None:
@@ -558,9 +559,11 @@ class Tracker:
         )
         if runaway.any():
             self._tracks = [t for t, gone in zip(self._tracks, runaway, strict=True) if not gone]
+            mean = mean[~runaway]
+        return mean
 
-    def _view(self) -> _View:
-        """Arrays of the predicted tracks that every association stage reads."""
+    def _view(self, mean: np.ndarray) -> _View:
+        """Arrays of the predicted tracks (``(T, 8)`` means) that every stage reads."""
         tracks = self._tracks
         appearance = np.zeros((len(tracks), self._histograms.size))
         has_appearance = np.zeros(len(tracks), dtype=bool)
@@ -568,8 +571,11 @@ class Tracker:
             if track.appearance is not None:
                 appearance[k] = track.appearance
                 has_appearance[k] = True
+        unclipped = cxcywh_to_xyxy(mean[:, :4])
+        height, width = self._shape
         return _View(
-            boxes=_track_boxes(tracks, self._shape),
+            unclipped=unclipped,
+            boxes=np.minimum(np.maximum(unclipped, 0.0), [width, height, width, height]),
             states=np.array([t.state for t in tracks], dtype=np.int64),
             unseen=np.array([t.frames_since_seen > 0 for t in tracks], dtype=bool),
             appearance=appearance,
@@ -609,11 +615,11 @@ class Tracker:
         appearance_ok = np.ones(motion.shape, dtype=bool)
         reid_ok = np.zeros(motion.shape, dtype=bool)
         if config.appearance_weight > 0.0 and track_hist_valid.any() and det_hist_valid.any():
-            distance = bhattacharyya_matrix(view.appearance[track_rows], cues.histograms[rows])
+            colour = bhattacharyya_matrix(view.appearance[track_rows], cues.histograms[rows])
             both = track_hist_valid[:, None] & det_hist_valid[None, :]
-            total += np.where(both, config.appearance_weight * distance, 0.0)
+            total += np.where(both, config.appearance_weight * colour, 0.0)
             weights += np.where(both, config.appearance_weight, 0.0)
-            appearance_ok = ~both | (distance <= config.appearance_veto)
+            appearance_ok = ~both | (colour <= config.appearance_veto)
             if allow_reid:
                 centre_gap = np.hypot(
                     0.5 * (predicted[:, None, 0] + predicted[:, None, 2])
@@ -625,7 +631,7 @@ class Tracker:
                 reid_ok = (
                     view.unseen[track_rows][:, None]
                     & both
-                    & (distance <= config.reid_appearance_gate)
+                    & (colour <= config.reid_appearance_gate)
                     & (centre_gap <= config.reid_distance_gate * heights)
                 )
         feasible = (motion_ok | reid_ok) & appearance_ok
@@ -651,14 +657,15 @@ class Tracker:
         return np.where(feasible, total / weights, INFEASIBLE)
 
     def _correct(
-        self, matched: list[tuple[_Track, int]], detections: np.ndarray, cues: _Cues
+        self, matched: list[list[int]], detections: np.ndarray, cues: _Cues, view: _View
     ) -> None:
+        """Kalman-correct each matched ``[track index, detection row]`` and update its record."""
         if not matched:
             return
         config = self.config
-        tracks = [t for t, _ in matched]
-        rows = np.array([r for _, r in matched])
-        measured, cut = censor_at_border(cues.boxes[rows], _track_boxes(tracks), self._shape)
+        indices, rows = np.array(matched).T
+        tracks = [self._tracks[a] for a in indices.tolist()]
+        measured, cut = censor_at_border(cues.boxes[rows], view.unclipped[indices], self._shape)
         mean, cov = self._kalman.update(
             np.array([t.mean for t in tracks]),
             np.array([t.cov for t in tracks]),
@@ -706,9 +713,11 @@ class Tracker:
         the current match.
         """
         config = self.config
-        matched = [t for t in self._tracks if t.frames_since_seen == 0]
         lost = [t for t in self._tracks if t.state == TRACK_LOST]
-        if not matched or not lost:
+        if not lost:
+            return
+        matched = [t for t in self._tracks if t.frames_since_seen == 0]
+        if not matched:
             return
         iou = iou_matrix(_track_boxes(matched, self._shape), _track_boxes(lost, self._shape))
         for a, b in zip(*np.nonzero(iou >= config.duplicate_iou), strict=True):
@@ -763,26 +772,34 @@ class Tracker:
         self._next_id += 1
         self._tracks.append(track)
 
-    def _pursuit(self, track: _Track) -> float:
-        """High for a confirmed person whose recent confidence is below lambda, seen lately."""
-        if track.state == TRACK_TENTATIVE:
-            return 0.0
-        config = self.config
-        confidence = sum(track.scores) / len(track.scores)
-        deficit = min(max((config.pursuit_lambda - confidence) / config.pursuit_lambda, 0.0), 1.0)
-        recency = math.exp(-track.frames_since_seen * config.frame_period / config.pursuit_memory)
-        return deficit * recency
-
     def _table(self) -> np.ndarray:
-        if not self._tracks:
-            return np.zeros(0, dtype=TRACK_DTYPE)
-        boxes = _track_boxes(self._tracks).tolist()
-        rows = [
-            (t.track_id, *box, t.score, t.visible_fraction, self._pursuit(t), t.state, t.age,
-             t.frames_since_seen, t.detection_index)
-            for t, box in zip(self._tracks, boxes, strict=True)
-        ]  # fmt: skip
-        return np.array(rows, dtype=TRACK_DTYPE)
+        """``TRACK_DTYPE`` rows of the live tracks, with their pursuit scores.
+
+        Pursuit is high for a confirmed (or lost) person whose mean recent confidence ``c`` is
+        below lambda and who was seen lately: ``clip((lambda - c) / lambda, 0, 1) *
+        exp(-frames_since_seen * frame_period / pursuit_memory)``; 0 for tentative tracks.
+        """
+        tracks = self._tracks
+        table = np.zeros(len(tracks), dtype=TRACK_DTYPE)
+        if not tracks:
+            return table
+        config = self.config
+        boxes = _track_boxes(tracks)
+        for k, name in enumerate(("x_min", "y_min", "x_max", "y_max")):
+            table[name] = boxes[:, k]
+        table["track_id"] = [t.track_id for t in tracks]
+        table["score"] = [t.score for t in tracks]
+        table["visible_fraction"] = [t.visible_fraction for t in tracks]
+        table["state"] = states = [t.state for t in tracks]
+        table["age"] = [t.age for t in tracks]
+        table["frames_since_seen"] = unseen = [t.frames_since_seen for t in tracks]
+        table["detection_index"] = [t.detection_index for t in tracks]
+        confidence = np.array([sum(t.scores) / len(t.scores) for t in tracks])
+        lam = config.pursuit_lambda
+        deficit = np.minimum(np.maximum((lam - confidence) / lam, 0.0), 1.0)
+        recency = np.exp(-np.array(unseen) * (config.frame_period / config.pursuit_memory))
+        table["pursuit"] = np.where(np.array(states) == TRACK_TENTATIVE, 0.0, deficit * recency)
+        return table
 
     def _relabel(self, labels: np.ndarray | None, indices: np.ndarray) -> np.ndarray | None:
         if labels is None:

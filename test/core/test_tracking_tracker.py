@@ -3,6 +3,7 @@
 import copy
 import math
 
+import cv2
 import numpy as np
 import pytest
 
@@ -97,6 +98,19 @@ def test_person_hidden_for_n_frames_returns_with_the_same_id():
     sort_ids, _ = run(SortTracker(), frames, full=False)
     assert sort_ids[5] == {0: 1}
     assert sort_ids[25][0] != 1
+
+
+def test_a_colour_flickering_across_a_hue_bin_boundary_keeps_one_id():
+    # The simulator's shading moves dark cloth across the 16-bin hue boundary at 11.25 from
+    # frame to frame; with hard bins the two looks were 1.0 apart (beyond the veto) and each
+    # flip restarted the track. Here hue 10 and 13 alternate while the person walks.
+    looks = [cv2.cvtColor(np.uint8([[[h, 200, 150]]]), cv2.COLOR_HSV2RGB)[0, 0] for h in (10, 13)]
+    frames = [
+        render_people([person_box(60 + 5 * f, 60)], np.array([looks[f % 2]]), np.ones(1))
+        for f in range(20)
+    ]
+    ids, _ = run(Tracker(), frames)
+    assert all(frame_ids == {0: 1} for frame_ids in ids[1:])
 
 
 def test_hidden_longer_than_max_lost_time_gets_a_new_id():
