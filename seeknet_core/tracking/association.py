@@ -235,11 +235,11 @@ class ColourHistograms:
             [self.FINE * self.bins[0], self.FINE * self.bins[1], top],
             [0, 180, 0, 256, 1, top + 1],
         )  # (fine hue, fine saturation, label - 1); labels above ``top`` are left out
-        per_label = np.ascontiguousarray(fine.transpose(2, 0, 1)[values - 1])
+        per_label = fine.transpose(2, 0, 1)[values - 1]
         coarse = (self._hue @ (per_label @ self._saturation)).reshape(len(values), self.size)
-        pixels = per_label.sum(axis=(1, 2)).round().astype(np.int64)
-        totals = np.maximum(pixels, 1)[:, None]
-        return coarse.astype(np.float64) / totals, pixels
+        # Each fine count is spread with weights summing to 1: the coarse sums are the counts.
+        counts = coarse.sum(axis=1, dtype=np.float64)
+        return coarse / np.maximum(counts, 1.0)[:, None], counts.round().astype(np.int64)
 
 
 def bhattacharyya_matrix(hist_a: np.ndarray, hist_b: np.ndarray) -> np.ndarray:
