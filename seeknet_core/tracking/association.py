@@ -230,12 +230,13 @@ class ColourHistograms:
         planes, mask = [hsv, np.ascontiguousarray(label_plane[window])], mask[window]
         fine = cv2.calcHist(
             planes,
-            [0, 1, 3],
+            [3, 0, 1],
             mask,
-            [self.FINE * self.bins[0], self.FINE * self.bins[1], top],
-            [0, 180, 0, 256, 1, top + 1],
-        )  # (fine hue, fine saturation, label - 1); labels above ``top`` are left out
-        per_label = fine.transpose(2, 0, 1)[values - 1]
+            [top, self.FINE * self.bins[0], self.FINE * self.bins[1]],
+            [1, top + 1, 0, 180, 0, 256],
+        )  # (label - 1, fine hue, fine saturation); labels above ``top`` are left out
+        consecutive = len(values) == top and bool(np.all(values == np.arange(1, top + 1)))
+        per_label = fine if consecutive else fine[values - 1]
         coarse = (self._hue @ (per_label @ self._saturation)).reshape(len(values), self.size)
         # Each fine count is spread with weights summing to 1: the coarse sums are the counts.
         counts = coarse.sum(axis=1, dtype=np.float64)
