@@ -29,11 +29,8 @@ def xyxy_to_cxcywh(boxes: np.ndarray) -> np.ndarray:
 def cxcywh_to_xyxy(boxes: np.ndarray) -> np.ndarray:
     """``(N, 4)`` boxes ``(cx, cy, w, h)`` to ``(x_min, y_min, x_max, y_max)``, pixels."""
     boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
-    out = np.empty_like(boxes)
     half = 0.5 * boxes[:, 2:]
-    out[:, :2] = boxes[:, :2] - half
-    out[:, 2:] = boxes[:, :2] + half
-    return out
+    return np.concatenate([boxes[:, :2] - half, boxes[:, :2] + half], axis=1)
 
 
 def _motion_matrix(dt: float) -> np.ndarray:

@@ -713,13 +713,17 @@ class Tracker:
         the current match.
         """
         config = self.config
-        lost = [t for t in self._tracks if t.state == TRACK_LOST]
-        if not lost:
+        states = [t.state for t in self._tracks]
+        if TRACK_LOST not in states:
             return
-        matched = [t for t in self._tracks if t.frames_since_seen == 0]
-        if not matched:
+        lost_rows = [k for k, state in enumerate(states) if state == TRACK_LOST]
+        seen_rows = [k for k, t in enumerate(self._tracks) if t.frames_since_seen == 0]
+        if not seen_rows:
             return
-        iou = iou_matrix(_track_boxes(matched, self._shape), _track_boxes(lost, self._shape))
+        boxes = _track_boxes(self._tracks, self._shape)
+        iou = iou_matrix(boxes[seen_rows], boxes[lost_rows])
+        matched = [self._tracks[k] for k in seen_rows]
+        lost = [self._tracks[k] for k in lost_rows]
         for a, b in zip(*np.nonzero(iou >= config.duplicate_iou), strict=True):
             current, old = matched[a], lost[b]
             if TRACK_REMOVED in (current.state, old.state):
