@@ -78,8 +78,9 @@ class SegmenterConfig:
     input_height: int = help_field(
         0, "network input height, pixels, a multiple of 32; 0 = the checkpoint's training size"
     )
-    # 0.35 maximised F1 (Acc_cls vs precision) of the packaged checkpoint on validation frames
-    # of the training families 1-4 (docs/perception.md), never on the held-out families.
+    # Chosen on validation frames of the training families 1-4, never on the held-out ones: for
+    # the packaged checkpoint F1 (Acc_cls vs precision) is 80.0 at 0.35 and 80.4 at 0.4, and
+    # 0.35 keeps 2.5 points more Acc_cls and higher mask mIoUs (docs/perception.md).
     score_threshold: float = help_field(0.35, "minimum person confidence of a detection, [0, 1]")
     nms_threshold: float = help_field(
         0.45, "boxes overlapping a higher-scoring box by more IoU than this are suppressed"
