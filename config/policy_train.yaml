@@ -1,11 +1,12 @@
 # Training of the default policy (TrainConfig of seeknet_core.policy.train):
 #   seeknet train-policy --config config/policy_train.yaml --out runs/policy
 # Deviations from the paper, with the evidence in docs/policy.md: a warm start by imitating the
-# ShortestPath baseline before PPO; r_h against the best confidence so far in a pursuit.
+# Greedy baseline before PPO; r_h against the best confidence so far in a pursuit; the
+# hierarchical goal (subgoal input, geodesic progress; the defaults of PolicyConfig/EnvConfig).
 train:
   n_worlds: 8  # worlds stepped together (one robot each)
   total_steps: 500000  # robot transitions; the time budget usually ends the run first
-  time_budget_s: 2700.0  # seconds of PPO wall clock this session (resume continues)
+  time_budget_s: 1200.0  # seconds of PPO wall clock this session (resume continues)
   n_steps: 128  # per world per rollout
   batch_size: 256
   n_epochs: 3
@@ -19,7 +20,8 @@ train:
   checkpoint_every: 20000
   seed: 0
   threads: 1
-  pretrain_samples: 16000  # ShortestPath transitions imitated before PPO (warm start)
+  pretrain_samples: 8000  # teacher transitions imitated before PPO (warm start)
+  pretrain_expert: Greedy  # looks at the weak targets, then drives to the goal
   pretrain_epochs: 10
   pretrain_learning_rate: 0.001  # Adam, warm start only
   env:
@@ -29,8 +31,12 @@ train:
     shield: true  # the node's safety layer in the loop (obstacle ahead -> v = 0), as deployed
     camera_width: 64  # rendered for the masks and the surrogate's visible fraction
     camera_height: 48
+    progress: geodesic  # r_g progress along the known-map shortest path (CrowdMove: euclidean)
     policy:
       mask_size: 32  # paper: 244 (configurable; 32 for CPU training throughput)
       human_channels: [8, 16, 16, 16]
+      goal_input: subgoal  # s_g = subgoal 2.5 m down the known-map path + path length
+      subgoal_lookahead: 2.5
     rewards:
       confidence_reference: best  # paper: previous (farmable by wiggling, docs/policy.md)
+      min_rise: 0.02  # paper: 0 (any rise; farmable by creeping closer, docs/policy.md)

@@ -37,24 +37,38 @@ class RewardConfig:
         " in this pursuit (a robot cannot farm r_p by wiggling the confidence up and down)",
     )
 
+    min_rise: float = help_field(
+        0.0,
+        "how much the confidence must exceed the reference for r_p (paper: any rise, 0); a"
+        " robot creeping toward a person raises the surrogate by ~0.001 a step and would earn"
+        " r_p on every step",
+    )
+
     def __post_init__(self) -> None:
+        if self.min_rise < 0.0:
+            raise ConfigError(f"min_rise: must be >= 0, got {self.min_rise}")
         if self.arrival_radius <= 0.0:
             raise ConfigError(f"arrival_radius: must be > 0 metres, got {self.arrival_radius}")
         if self.w_threshold < 0.0:
             raise ConfigError(f"w_threshold: must be >= 0 rad/s, got {self.w_threshold}")
 
 
-def goal_reward(previous_distance, distance, config: RewardConfig):
+def goal_reward(previous_distance, distance, config: RewardConfig, arrived=None):
     """CrowdMove goal term: ``r_arrival`` within ``arrival_radius``, else ``w_g * progress``.
 
     Args:
-        previous_distance: distance to the goal before the step, metres.
+        previous_distance: distance to the goal before the step, metres (straight or along
+            the known-map shortest path).
         distance: distance to the goal after the step, metres.
+        arrived: whether the robot arrived, when the caller decides it by another distance
+            (the straight one while progress is geodesic); None: ``distance < arrival_radius``.
     """
     previous_distance = np.asarray(previous_distance, dtype=np.float64)
     distance = np.asarray(distance, dtype=np.float64)
     progress = previous_distance - distance
-    return np.where(distance < config.arrival_radius, config.r_arrival, config.w_g * progress)
+    if arrived is None:
+        arrived = distance < config.arrival_radius
+    return np.where(np.asarray(arrived, dtype=bool), config.r_arrival, config.w_g * progress)
 
 
 def collision_reward(collided, config: RewardConfig):
@@ -69,7 +83,8 @@ def rotation_reward(w, config: RewardConfig):
 
 
 def recognition_reward(previous_confidence, confidence, pursuing, config: RewardConfig):
-    """``r_h``: ``r_p`` if the pursued person's confidence rose, else ``r_n``; 0 if not pursuing.
+    """``r_h``: ``r_p`` if the pursued person's confidence rose (by more than
+    ``config.min_rise``), else ``r_n``; 0 if not pursuing.
 
     Args:
         previous_confidence: detection confidence of the targeted person at t-1, [0, 1] (or
@@ -77,7 +92,8 @@ def recognition_reward(previous_confidence, confidence, pursuing, config: Reward
         confidence: its confidence at t (same person), [0, 1].
         pursuing: whether the robot had a target at t-1 and still has the same one at t.
     """
-    rose = np.asarray(confidence, dtype=np.float64) > np.asarray(previous_confidence, np.float64)
+    reference = np.asarray(previous_confidence, np.float64) + config.min_rise
+    rose = np.asarray(confidence, dtype=np.float64) > reference
     term = np.where(rose, config.r_p, config.r_n)
     return np.where(np.asarray(pursuing, dtype=bool), term, 0.0)
 
@@ -91,10 +107,11 @@ def total_reward(
     confidence,
     pursuing,
     config: RewardConfig,
+    arrived=None,
 ):
-    """``r = r_g + r_c + r_w + r_h`` (one value per robot)."""
+    """``r = r_g + r_c + r_w + r_h`` (one value per robot); ``arrived`` as in goal_reward."""
     return (
-        goal_reward(previous_distance, distance, config)
+        goal_reward(previous_distance, distance, config, arrived)
         + collision_reward(collided, config)
         + rotation_reward(w, config)
         + recognition_reward(previous_confidence, confidence, pursuing, config)

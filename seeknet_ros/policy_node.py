@@ -18,7 +18,12 @@ Subscribes (relative names):
 - ``seeknet/tracks`` (sensor_msgs/PointCloud2 table of ``TRACK_DTYPE``; ``detection_index``
   is the row of the frame's amodal mask),
 - ``seeknet/track_labels`` (sensor_msgs/Image mono16, confirmed track id per visible pixel),
-- ``seeknet/amodal_masks`` (sensor_msgs/Image mono8, height ``N * H``, detection order).
+- ``seeknet/amodal_masks`` (sensor_msgs/Image mono8, height ``N * H``, detection order);
+- ``map`` (nav_msgs/OccupancyGrid, optional; reliable, transient-local depth 1, in the
+  odometry frame, any origin pose): the known map. With it the policy's goal input is the
+  subgoal 2.5 m down the shortest path on it, as in training, and ``shortest_path`` plans on
+  it; without it (logged once) the subgoal lies on the straight line to the goal and
+  ``shortest_path`` plans on a map of the current scan.
 
 The three per-frame inputs are matched by header stamp (exact, as the tracker does); a frame is
 used once all three have arrived; older unmatched parts, and parts of frames older than the last
@@ -44,8 +49,9 @@ import math
 import sys
 from collections import OrderedDict
 
+import numpy as np
 from geometry_msgs.msg import PoseStamped, Twist
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import (
     DurabilityPolicy,
@@ -57,6 +63,7 @@ from sensor_msgs.msg import Image, LaserScan, PointCloud2
 
 from seeknet_core.config import ConfigError
 from seeknet_core.errors import UserError
+from seeknet_core.policy.planning import GridMap
 from seeknet_core.policy.runtime import PolicyNodeConfig, PolicyRuntime
 from seeknet_core.policy.safety import SafetyVerdict
 from seeknet_core.records import TRACK_DTYPE
@@ -91,6 +98,7 @@ class PolicyNode(LifecycleNode):
         self._inputs: list = []
         self._timer = None
         self._publisher = None
+        self._warned_no_map = False
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -123,6 +131,7 @@ class PolicyNode(LifecycleNode):
             self.create_subscription(PointCloud2, "seeknet/tracks", self._on_tracks, sensor),
             self.create_subscription(Image, "seeknet/track_labels", self._on_labels, sensor),
             self.create_subscription(Image, "seeknet/amodal_masks", self._on_masks, sensor),
+            self.create_subscription(OccupancyGrid, "map", self._on_map, latched),
         ]
         self._timer = self.create_timer(1.0 / self.runtime.config.rate, self._on_watchdog)
         return TransitionCallbackReturn.SUCCESS
@@ -189,6 +198,18 @@ class PolicyNode(LifecycleNode):
         except (ValueError, UserError) as exc:
             self._drop("goal", exc)
 
+    def _on_map(self, msg: OccupancyGrid) -> None:
+        try:
+            grid, origin = occupancy_to_grid(msg)
+            self.runtime.on_map(grid, origin, self._now())
+        except (ValueError, UserError) as exc:
+            self._drop("map", exc)
+            return
+        rows, cols = grid.heights.shape
+        self.get_logger().info(
+            f"map {cols} x {rows} cells at {grid.resolution:g} m: planning the subgoal on it"
+        )
+
     def _on_tracks(self, msg: PointCloud2) -> None:
         try:
             self._add_part(msg.header.stamp, "tracks", table_to_records(msg, TRACK_DTYPE))
@@ -243,7 +264,15 @@ class PolicyNode(LifecycleNode):
     def _command(self) -> None:
         self._publish(self.runtime.step(self._now()))
 
+    def _note_map(self) -> None:
+        if not self.runtime.has_map and not self._warned_no_map and self.runtime.goal is not None:
+            self._warned_no_map = True
+            self.get_logger().info(
+                "no map received: the policy's subgoal lies on the straight line to the goal"
+            )
+
     def _publish(self, verdict: SafetyVerdict) -> None:
+        self._note_map()
         if verdict.is_error:
             self.get_logger().error(
                 "non-finite value in the command or the scan: publishing zero velocity",
@@ -254,6 +283,20 @@ class PolicyNode(LifecycleNode):
         self.last_reason = verdict.reason
         self._publisher.publish(action_to_twist([verdict.v, verdict.w]))
         self.counts["commands"] += 1
+
+
+def occupancy_to_grid(msg: OccupancyGrid) -> tuple[GridMap, np.ndarray]:
+    """A ``nav_msgs/OccupancyGrid`` as a ``GridMap`` in its own frame and the ``(3,)`` pose
+    (x, y, yaw) of that frame (its ``info.origin``) in the message's frame.
+
+    Raises:
+        UserError: the data does not hold ``width * height`` cells or the resolution is not
+            positive.
+    """
+    info = msg.info
+    data = np.asarray(msg.data, dtype=np.int8)  # array.array: the buffer, no list
+    grid = GridMap.from_occupancy(data, info.width, info.height, info.resolution)
+    return grid, pose_to_array(info.origin)
 
 
 def main(args: list[str] | None = None) -> int:

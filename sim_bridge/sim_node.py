@@ -13,7 +13,10 @@ Topics, per robot ``i`` under the namespace ``robot_i/`` (see docs/ros_interface
   ``ground_truth/instances`` (Image mono16, person id + 1), ``ground_truth/people``
   (PointCloud2 table of ``GT_PERSON_DTYPE``), ``ground_truth/amodal_masks`` (Image mono8 mask
   stack in ``ground_truth/people`` row order, only while subscribed) and ``collisions``
-  (PointCloud2 table of ``COLLISION_DTYPE``, only on steps with contacts);
+  (PointCloud2 table of ``COLLISION_DTYPE``, only on steps with contacts) and ``map``
+  (nav_msgs/OccupancyGrid of the walls and obstacles, people left out, 0.1 m cells, 100 =
+  occupied; in ``robot_i/odom``, reliable and transient-local so a late subscriber gets it;
+  published at start and at each reset);
 - subscribes ``cmd_vel`` (geometry_msgs/Twist: v = linear.x, w = angular.z), with a watchdog:
   a robot without a command for ``sim.watchdog_timeout`` sim seconds is stopped. A NaN or
   infinite command is logged and dropped.
@@ -35,6 +38,7 @@ The node paces itself on a steady wall clock, never on its own ``/clock``.
 
 from __future__ import annotations
 
+import array
 import math
 import os
 import re
@@ -47,14 +51,14 @@ from typing import Any, Literal
 import numpy as np
 import rclpy
 from geometry_msgs.msg import Twist
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import OccupancyGrid, Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image, LaserScan, PointCloud2
 from std_msgs.msg import Header
@@ -62,6 +66,7 @@ from std_srvs.srv import Trigger
 
 from seeknet_core.config import ConfigError, help_field
 from seeknet_core.errors import UserError
+from seeknet_core.policy.planning import GridMap
 from seeknet_core.records import COLLISION_DTYPE, COLLISION_KINDS
 from seeknet_ros import conversions
 from seeknet_ros.params import declare_config, read_config
@@ -154,6 +159,19 @@ def relative_pose(origin: np.ndarray, pose: np.ndarray) -> np.ndarray:
     return np.array([c * dx + s * dy, -s * dx + c * dy, yaw])
 
 
+def occupancy_grid(grid: GridMap, origin: np.ndarray, header: Header) -> OccupancyGrid:
+    """A ``nav_msgs/OccupancyGrid`` of ``grid`` whose cell (0, 0) corner lies at ``origin``
+    (x, y, yaw) in ``header.frame_id``."""
+    msg = OccupancyGrid(header=header)
+    rows, cols = grid.heights.shape
+    msg.info.map_load_time = header.stamp
+    msg.info.resolution = float(grid.resolution)
+    msg.info.width, msg.info.height = cols, rows
+    msg.info.origin = conversions.array_to_pose(origin)
+    msg.data = array.array("b", grid.to_occupancy().tobytes())  # the fast path of int8[]
+    return msg
+
+
 def collision_records(events: Iterable[CollisionEvent]) -> np.ndarray:
     """World collision events as ``COLLISION_DTYPE`` rows."""
     events = list(events)
@@ -224,6 +242,12 @@ class _RobotIO:
         self.scan = node.create_publisher(LaserScan, f"{ns}/scan", qos_profile_sensor_data)
         self.odom = node.create_publisher(Odometry, f"{ns}/odom", reliable)
         self.collisions = node.create_publisher(PointCloud2, f"{ns}/collisions", reliable)
+        latched = QoSProfile(
+            depth=1,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        self.map = node.create_publisher(OccupancyGrid, f"{ns}/map", latched)
         self.image = self.camera_info = None
         if config.sim.camera.enabled:
             self.image = node.create_publisher(
@@ -302,6 +326,7 @@ class SimNode(Node):
             self.create_timer(period, self.advance, clock=wall)
         self._pace = (time.monotonic(), self.sim_time)
         self.create_timer(2.0, self._housekeeping, clock=wall)
+        self._publish_maps()
         self._publish_observations([])
         self.get_logger().info(
             f"{self._episode_summary()}, "
@@ -365,6 +390,7 @@ class SimNode(Node):
         self._time_offset += elapsed
         self._origins = self._start_poses()
         self.commands = CommandBuffer(self.config.robots, self.config.sim.watchdog_timeout)
+        self._publish_maps()
         self._publish_observations([])
         return self._episode_summary()
 
@@ -460,6 +486,15 @@ class SimNode(Node):
             )
 
     # ------------------------------------------------------------------ publishing
+
+    def _publish_maps(self) -> None:
+        """Each robot's latched ``map``: the world's walls and obstacles in its odom frame."""
+        grid = GridMap.from_world(self.world)
+        header = conversions.make_header(self.sim_time, "")
+        for index, io in enumerate(self._robots):
+            header.frame_id = io.frames["odom"]
+            origin = relative_pose(self._origins[index], np.array([grid.x0, grid.y0, 0.0]))
+            io.map.publish(occupancy_grid(grid, origin, header))
 
     def _publish_observations(self, events: list[CollisionEvent]) -> None:
         now = self.sim_time

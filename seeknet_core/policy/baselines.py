@@ -10,13 +10,16 @@ world (:func:`context_from_env`); the ROS node from its inputs.
 - ``ShortestPath``: follows the shortest path to the goal on the known map (Yang et al. 2019's
   oracle-like baseline): the cost-to-go field of Dijkstra's algorithm from the goal (exact
   shortest paths; A* with a zero heuristic expands to the same paths) on the occupancy grid
-  inflated by the robot radius, steered by pure pursuit of a point ``lookahead`` metres ahead.
+  inflated by the robot radius, known people added and replanned every 0.5 s, with a cost
+  near walls so paths keep to the middle of doorways (``planning.PathField``), steered by the
+  dynamic-window ``planning.LocalPlanner`` that keeps clear of every LiDAR return.
 - ``GreedyView``: a greedy next-best-view planner. Each step it rolls every action of the grid
   forward for ``horizon`` seconds (unicycle), drops endpoints in inflated obstacles, and scores
   each endpoint by the predicted confidence of the targets seen from there (line-of-sight
   visibility on the height map -> the confidence surrogate) plus the progress along the
-  cost-to-go field; with no target it is ShortestPath. Its greediness (one step of look-ahead)
-  is the paper's stated limitation of such planners.
+  cost-to-go field, among the actions the local planner admits (clear of LiDAR returns); with
+  no target, or once its ``look_budget`` seconds of looking are spent, it is ShortestPath. Its
+  greediness (one step of look-ahead) is the paper's stated limitation of such planners.
 - ``LearnedPolicy``: the trained SeekNet network (deterministic by default).
 """
 
@@ -28,140 +31,23 @@ from typing import Protocol
 
 import cv2
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from seeknet_core.errors import UserError
 from seeknet_core.policy.network import PolicyConfig, SeekNetPolicy
-from seeknet_core.policy.safety import SafetyConfig, obstacle_ahead
+from seeknet_core.policy.planning import (
+    GridMap,
+    LocalConfig,
+    LocalPlanner,
+    PathField,
+    PlannerConfig,
+    rollout,
+    scan_points,
+)
 from seeknet_core.policy.surrogate import ConfidenceSurrogate
 
 CAMERA_HEIGHT = 1.1  # metres; sim_bridge.config.CameraConfig.mount_height default
 PERSON_HEIGHT = 1.72  # metres; sim_bridge.entities.Appearance.height default
 PERSON_HALF_WIDTH = 0.22  # metres; half the default shoulder width
-
-
-@dataclass(frozen=True)
-class GridMap:
-    """A 2.5D height map of the static world: ``heights[row, col]`` metres, 0 = free floor.
-
-    Cell (row, col) covers x in ``[x0 + col * res, x0 + (col + 1) * res)``, same for y/row.
-    """
-
-    x0: float
-    y0: float
-    resolution: float
-    heights: np.ndarray  # (rows, cols) float32
-
-    def cell(self, xy: np.ndarray) -> np.ndarray:
-        """``(..., 2)`` metres -> ``(..., 2)`` int (row, col), clipped into the grid."""
-        xy = np.asarray(xy, dtype=np.float64)
-        col = np.floor((xy[..., 0] - self.x0) / self.resolution).astype(np.int64)
-        row = np.floor((xy[..., 1] - self.y0) / self.resolution).astype(np.int64)
-        rows, cols = self.heights.shape
-        return np.stack([np.clip(row, 0, rows - 1), np.clip(col, 0, cols - 1)], axis=-1)
-
-    def inside(self, xy: np.ndarray) -> np.ndarray:
-        """``(...,)`` bool: points inside the grid's extent."""
-        xy = np.asarray(xy, dtype=np.float64)
-        rows, cols = self.heights.shape
-        return (
-            (xy[..., 0] >= self.x0)
-            & (xy[..., 0] < self.x0 + cols * self.resolution)
-            & (xy[..., 1] >= self.y0)
-            & (xy[..., 1] < self.y0 + rows * self.resolution)
-        )
-
-    def inflated(self, radius: float) -> np.ndarray:
-        """``(rows, cols)`` bool: cells within ``radius`` metres of anything (or off the map)."""
-        occupied = (self.heights > 0.0).astype(np.uint8)
-        k = max(1, math.ceil(radius / self.resolution))
-        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * k + 1, 2 * k + 1))
-        grown = cv2.dilate(occupied, kernel) > 0
-        grown[[0, -1], :] = True
-        grown[:, [0, -1]] = True
-        return grown
-
-    @classmethod
-    def from_world(cls, world, resolution: float = 0.1, margin: float = 0.5) -> GridMap:
-        """Rasterise a ``sim_bridge`` world's walls and obstacles (people are not in the map)."""
-        x_min, y_min, x_max, y_max = world.spec.bounds
-        x0, y0 = x_min - margin, y_min - margin
-        cols = math.ceil((x_max - x_min + 2 * margin) / resolution)
-        rows = math.ceil((y_max - y_min + 2 * margin) / resolution)
-        heights = np.zeros((rows, cols), np.float32)
-
-        def px(points) -> np.ndarray:
-            points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-            return np.round(
-                np.stack([(points[:, 0] - x0), (points[:, 1] - y0)], 1) / resolution
-            ).astype(np.int32)
-
-        # Draw each height into its own layer so overlaps keep the tallest.
-        for wall in world.walls:
-            layer = np.zeros_like(heights)
-            a, b = px([wall.start, wall.end])
-            cv2.line(layer, tuple(map(int, a)), tuple(map(int, b)), float(wall.height), 1)
-            np.maximum(heights, layer, out=heights)
-        for obstacle in world.obstacles:
-            layer = np.zeros_like(heights)
-            if obstacle.shape == "round":
-                centre = px([obstacle.center])[0]
-                radius = max(1, round(obstacle.radius / resolution))
-                cv2.circle(layer, tuple(map(int, centre)), radius, float(obstacle.height), -1)
-            else:
-                cv2.fillPoly(layer, [px(obstacle.corners())], float(obstacle.height))
-            np.maximum(heights, layer, out=heights)
-        return cls(x0, y0, resolution, heights)
-
-    @classmethod
-    def from_scan(
-        cls,
-        ranges: np.ndarray,
-        angles: np.ndarray,
-        pose: np.ndarray,
-        extent: float = 6.0,
-        resolution: float = 0.1,
-        height: float = 2.5,
-    ) -> GridMap:
-        """A local map around ``pose`` with each LiDAR return as a ``height``-tall cell."""
-        cols = rows = math.ceil(2 * extent / resolution)
-        grid = cls(float(pose[0]) - extent, float(pose[1]) - extent, resolution,
-                   np.zeros((rows, cols), np.float32))  # fmt: skip
-        ranges = np.asarray(ranges, dtype=np.float64)
-        hit = np.isfinite(ranges)
-        bearing = float(pose[2]) + np.asarray(angles)[hit]
-        points = np.asarray(pose[:2]) + ranges[hit, None] * np.stack(
-            [np.cos(bearing), np.sin(bearing)], 1
-        )
-        points = points[grid.inside(points)]
-        cells = grid.cell(points)
-        grid.heights[cells[:, 0], cells[:, 1]] = height
-        return grid
-
-
-def cost_to_go(blocked: np.ndarray, goal_cell: tuple[int, int], resolution: float) -> np.ndarray:
-    """``(rows, cols)`` shortest 8-connected path length (metres) from each cell to the goal.
-
-    Dijkstra from the goal over free cells (``scipy.sparse.csgraph.dijkstra``); blocked or
-    unreachable cells are ``inf``. A blocked goal cell is freed so a goal near a wall works.
-    """
-    rows, cols = blocked.shape
-    free = ~blocked
-    free[goal_cell] = True
-    index = np.arange(rows * cols).reshape(rows, cols)
-    sources, targets, weights = [], [], []
-    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        r0, r1 = max(0, -dr), rows - max(0, dr)
-        c0, c1 = max(0, -dc), cols - max(0, dc)
-        a = free[r0:r1, c0:c1] & free[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
-        sources.append(index[r0:r1, c0:c1][a])
-        targets.append(index[r0 + dr : r1 + dr, c0 + dc : c1 + dc][a])
-        weights.append(np.full(int(a.sum()), math.hypot(dr, dc) * resolution))
-    src, dst, w = (np.concatenate(x) for x in (sources, targets, weights))
-    graph = coo_matrix((w, (src, dst)), shape=(rows * cols, rows * cols)).tocsr()
-    distance = dijkstra(graph, directed=False, indices=index[goal_cell])
-    return distance.reshape(rows, cols)
 
 
 def predicted_visibility(
@@ -223,7 +109,9 @@ class ControlContext:
         people_xy: ``(P, 2)`` positions of all people known (occluders), metres.
         dt: control period, seconds.
         scans: ``(R, B)`` latest LiDAR ranges, metres, beam i at ``angle_min + i *
-            angle_increment`` radians (the baselines brake on them).
+            angle_increment`` radians (the local planner keeps clear of them).
+        people_velocity: ``(P, 2)`` velocities of ``people_xy``, m/s (the baselines dodge
+            walkers); None where unknown (the node).
     """
 
     poses: np.ndarray
@@ -235,24 +123,20 @@ class ControlContext:
     scans: np.ndarray
     angle_min: float
     angle_increment: float
+    people_velocity: np.ndarray | None = None
 
-    def blocked_ahead(self, commands: np.ndarray, safety: SafetyConfig) -> np.ndarray:
-        """``(R,)`` bool: a LiDAR return lies in the corridor each command drives into."""
-        return np.array(
-            [
-                obstacle_ahead(self.scans[i], self.angle_min, self.angle_increment, v, safety)
-                for i, (v, _) in enumerate(commands)
-            ],
-            dtype=bool,
-        )
-
-    def freer_side(self, robot: int) -> float:
-        """+1 if the left half of the scan reaches farther on average, else -1."""
-        angles = self.angle_min + self.angle_increment * np.arange(self.scans.shape[1])
-        ranges = np.where(np.isfinite(self.scans[robot]), self.scans[robot], 0.0)
-        left = ranges[angles > 0].mean() if (angles > 0).any() else 0.0
-        right = ranges[angles < 0].mean() if (angles < 0).any() else 0.0
-        return 1.0 if left >= right else -1.0
+    def movers(self, robot: int, min_speed: float = 0.05) -> np.ndarray:
+        """``(M, 4)`` walking people (speed above ``min_speed`` m/s) in robot ``robot``'s
+        frame: position (x, y) and velocity (vx, vy); empty without velocities."""
+        if self.people_velocity is None or len(self.people_xy) == 0:
+            return np.zeros((0, 4))
+        walking = np.hypot(*self.people_velocity.T) > min_speed
+        x, y, theta = self.poses[robot]
+        c, s = math.cos(theta), math.sin(theta)
+        rotation = np.array([[c, s], [-s, c]])
+        xy = (self.people_xy[walking] - (x, y)) @ rotation.T
+        velocity = self.people_velocity[walking] @ rotation.T
+        return np.concatenate([xy, velocity], axis=1)
 
 
 class Controller(Protocol):
@@ -298,160 +182,112 @@ class RandomPath:
         return self.current.copy()
 
 
-def pursue(pose: np.ndarray, point: np.ndarray, v_max: float = 1.0) -> np.ndarray:
-    """(v, w) steering toward ``point`` (pure pursuit; slows for large heading errors)."""
-    error = math.atan2(point[1] - pose[1], point[0] - pose[0]) - pose[2]
-    error = math.atan2(math.sin(error), math.cos(error))
-    w = float(np.clip(1.5 * error, -1.0, 1.0))
-    v = v_max * max(math.cos(error), 0.0) ** 2
-    return np.array([v, w])
-
-
 class ShortestPath:
     """Follow the shortest path to the goal on the known map (see module docstring).
 
-    People known to the context are added to the map as discs and the field is replanned every
-    ``replan_every`` steps, so the oracle does not drive through a standing group.
+    People known to the context are added to the map as costly discs (``person_cost`` per
+    metre, so paths go around them, through them only when nothing else is open) and the
+    fields are replanned every ``replan_every`` steps; the
+    :class:`~seeknet_core.policy.planning.LocalPlanner` steers along the field and keeps clear
+    of every LiDAR return (walking people, anything the map lacks).
     """
 
     name = "ShortestPath"
 
-    def __init__(self, robot_radius: float = 0.2, clearance: float = 0.05,
-                 lookahead: float = 0.5, person_radius: float = 0.22,
-                 replan_every: int = 5, escape_steps: int = 10) -> None:  # fmt: skip
-        self.inflate = robot_radius + clearance
-        self.lookahead = lookahead
+    def __init__(self, planner: PlannerConfig | None = None, local: LocalConfig | None = None,
+                 person_radius: float = 0.22, person_cost: float = 20.0,
+                 replan_every: int = 5) -> None:  # fmt: skip
+        self.planner = planner or PlannerConfig()
+        self.local = LocalPlanner(local)
         self.person_radius = person_radius
+        self.person_cost = person_cost
         self.replan_every = replan_every
-        self.escape_steps = escape_steps
-        # Brake for what the map does not hold (walking people): the node's safety check.
-        self.safety = SafetyConfig(safety_radius=robot_radius + 0.15,
-                                   sector_half_width=robot_radius)  # fmt: skip
 
     def reset(self, n_robots: int, seed: int) -> None:
-        self._fields: list[np.ndarray | None] = [None] * n_robots
-        self._blocked: np.ndarray | None = None
+        self._fields: list[PathField | None] = [None] * n_robots
         self._age = 0
-        self._escape = np.zeros(n_robots)  # committed turn direction while escaping
-        self._escape_steps = np.zeros(n_robots, dtype=np.int64)
+        self._last = np.zeros((n_robots, 2))  # the previous command (turn hysteresis)
 
-    def brake(self, commands: np.ndarray, context: ControlContext) -> np.ndarray:
-        """Stop before LiDAR returns ahead (walking people are not in the map) and escape.
-
-        A blocked robot turns in place toward the freer side and keeps that direction for
-        ``escape_steps`` steps, so it neither waits forever behind a person who stands still
-        nor dithers left and right.
-        """
-        out = np.array(commands, dtype=np.float64)
-        blocked = context.blocked_ahead(out, self.safety)
-        for i in range(len(out)):
-            if blocked[i] and self._escape_steps[i] == 0:
-                self._escape[i] = context.freer_side(i)
-                self._escape_steps[i] = self.escape_steps
-            if self._escape_steps[i] > 0:
-                self._escape_steps[i] -= 1
-                if blocked[i] or self._escape_steps[i] > self.escape_steps // 2:
-                    out[i] = (0.0, self._escape[i] * self.safety.w_limits[1])
-        return out
-
-    def blocked(self, context: ControlContext) -> np.ndarray:
-        """Inflated static map plus the inflated discs of the known people."""
+    def people_cost(self, context: ControlContext) -> np.ndarray:
+        """``(rows, cols)`` extra steering cost per metre: ``person_cost`` on the discs of the
+        known people grown by the planner's inflation (other robots are not in it)."""
         grid = context.grid
-        blocked = grid.inflated(self.inflate).astype(np.uint8)
-        radius = max(1, round((self.person_radius + self.inflate) / grid.resolution))
+        cost = np.zeros(grid.heights.shape, np.float32)
+        radius = max(1, round((self.person_radius + self.planner.inflation) / grid.resolution))
         for row, col in grid.cell(np.asarray(context.people_xy).reshape(-1, 2)):
-            cv2.circle(blocked, (int(col), int(row)), radius, 1, -1)
-        return blocked > 0
+            cv2.circle(cost, (int(col), int(row)), radius, self.person_cost, -1)
+        return cost
 
     def update(self, context: ControlContext) -> None:
-        """Replan every robot's cost-to-go field when due."""
-        if self._age % self.replan_every == 0 or self._blocked is None:
-            grid = context.grid
-            static = grid.inflated(self.inflate)
-            self._blocked = self.blocked(context)
-            for i, goal in enumerate(context.goals):
-                goal_cell = tuple(int(v) for v in grid.cell(goal))
-                field = cost_to_go(self._blocked, goal_cell, grid.resolution)
-                start = tuple(grid.cell(context.poses[i, :2]))
-                if not np.isfinite(field[start]):  # people close the way: plan on the map only
-                    field = cost_to_go(static, goal_cell, grid.resolution)
-                self._fields[i] = field
+        """Replan every robot's field when due."""
+        if self._age % self.replan_every == 0 or self._fields[0] is None:
+            cost = self.people_cost(context)
+            self._fields = [
+                PathField(context.grid, goal, self.planner, cost, with_length=False)
+                for goal in context.goals
+            ]
         self._age += 1
 
-    def waypoint(self, grid: GridMap, field: np.ndarray, pose: np.ndarray,
-                 goal: np.ndarray) -> np.ndarray:  # fmt: skip
-        """The point ``lookahead`` metres down the cost-to-go field from ``pose``.
-
-        From inside an inflated zone (inf cost) the descent starts at the cheapest cell within
-        0.3 m; with none, the goal itself is the waypoint.
-        """
-        rows, cols = field.shape
-        r, c = (int(v) for v in grid.cell(pose[:2]))
-        if not np.isfinite(field[r, c]):
-            k = 3
-            r0, c0 = max(r - k, 0), max(c - k, 0)
-            window = field[r0 : r + k + 1, c0 : c + k + 1]
-            if not np.isfinite(window).any():
-                return np.asarray(goal, dtype=np.float64)
-            flat = int(np.argmin(window))
-            r, c = r0 + flat // window.shape[1], c0 + flat % window.shape[1]
-        for _ in range(max(1, round(self.lookahead / grid.resolution))):
-            r0, r1, c0, c1 = max(r - 1, 0), min(r + 2, rows), max(c - 1, 0), min(c + 2, cols)
-            window = field[r0:r1, c0:c1]
-            flat = int(np.argmin(window))
-            nr, nc = r0 + flat // window.shape[1], c0 + flat % window.shape[1]
-            if field[nr, nc] >= field[r, c]:
-                break
-            r, c = nr, nc
-        if field[r, c] == 0.0:
-            return np.asarray(goal, dtype=np.float64)
-        return np.array([grid.x0 + (c + 0.5) * grid.resolution,
-                         grid.y0 + (r + 0.5) * grid.resolution])  # fmt: skip
+    def steer(self, robot: int, context: ControlContext) -> np.ndarray:
+        """``(2,)`` (v, w) of the local planner along robot ``robot``'s field."""
+        points = scan_points(context.scans[robot], context.angle_min, context.angle_increment)
+        command = self.local.choose(
+            context.poses[robot],
+            self._fields[robot],
+            points,
+            self._last[robot],
+            context.movers(robot),
+        )
+        self._last[robot] = command
+        return command
 
     def act(self, obs, context: ControlContext) -> np.ndarray:
         if context.grid is None:
             raise UserError(f"{self.name} needs a map (ControlContext.grid)")
         self.update(context)
-        out = np.zeros((len(context.poses), 2))
-        for i, (pose, goal) in enumerate(zip(context.poses, context.goals, strict=True)):
-            out[i] = pursue(pose, self.waypoint(context.grid, self._fields[i], pose, goal))
-        return self.brake(out, context)
+        return np.stack([self.steer(i, context) for i in range(len(context.poses))])
 
 
 class GreedyView(ShortestPath):
-    """Greedy next-best-view planner (see module docstring)."""
+    """Greedy next-best-view planner (see module docstring).
+
+    It looks for at most ``look_budget`` seconds per episode (summed over the steps it had a
+    target), then drives to the goal like :class:`ShortestPath`, so it does not loiter.
+    """
 
     name = "Greedy"
 
     def __init__(self, config: PolicyConfig, surrogate: ConfidenceSurrogate,
                  horizon: float = 1.0, progress_weight: float = 0.3,
-                 hfov: float = math.radians(70.0), **kwargs) -> None:  # fmt: skip
+                 hfov: float = math.radians(70.0), look_budget: float = 8.0,
+                 **kwargs) -> None:  # fmt: skip
         super().__init__(**kwargs)
         self.actions = config.action_grid()
         self.surrogate = surrogate
         self.horizon = horizon
         self.progress_weight = progress_weight
         self.hfov = hfov
+        self.look_budget = look_budget
+
+    def reset(self, n_robots: int, seed: int) -> None:
+        super().reset(n_robots, seed)
+        self.looked = np.zeros(n_robots)  # seconds spent looking at targets this episode
 
     def endpoints(self, pose: np.ndarray) -> np.ndarray:
         """``(A, 3)`` poses after holding each grid action for ``horizon`` seconds."""
-        v, w = self.actions[:, 0], self.actions[:, 1]
-        theta = pose[2] + w * self.horizon
-        straight = np.abs(w) < 1e-9
-        safe_w = np.where(straight, 1.0, w)
-        dx = np.where(straight, v * self.horizon * np.cos(pose[2]),
-                      v / safe_w * (np.sin(theta) - np.sin(pose[2])))  # fmt: skip
-        dy = np.where(straight, v * self.horizon * np.sin(pose[2]),
-                      -v / safe_w * (np.cos(theta) - np.cos(pose[2])))  # fmt: skip
-        return np.stack([pose[0] + dx, pose[1] + dy, theta], 1)
+        ends = rollout(self.actions, self.horizon, 1)[:, -1]
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        x = pose[0] + c * ends[:, 0] - s * ends[:, 1]
+        y = pose[1] + s * ends[:, 0] + c * ends[:, 1]
+        return np.stack([x, y, pose[2] + ends[:, 2]], 1)
 
-    def scores(self, pose, targets_xy, people_xy, grid: GridMap, field, blocked) -> np.ndarray:
-        """``(A,)`` score of each action (-inf where its endpoint is ``blocked``)."""
+    def scores(self, pose, targets_xy, people_xy, field: PathField,
+               admissible: np.ndarray) -> np.ndarray:  # fmt: skip
+        """``(A,)`` score of each action (-inf where not ``admissible`` or its endpoint is in
+        an inflated obstacle)."""
+        grid = field.grid
         ends = self.endpoints(pose)
-        cells = grid.cell(ends[:, :2])
-        here = field[tuple(grid.cell(pose[:2]))]
-        there = field[cells[:, 0], cells[:, 1]]
-        progress = np.where(np.isfinite(there), (here if np.isfinite(here) else 0.0) - there, 0.0)
+        progress = field.steering_cost(pose[:2]) - field.steering_cost(ends[:, :2])
         score = self.progress_weight * progress
         others = np.array([p for p in people_xy if not np.isclose(p, targets_xy).all(1).any()])
         vf = predicted_visibility(grid, ends[:, :2], targets_xy, others)
@@ -462,25 +298,28 @@ class GreedyView(ShortestPath):
         vf = np.where(np.abs(bearing) < 0.5 * self.hfov, vf, 0.0)
         confidence = self.surrogate.predict(vf.ravel(), distance.ravel(), bearing.ravel())
         score = score + confidence.reshape(vf.shape).sum(axis=1)
-        return np.where(blocked[cells[:, 0], cells[:, 1]], -np.inf, score)
+        cells = grid.cell(ends[:, :2])
+        free = ~field.blocked[cells[:, 0], cells[:, 1]]
+        return np.where(admissible & free, score, -np.inf)
 
     def act(self, obs, context: ControlContext) -> np.ndarray:
         if context.grid is None:
             raise UserError(f"{self.name} needs a map (ControlContext.grid)")
         self.update(context)
         out = np.zeros((len(context.poses), 2))
-        for i, (pose, goal) in enumerate(zip(context.poses, context.goals, strict=True)):
-            field = self._fields[i]
+        for i, pose in enumerate(context.poses):
             targets = context.targets_xy[i]
             targets = targets[np.all(np.isfinite(targets), axis=1)]
-            if len(targets) == 0:
-                out[i] = pursue(pose, self.waypoint(context.grid, field, pose, goal))
+            if len(targets) == 0 or self.looked[i] >= self.look_budget:
+                out[i] = self.steer(i, context)
                 continue
-            score = self.scores(
-                pose, targets, context.people_xy, context.grid, field, self._blocked
-            )
+            self.looked[i] += context.dt
+            points = scan_points(context.scans[i], context.angle_min, context.angle_increment)
+            admissible = self.local.admissible(self.actions, points)
+            score = self.scores(pose, targets, context.people_xy, self._fields[i], admissible)
             out[i] = self.actions[int(np.argmax(score))] if np.isfinite(score).any() else 0.0
-        return self.brake(out, context)
+            self._last[i] = out[i]
+        return out
 
 
 class LearnedPolicy:
@@ -522,13 +361,14 @@ def context_from_env(env, grid: GridMap | None) -> ControlContext:
         scans=world.scan_all(),
         angle_min=angle_min,
         angle_increment=increment,
+        people_velocity=np.array([p.velocity for p in world.people], float).reshape(-1, 2),
     )
 
 
 class Runner:
     """A controller driving an ``EmbodiedRecognitionEnv``: ``reset(seed, family)``, ``act(obs)``.
 
-    The map for ShortestPath and Greedy is rasterised from the world at every reset.
+    The map for ShortestPath and Greedy is the environment's known map (``env.grid``).
     """
 
     def __init__(self, env, controller: Controller) -> None:
@@ -538,7 +378,7 @@ class Runner:
 
     def reset(self, seed: int, family: int | None = None) -> dict[str, np.ndarray]:
         obs = self.env.reset(seed=seed, family=family)
-        self.grid = GridMap.from_world(self.env.world)
+        self.grid = self.env.grid
         self.controller.reset(self.env.config.n_robots, seed)
         return obs
 

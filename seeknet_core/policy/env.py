@@ -15,27 +15,31 @@ CrowdMove style: every robot is one PPO "agent" with the same parameters). Each 
    for at most ``targets.pursuit_timeout`` seconds; then it gives up on that person for the
    episode;
 4. reward per robot ``r = r_g + r_c + r_w + r_h`` (``seeknet_core/rewards.py``, the paper's
-   constants);
+   constants); r_g's progress is measured along the shortest path on the known map
+   (``EnvConfig.progress: geodesic``, the hierarchical goal; ``euclidean``: CrowdMove's straight
+   line), arrival by the straight distance;
 5. a robot that reaches its goal or collides terminates; that ends the world's episode: the
    other robots are truncated (PPO bootstraps their value), as they all are after
    ``max_steps``. Ending the whole world keeps every observation exact (no robot is teleported
    mid-episode); with one robot per world it is the usual episode.
 
 Observations are per-robot dicts (``network.PolicyConfig.observation_space``), built by
-``observation.ObservationHistory``.
+``observation.ObservationHistory``; the state input is ``planning.policy_state`` (by default the
+subgoal 2.5 m down the known-map shortest path, from ``planning.PathField``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Literal, Protocol
 
 import numpy as np
 
 from seeknet_core.config import ConfigError, help_field
 from seeknet_core.policy.network import PolicyConfig
 from seeknet_core.policy.observation import ObservationHistory
+from seeknet_core.policy.planning import GridMap, PathField, PlannerConfig, policy_state
 from seeknet_core.policy.safety import SafetyConfig, obstacle_ahead
 from seeknet_core.policy.surrogate import ConfidenceSurrogate
 from seeknet_core.policy.targets import TargetConfig, assign_targets
@@ -63,12 +67,22 @@ class EnvConfig:
         False, "apply the policy node's safety layer (obstacle ahead -> v = 0) to every command"
     )
     safety: SafetyConfig = help_field(SafetyConfig(), "the safety layer used when shield is on")
+    progress: Literal["geodesic", "euclidean"] = help_field(
+        "geodesic",
+        "distance whose decrease r_g rewards: the shortest-path length on the known map"
+        " (hierarchical goal, docs/policy.md) or the straight line (CrowdMove)",
+    )
+    planner: PlannerConfig = help_field(
+        PlannerConfig(), "the known-map planner of the subgoal and the geodesic distance"
+    )
 
     def __post_init__(self) -> None:
         if not self.families or any(f not in range(1, 7) for f in self.families):
             raise ConfigError(f"families: expected scenario families in 1..6, got {self.families}")
         if self.n_robots < 1 or self.max_steps < 1:
             raise ConfigError("n_robots and max_steps must be >= 1")
+        if self.progress not in ("geodesic", "euclidean"):
+            raise ConfigError(f"progress: 'geodesic' or 'euclidean', got {self.progress!r}")
 
     def sim_config(self) -> SimConfig:
         """The simulator config with this environment's camera size."""
@@ -214,6 +228,9 @@ class EmbodiedRecognitionEnv:
         self.family = int(family if family is not None else self.rng.choice(self.families))
         self.world.reset(seed)
         self.seed = seed
+        self.grid = GridMap.from_world(self.world)
+        goals = [np.asarray(r.goal) for r in self.world.robots]
+        self.fields = [PathField(self.grid, goal, self.config.planner) for goal in goals]
         self.steps = 0
         self.done = False
         self.history.reset()
@@ -225,14 +242,25 @@ class EmbodiedRecognitionEnv:
         self._best = self._target_confidence(self.targets[:, 0])
         self._command = np.zeros((self.config.n_robots, 2))
         self._push_sensors()
-        self._distance = self.goal_distance()
+        self._distance = self.progress_distance()
         return self._observations()
 
     def goal_distance(self) -> np.ndarray:
-        """``(R,)`` metres from each robot to its goal."""
+        """``(R,)`` metres from each robot to its goal in a straight line (arrival)."""
         return np.array(
             [np.hypot(*(np.asarray(r.goal) - r.pose[:2])) for r in self.world.robots], dtype=float
         )
+
+    def path_distance(self) -> np.ndarray:
+        """``(R,)`` shortest-path length on the known map from each robot to its goal, m."""
+        return np.array(
+            [float(f.distance(r.pose[:2])) for f, r in zip(self.fields, self.world.robots,
+                                                           strict=True)]
+        )  # fmt: skip
+
+    def progress_distance(self) -> np.ndarray:
+        """``(R,)`` the distance r_g's progress is measured on (``EnvConfig.progress``)."""
+        return self.path_distance() if self.config.progress == "geodesic" else self.goal_distance()
 
     def step(self, velocities: np.ndarray):
         """Apply ``(R, 2)`` (v m/s, w rad/s) commands for one ``dt``.
@@ -263,7 +291,8 @@ class EmbodiedRecognitionEnv:
         self._best = np.where(
             same, np.maximum(self._best, confidence), self._target_confidence(self.targets[:, 0])
         )
-        distance = self.goal_distance()
+        distance = self.progress_distance()
+        arrived = self.goal_distance() < cfg.rewards.arrival_radius
         reward = total_reward(
             self._distance,
             distance,
@@ -273,8 +302,8 @@ class EmbodiedRecognitionEnv:
             confidence,
             previous_targets >= 0,
             cfg.rewards,
+            arrived=arrived,
         )
-        arrived = distance < cfg.rewards.arrival_radius
         terminated = arrived | collided
         self.done = bool(terminated.any() or self.steps >= cfg.max_steps)
         truncated = np.full(cfg.n_robots, self.done) & ~terminated
@@ -392,10 +421,13 @@ class EmbodiedRecognitionEnv:
         return np.array([self.world.people[t].id if t >= 0 else -1 for t in self.targets[robot]])
 
     def _observations(self) -> dict[str, np.ndarray]:
-        per_robot = [
-            self.history.observation(
-                i, self.target_ids(i), self._command[i], robot.pose, np.asarray(robot.goal)
+        per_robot = []
+        for i, robot in enumerate(self.world.robots):
+            goal = np.asarray(robot.goal)
+            targets = self.target_ids(i)
+            obs = self.history.observation(i, targets, self._command[i], robot.pose, goal)
+            obs["state"] = policy_state(
+                self.config.policy, self._command[i], robot.pose, goal, self.fields[i]
             )
-            for i, robot in enumerate(self.world.robots)
-        ]
+            per_robot.append(obs)
         return {key: np.stack([o[key] for o in per_robot]) for key in per_robot[0]}

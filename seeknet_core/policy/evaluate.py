@@ -52,6 +52,9 @@ from seeknet_core.policy.network import load_policy
 from seeknet_core.policy.train import DEFAULT_POLICY, load_surrogate
 
 METHODS = ("Passive", "RandomPath", "ShortestPath", "Greedy", "SeekNet")
+# The settings every merged or appended run must share.
+SETTINGS = ("max_steps", "network_steps", "policy", "perception", "surrogate",
+            "detect_threshold", "score_threshold")  # fmt: skip
 HORIZONS = {"acc_1s": 1.0, "acc_3s": 3.0}
 
 
@@ -183,12 +186,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="a target counts as detected at this score or above",
     )
     parser.add_argument("--out", type=Path, default=Path("results/policy_eval.json"))
+    parser.add_argument(
+        "--merge",
+        type=Path,
+        nargs="+",
+        metavar="RESULTS",
+        help="run nothing: merge these results files (same settings, e.g. methods or seeds"
+        " run in parallel processes) into --out",
+    )
+    parser.add_argument(
+        "--append",
+        action="store_true",
+        help="add these episodes to the results already in --out (same settings; an episode"
+        " of a method run again replaces the old one) and summarise them all",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     from seeknet_core.perception.inference import Segmenter
     from seeknet_core.perception.model import SegmenterConfig
 
+    if getattr(args, "merge", None):
+        return merge_files(args.merge, args.out)
     if args.episodes < 1:
         raise UserError("--episodes must be >= 1")
     needed = round(max(HORIZONS.values()) / 0.1)
@@ -218,13 +237,7 @@ def run(args: argparse.Namespace) -> int:
             rows[method].append(run_episode(runner, view, family, seed, args.detect_threshold))
             progress.update(1)
     progress.close()
-    results = {m: summarise(r) for m, r in rows.items()}
-    print(format_table(results))
-    meta = {
-        "command": "seeknet eval-policy " + shlex.join(sys.argv[2:]),
-        "families": args.families,
-        "episodes_per_family": args.episodes,
-        "seed": args.seed,
+    settings = {
         "max_steps": args.max_steps,
         "network_steps": args.network_steps,
         "policy": str(args.policy),
@@ -232,10 +245,89 @@ def run(args: argparse.Namespace) -> int:
         "surrogate": surrogate.source,
         "detect_threshold": args.detect_threshold,
         "score_threshold": args.score_threshold,
-        "wall_s": round(time.monotonic() - started, 1),
+    }
+    commands = ["seeknet eval-policy " + shlex.join(sys.argv[2:])]
+    wall = round(time.monotonic() - started, 1)
+    if args.append and args.out.is_file():
+        rows, commands, wall = merge_runs(json.loads(args.out.read_text()), rows, settings,
+                                          commands, wall)  # fmt: skip
+    write_results(args.out, rows, settings, commands, wall)
+    return 0
+
+
+def write_results(out: Path, rows: dict[str, list[dict]], settings: dict, commands: list[str],
+                  wall: float) -> None:  # fmt: skip
+    """Print the table and write ``out``: the summaries and ``meta`` (settings, commands,
+    episode counts, every episode's row)."""
+    results = {m: summarise(r) for m, r in rows.items()}
+    print(format_table(results))
+    meta = {
+        "commands": commands,
+        **settings,
+        "episodes_per_method": {m: episode_counts(r) for m, r in rows.items()},
+        "wall_s": wall,
         "episodes": rows,
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({**results, "meta": meta}, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({**results, "meta": meta}, indent=2) + "\n")
+    print(f"wrote {out}")
+
+
+def merge_files(paths: list[Path], out: Path) -> int:
+    """``--merge``: the results files at ``paths`` as one (see :func:`merge_runs`).
+
+    Raises:
+        UserError: a file is missing or was made with other settings than the first.
+    """
+    for path in paths:
+        if not path.is_file():
+            raise UserError(f"--merge: {path}: no such results file")
+    first = json.loads(paths[0].read_text())
+    meta = first.get("meta", {})
+    settings = {key: meta[key] for key in SETTINGS if key in meta}
+    rows, commands = meta.get("episodes", {}), meta.get("commands", [])
+    wall = meta.get("wall_s", 0.0)
+    for path in paths[1:]:
+        other = json.loads(path.read_text())["meta"]
+        so_far = {"meta": {**settings, "episodes": rows, "commands": commands, "wall_s": wall}}
+        rows, commands, wall = merge_runs(
+            so_far,
+            other["episodes"],
+            {key: other[key] for key in SETTINGS if key in other},
+            other.get("commands", []),
+            other.get("wall_s", 0.0),
+        )
+    write_results(out, rows, settings, commands, wall)
     return 0
+
+
+def episode_counts(rows: list[dict]) -> dict[str, int]:
+    """Episodes per family (family as a string key) in ``rows``."""
+    families = sorted({row["family"] for row in rows})
+    return {str(f): sum(row["family"] == f for row in rows) for f in families}
+
+
+def merge_runs(previous: dict, rows: dict[str, list[dict]], settings: dict,
+               commands: list[str], wall: float) -> tuple[dict, list[str], float]:  # fmt: skip
+    """Rows of an earlier results file plus this run's (same settings; a (method, family,
+    seed) episode run again replaces the earlier one); the commands and wall time add up.
+
+    Raises:
+        UserError: the earlier file was made with other settings.
+    """
+    meta = previous.get("meta", {})
+    for key, value in settings.items():
+        if key == "policy" and "SeekNet" not in rows:
+            continue  # the policy only matters to the SeekNet rows
+        if key in meta and meta[key] != value:
+            raise UserError(
+                f"--append: {key} was {meta[key]!r} in the earlier results, now {value!r}"
+            )
+    merged = {m: list(r) for m, r in meta.get("episodes", {}).items()}
+    for method, new in rows.items():
+        fresh = {(row["family"], row["seed"]) for row in new}
+        kept = [r for r in merged.get(method, []) if (r["family"], r["seed"]) not in fresh]
+        merged[method] = kept + new
+    ordered = {m: merged[m] for m in METHODS if m in merged}
+    old_commands = meta.get("commands", [meta["command"]] if "command" in meta else [])
+    return ordered, old_commands + commands, round(meta.get("wall_s", 0.0) + wall, 1)

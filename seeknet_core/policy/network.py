@@ -18,8 +18,13 @@ Observation (a ``gymnasium.spaces.Dict``), per robot:
 - ``masks``: ``(mask_history * targets_per_robot * 2, S, S) uint8`` in {0, 1}: for each history
   frame (newest first) and each target slot, the visible mask then the amodal mask.
 - ``scans``: ``(scan_frames, scan_beams) float32``: ranges / range_max in [0, 1], newest first.
-- ``state``: ``(8,) float32``: ``v_{t-1}`` (v m/s, w rad/s), goal in the robot frame (x, y) /
-  ``goal_scale``, robot pose in the goal frame (x, y) / ``goal_scale``, (cos, sin) of heading.
+- ``state``: ``(8,) float32``, by ``goal_input``: ``subgoal`` (default, the hierarchical goal):
+  ``v_{t-1}`` (v m/s, w rad/s), the subgoal ``subgoal_lookahead`` metres down the known-map
+  shortest path in the robot frame (x, y), the remaining path length, the goal in the robot
+  frame (x, y) and its straight distance, lengths / ``goal_scale``
+  (``planning.subgoal_state``); ``goal`` (the paper's s_g, s_t): ``v_{t-1}``, goal in the
+  robot frame (x, y) / ``goal_scale``, robot position relative to the goal (x, y) /
+  ``goal_scale``, (cos, sin) of heading (``observation.robot_state``).
 """
 
 from __future__ import annotations
@@ -76,6 +81,14 @@ class PolicyConfig:
         (-1.0, 1.0), "angular velocity range, rad/s (paper)"
     )
     goal_scale: float = help_field(10.0, "metres that map to 1.0 in the goal/pose inputs")
+    goal_input: Literal["subgoal", "goal"] = help_field(
+        "subgoal",
+        "s_g: a subgoal down the known-map shortest path plus the remaining path length"
+        " (hierarchical, docs/policy.md) or the goal itself (paper)",
+    )
+    subgoal_lookahead: float = help_field(
+        2.5, "distance of the subgoal down the path, metres (goal_input: subgoal)"
+    )
 
     def __post_init__(self) -> None:
         if self.mask_size < 16:
@@ -93,6 +106,10 @@ class PolicyConfig:
                 raise ConfigError(f"{name}: expected low <= high, got {getattr(self, name)}")
         if self.goal_scale <= 0.0:
             raise ConfigError(f"goal_scale: must be > 0, got {self.goal_scale}")
+        if self.goal_input not in ("subgoal", "goal"):
+            raise ConfigError(f"goal_input: 'subgoal' or 'goal', got {self.goal_input!r}")
+        if self.subgoal_lookahead <= 0.0:
+            raise ConfigError(f"subgoal_lookahead: must be > 0 m, got {self.subgoal_lookahead}")
 
     @property
     def mask_channels(self) -> int:

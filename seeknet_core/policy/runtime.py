@@ -3,7 +3,10 @@
 ``seeknet_ros.policy_node`` converts messages and calls :class:`PolicyRuntime`:
 
 - ``on_scan(ranges, angle_min, angle_increment, now)``, ``on_odom(pose, velocity, now)``,
-  ``on_goal(goal_xy, now)`` store the latest values;
+  ``on_goal(goal_xy, now)`` store the latest values; ``on_map(grid, origin, now)`` the known
+  map (optional): with it, the policy's goal input is the subgoal down the shortest path on it
+  (``planning.policy_state``, as in training) and ShortestPath plans on it; without it, the
+  subgoal lies on the straight line to the goal (``has_map`` says which);
 - ``on_frame(tracks, track_labels, amodal_masks, now)`` takes one camera frame's tracks
   (``TRACK_DTYPE``), the track-id label image and the detections' amodal masks: it picks the
   target (a confirmed, currently matched track with score below lambda: the one with the
@@ -36,6 +39,7 @@ from seeknet_core.policy.baselines import (
 )
 from seeknet_core.policy.network import load_policy
 from seeknet_core.policy.observation import ObservationHistory
+from seeknet_core.policy.planning import PathField, PlannerConfig, policy_state
 from seeknet_core.policy.safety import SafetyConfig, SafetyVerdict, safe_command
 from seeknet_core.policy.targets import candidate_targets
 from seeknet_core.policy.train import DEFAULT_POLICY
@@ -109,6 +113,9 @@ class PolicyRuntime:
         self.goal: np.ndarray | None = None
         self.target = -1  # track id
         self.stepped = False  # a command was computed since the last watchdog() call
+        self.grid: GridMap | None = None  # the known map, in its own frame
+        self.map_origin = np.zeros(3)  # (x, y, yaw) of the map's frame in the odometry frame
+        self._field: PathField | None = None  # shortest paths to the current goal on the map
 
     # ------------------------------------------------------------------ inputs
 
@@ -132,8 +139,50 @@ class PolicyRuntime:
         goal = np.asarray(goal_xy, dtype=np.float64).reshape(2)
         if not np.all(np.isfinite(goal)):
             raise UserError(f"goal must be finite, got {goal.tolist()}")
+        if self.goal is None or not np.array_equal(goal, self.goal):
+            self._field = None
         self.goal = goal
         self.received["goal"] = now
+
+    def on_map(self, grid: GridMap, origin: np.ndarray, now: float) -> None:
+        """The known map: ``grid`` in its own frame, whose pose in the odometry frame is
+        ``origin`` (x, y metres, yaw radians); a new map replaces the old one."""
+        origin = np.asarray(origin, dtype=np.float64).reshape(3)
+        if not np.all(np.isfinite(origin)):
+            raise UserError(f"map origin must be finite, got {origin.tolist()}")
+        self.grid = grid
+        self.map_origin = origin
+        self._field = None
+        self.received["map"] = now
+
+    @property
+    def has_map(self) -> bool:
+        """Whether a known map has arrived (else the goal input is the straight line)."""
+        return self.grid is not None
+
+    def to_map(self, pose: np.ndarray) -> np.ndarray:
+        """An odometry-frame (x, y[, yaw]) in the map's frame (identity without a map)."""
+        pose = np.asarray(pose, dtype=np.float64)
+        x0, y0, yaw0 = self.map_origin
+        c, s = math.cos(yaw0), math.sin(yaw0)
+        dx, dy = pose[0] - x0, pose[1] - y0
+        xy = np.array([c * dx + s * dy, -s * dx + c * dy])
+        if pose.size == 2:
+            return xy
+        return np.array([xy[0], xy[1], pose[2] - yaw0])
+
+    def field(self) -> PathField | None:
+        """Shortest paths to the goal on the known map (built once per map and goal)."""
+        if self.grid is None or self.goal is None:
+            return None
+        if self._field is None:
+            self._field = PathField(self.grid, self.to_map(self.goal), PlannerConfig())
+        return self._field
+
+    def state(self) -> np.ndarray:
+        """The policy's ``(8,)`` state input (``planning.policy_state``), in the map frame."""
+        return policy_state(self.policy_config, self.velocity, self.to_map(self.pose),
+                            self.to_map(self.goal), self.field())  # fmt: skip
 
     def select_target(self, tracks: np.ndarray) -> int:
         """The track id to pursue (-1 for none); keeps the current one while it qualifies."""
@@ -182,12 +231,15 @@ class PolicyRuntime:
         return {name: now - self.received.get(name, -math.inf) for name in self.required}
 
     def context(self) -> ControlContext:
-        """What the baselines may know here: the pose, the goal and a map from the scan."""
+        """What the baselines may know here: the pose, the goal and the known map (in its
+        frame), or without one a local map from the scan (in the odometry frame)."""
         ranges, angle_min, increment = self.scan
-        angles = angle_min + increment * np.arange(ranges.size)
-        grid = GridMap.from_scan(ranges, angles, self.pose)
+        pose, goal, grid = self.to_map(self.pose), self.to_map(self.goal), self.grid
+        if grid is None:
+            angles = angle_min + increment * np.arange(ranges.size)
+            grid = GridMap.from_scan(ranges, angles, self.pose)
         return ControlContext(
-            poses=self.pose[None], goals=self.goal[None], grid=grid,
+            poses=pose[None], goals=goal[None], grid=grid,
             targets_xy=np.full((1, 1, 2), np.nan), people_xy=np.zeros((0, 2)),
             dt=1.0 / self.config.rate, scans=ranges[None].astype(np.float64),
             angle_min=angle_min, angle_increment=increment,
@@ -220,6 +272,7 @@ class PolicyRuntime:
         obs = self.history.observation(
             0, np.array([self.target]), self.velocity, self.pose, self.goal
         )
+        obs["state"] = self.state()
         batch = {key: value[None] for key, value in obs.items()}
         v, w = (float(x) for x in self.controller.act(batch, self.context())[0])
         return safe_command(v, w, ages, ranges, angle_min, increment, self.config.safety)

@@ -22,7 +22,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -52,7 +52,10 @@ class TrainConfig:
     """PPO training settings (defaults: the committed default policy's run)."""
 
     env: EnvConfig = help_field(
-        EnvConfig(policy=TRAINING_POLICY, rewards=RewardConfig(confidence_reference="best")),
+        EnvConfig(
+            policy=TRAINING_POLICY,
+            rewards=RewardConfig(confidence_reference="best", min_rise=0.02),
+        ),
         "the environment (its policy field shapes the network)",
     )
     n_worlds: int = help_field(8, "worlds stepped in the vectorised env (slots = worlds x robots)")
@@ -83,8 +86,14 @@ class TrainConfig:
     )
     pretrain_samples: int = help_field(
         0,
-        "warm start: robot transitions of the ShortestPath baseline imitated (behaviour"
+        "warm start: robot transitions of the pretrain_expert baseline imitated (behaviour"
         " cloning of its actions, value regression on its returns) before PPO; 0 = none",
+    )
+    pretrain_expert: Literal["ShortestPath", "Greedy"] = help_field(
+        "Greedy",
+        "the teacher of the warm start: Greedy looks at the weak targets (from privileged"
+        " positions; the student sees only masks, LiDAR and the subgoal), then goes to the"
+        " goal; ShortestPath only navigates",
     )
     pretrain_epochs: int = help_field(4, "passes over the warm-start samples")
     pretrain_learning_rate: float = help_field(1e-3, "Adam learning rate of the warm start")
@@ -101,6 +110,10 @@ class TrainConfig:
             )
         if list(self.curriculum) != sorted(self.curriculum) or self.curriculum[0] != 0.0:
             raise ConfigError("curriculum: increasing fractions starting at 0.0")
+        if self.pretrain_expert not in ("ShortestPath", "Greedy"):
+            raise ConfigError(
+                f"pretrain_expert: 'ShortestPath' or 'Greedy', got {self.pretrain_expert!r}"
+            )
 
 
 def curriculum_families(config: TrainConfig, progress: float) -> tuple[int, ...]:
@@ -289,28 +302,37 @@ class TrainingCallback(BaseCallback):
         self._file.close()
 
 
+def make_expert(config: TrainConfig, surrogate: ConfidenceSurrogate):
+    """The warm start's teacher (``config.pretrain_expert``)."""
+    from seeknet_core.policy.baselines import GreedyView, ShortestPath
+
+    if config.pretrain_expert == "Greedy":
+        return GreedyView(config.env.policy, surrogate)
+    return ShortestPath()
+
+
 def expert_samples(config: TrainConfig, env: RecognitionVecEnv, samples: int, seed: int):
-    """Roll the ShortestPath baseline, its commands snapped to the action grid, in ``env``.
+    """Roll the teacher baseline, its commands snapped to the action grid, in ``env``.
 
     Returns:
         ``(observations dict of (N, ...) arrays, (N,) grid action indices, (N,) discounted
         returns)``; a return is cut (bootstrapped with 0) where a world's episode ended.
     """
-    from seeknet_core.policy.baselines import GridMap, ShortestPath, context_from_env
+    from seeknet_core.policy.baselines import context_from_env
 
     grid_actions = env.policy_config.action_grid()
-    experts, maps = [], []
+    surrogate = env.worlds[0].view.surrogate
+    experts = []
     obs = env.reset()
     for k, world in enumerate(env.worlds):
-        experts.append(ShortestPath())
+        experts.append(make_expert(config, surrogate))
         experts[-1].reset(world.config.n_robots, seed + k)
-        maps.append(GridMap.from_world(world.world))
     observations, actions, rewards, dones = [], [], [], []
     r = env.n_robots
     while len(actions) * env.num_envs < samples:
         commands = np.concatenate(
             [
-                experts[k].act(None, context_from_env(world, maps[k]))
+                experts[k].act(None, context_from_env(world, world.grid))
                 for k, world in enumerate(env.worlds)
             ]
         )
@@ -325,7 +347,6 @@ def expert_samples(config: TrainConfig, env: RecognitionVecEnv, samples: int, se
         dones.append(done)
         for k, world in enumerate(env.worlds):
             if done[k * r]:  # the world was reset: new map, fresh expert state
-                maps[k] = GridMap.from_world(world.world)
                 experts[k].reset(world.config.n_robots, seed + k)
     rewards_arr, dones_arr = np.array(rewards), np.array(dones)
     returns = np.zeros_like(rewards_arr, dtype=np.float64)
@@ -338,7 +359,7 @@ def expert_samples(config: TrainConfig, env: RecognitionVecEnv, samples: int, se
 
 
 def pretrain(model: PPO, config: TrainConfig, env: RecognitionVecEnv, out: Path) -> dict:
-    """Warm start: imitate ShortestPath (cross-entropy) and regress the value on its returns."""
+    """Warm start: imitate the teacher (cross-entropy) and regress the value on its returns."""
     observations, actions, returns = expert_samples(
         config, env, config.pretrain_samples, config.seed
     )
@@ -370,7 +391,7 @@ def pretrain(model: PPO, config: TrainConfig, env: RecognitionVecEnv, out: Path)
             agree.append(float((best == target).float().mean()))
         history.append({"epoch": epoch, "loss": float(np.mean(losses)),
                         "expert_agreement": float(np.mean(agree))})  # fmt: skip
-    summary = {"samples": int(n), "expert": "ShortestPath", "epochs": history}
+    summary = {"samples": int(n), "expert": config.pretrain_expert, "epochs": history}
     (out / "pretrain.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 

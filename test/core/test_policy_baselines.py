@@ -6,17 +6,16 @@ import numpy as np
 
 from seeknet_core.policy.baselines import (
     GreedyView,
-    GridMap,
     LearnedPolicy,
     Passive,
     RandomPath,
     Runner,
     ShortestPath,
-    cost_to_go,
     predicted_visibility,
 )
 from seeknet_core.policy.env import EmbodiedRecognitionEnv, EnvConfig, GroundTruthView
 from seeknet_core.policy.network import PolicyConfig, build_policy
+from seeknet_core.policy.planning import GridMap, PathField, PlannerConfig, cost_to_go
 from seeknet_core.policy.surrogate import provisional_surrogate
 from sim_bridge.entities import Obstacle, Person, Robot, Wall, WorldSpec
 
@@ -30,8 +29,11 @@ def room(obstacles=(), people=(), goal=(5.0, 2.0), start=(1.0, 2.0, 0.0)) -> Wor
     return WorldSpec("room", walls, list(obstacles), list(people), [robot], (0, 0, 7, 4))
 
 
-def make_env(spec: WorldSpec, max_steps: int = 200) -> EmbodiedRecognitionEnv:
-    config = EnvConfig(max_steps=max_steps, camera_width=64, camera_height=48, policy=POLICY)
+def make_env(
+    spec: WorldSpec, max_steps: int = 200, shield: bool = False
+) -> EmbodiedRecognitionEnv:
+    config = EnvConfig(max_steps=max_steps, camera_width=64, camera_height=48, policy=POLICY,
+                       shield=shield)  # fmt: skip
     return EmbodiedRecognitionEnv(config, GroundTruthView(provisional_surrogate()),
                                   make_spec=lambda seed: spec)  # fmt: skip
 
@@ -99,8 +101,9 @@ def test_greedy_steers_to_uncover_a_half_hidden_target():
     grid, pose, target = runner.grid, env.world.robots[0].pose, np.array([[4.0, 2.6]])
     before = predicted_visibility(grid, pose[None, :2], target)[0, 0]
     assert 0.0 < before < 1.0
-    scores = greedy.scores(pose, target, np.zeros((0, 2)), grid, np.zeros(grid.heights.shape),
-                           grid.inflated(0.25))  # fmt: skip
+    field = PathField(grid, np.array([6.0, 1.0]), PlannerConfig(), with_length=False)
+    admissible = np.ones(len(greedy.actions), dtype=bool)
+    scores = greedy.scores(pose, target, np.zeros((0, 2)), field, admissible)
     best = greedy.endpoints(pose)[int(np.argmax(scores))]
     assert predicted_visibility(grid, best[None, :2], target)[0, 0] == 1.0
     assert best[1] < pose[1]  # it moves right, away from the shelf's side
@@ -112,3 +115,38 @@ def test_learned_policy_has_the_same_interface():
     env = make_env(room(), max_steps=5)
     _, path = run(env, LearnedPolicy(build_policy(POLICY), POLICY))
     assert path.shape == (6, 3)
+
+
+def test_shortest_path_passes_a_doorway_half_closed_by_a_shelf():
+    # The office's failure: a 1 m doorway with a tall shelf 0.6 m in front of it. A dilation
+    # of the map by ceil(0.25 / 0.1) cells closed the 0.6 m gap; the robot (0.4 m) fits.
+    walls = [Wall((3.5, 0.0), (3.5, 1.5)), Wall((3.5, 2.5), (3.5, 4.0))]
+    shelf = Obstacle("square", (2.7, 2.0), (0.4, 1.6), 2.0)  # x 2.5-2.9: 0.6 m to the wall
+    spec = room(obstacles=[shelf], goal=(5.5, 2.0), start=(1.0, 2.0, 0.0))
+    spec.walls += walls
+    env = make_env(spec, max_steps=300, shield=True)
+    env.reset(0)
+    field = PathField(env.grid, np.array([5.5, 2.0]), PlannerConfig())
+    assert np.isfinite(field.distance(np.array([1.0, 2.0])))  # the map keeps the gap open
+    info, path = run(env, ShortestPath())
+    assert info["arrived"] and not info["collided"]
+    assert (path[:, 0] > 3.5).any()
+
+
+def test_shortest_path_turns_away_from_a_dead_end_under_the_shield():
+    # Start facing a wall 0.3 m ahead, the goal behind: the safety layer blocks every forward
+    # command, so the planner must turn in place until it can drive, then reach the goal.
+    spec = room(goal=(1.0, 2.0), start=(6.45, 2.0, 0.0))
+    info, _ = run(make_env(spec, max_steps=200, shield=True), ShortestPath())
+    assert info["arrived"] and not info["collided"]
+
+
+def test_greedy_looks_then_goes_to_the_goal_within_its_budget():
+    shelf = Obstacle("square", (3.0, 2.8), (0.3, 0.4), 2.0)
+    person = Person(0, np.array([4.0, 2.6]), math.pi)
+    spec = room(obstacles=[shelf], people=[person], goal=(6.0, 1.0), start=(1.5, 2.6, 0.0))
+    env = make_env(spec, max_steps=200, shield=True)
+    greedy = GreedyView(POLICY, provisional_surrogate(), look_budget=3.0)
+    info, _ = run(env, greedy)
+    assert info["arrived"] and not info["collided"]
+    assert 0.0 < greedy.looked[0] <= 3.0 + 1e-9  # it looked, and no longer than its budget

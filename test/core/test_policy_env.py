@@ -1,6 +1,7 @@
 """The embodied-recognition environment: observations, rewards, targets, determinism."""
 
 import numpy as np
+import pytest
 
 from seeknet_core.policy.env import EmbodiedRecognitionEnv, EnvConfig, GroundTruthView
 from seeknet_core.policy.network import PolicyConfig
@@ -117,3 +118,38 @@ def test_shield_stops_forward_motion_into_a_wall():
         env.step(np.array([[0.5, 0.0]]))  # 0.3 m from the wall, driving at it
         moved = env.world.robots[0].pose[0] - start[0] > 0.01
         assert moved == expect_moved
+
+
+def test_goal_input_is_the_subgoal_and_progress_is_geodesic():
+    from seeknet_core.policy.planning import subgoal_state
+    from sim_bridge.entities import Robot, Wall, WorldSpec
+
+    # A wall between the start and the goal with a gap at the bottom: the straight distance
+    # shrinks when the robot drives at the wall, the path length does not.
+    corners = [(0, 0), (8, 0), (8, 5), (0, 5)]
+    walls = [Wall(corners[i], corners[(i + 1) % 4]) for i in range(4)]
+    walls.append(Wall((4.0, 1.5), (4.0, 5.0)))
+    robot = Robot(0, np.array([2.0, 4.0, 0.0]), start=(2.0, 4.0), goal=(6.0, 4.0))
+    spec = WorldSpec("gap", walls, [], [], [robot], (0, 0, 8, 5))
+    config = EnvConfig(policy=POLICY, families=(4,), camera_width=64, camera_height=48)
+    env = EmbodiedRecognitionEnv(config, GroundTruthView(provisional_surrogate()),
+                                 make_spec=lambda seed: spec)  # fmt: skip
+    obs = env.reset(seed=0)
+    field = env.fields[0]
+    pose = env.world.robots[0].pose
+    subgoal, length = field.descend(pose[:2], 2.5), float(field.distance(pose[:2]))
+    expected = subgoal_state(np.zeros(2), pose, subgoal, length, np.array([6.0, 4.0]), 10.0)
+    np.testing.assert_allclose(obs["state"][0], expected, atol=1e-6)
+    assert obs["state"][0, 3] < -0.05  # the subgoal is to the right (down to the gap)
+    _, reward, *_ = env.step(np.array([[1.0, 0.0]]))  # straight at the wall
+    straight = 4.0 - env.goal_distance()[0]
+    assert straight > 0.05  # closer in a straight line...
+    assert reward[0] < 2.5 * straight - 0.05  # ...but r_g pays the smaller geodesic progress
+    euclid = EmbodiedRecognitionEnv(
+        EnvConfig(policy=POLICY, families=(4,), camera_width=64, camera_height=48,
+                  progress="euclidean"),
+        GroundTruthView(provisional_surrogate()), make_spec=lambda seed: spec,
+    )  # fmt: skip
+    euclid.reset(seed=0)
+    _, straight_reward, *_ = euclid.step(np.array([[1.0, 0.0]]))
+    assert straight_reward[0] == pytest.approx(2.5 * straight, abs=1e-3)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 
+from seeknet_core.errors import UserError
 from seeknet_core.perception.inference import save_checkpoint
 from seeknet_core.perception.model import Box2PixNet, NetworkConfig
 from seeknet_core.policy import evaluate
@@ -33,8 +34,8 @@ def test_eval_policy_writes_every_method_with_intervals(checkpoints, tmp_path):
     out = tmp_path / "policy_eval.json"
     args = argparse.Namespace(
         policy=checkpoints / "policy.pt", perception=str(checkpoints / "seg.pt"),
-        families=[5], episodes=2, seed=0, methods=list(evaluate.METHODS), max_steps=32,
-        network_steps=30, score_threshold=0.0, detect_threshold=0.5, out=out,
+        families=[5], episodes=1, seed=0, methods=list(evaluate.METHODS), max_steps=32,
+        network_steps=30, score_threshold=0.0, detect_threshold=0.5, out=out, append=False,
     )  # fmt: skip
     assert evaluate.run(args) == 0
     data = json.loads(out.read_text())
@@ -42,9 +43,31 @@ def test_eval_policy_writes_every_method_with_intervals(checkpoints, tmp_path):
         row = data[method]
         for key in ("success_rate", "collision_rate", "acc_1s", "acc_3s"):
             assert key in row and f"{key}_lo" in row and f"{key}_hi" in row
-        assert row["success_rate_n"] == 2
-    assert data["meta"]["episodes_per_family"] == 2
-    assert len(data["meta"]["episodes"]["Passive"]) == 2
+        assert row["success_rate_n"] == 1
+    assert data["meta"]["episodes_per_method"]["Passive"] == {"5": 1}
+    assert len(data["meta"]["episodes"]["Passive"]) == 1
+    # --append: a rerun seed replaces its row, a new seed joins; other methods are kept.
+    more = argparse.Namespace(**{**vars(args), "methods": ["Passive"], "episodes": 2,
+                                 "append": True})  # fmt: skip
+    assert evaluate.run(more) == 0
+    merged = json.loads(out.read_text())
+    assert [r["seed"] for r in merged["meta"]["episodes"]["Passive"]] == [0, 1]
+    assert merged["Passive"]["success_rate_n"] == 2 and merged["Greedy"]["success_rate_n"] == 1
+    assert len(merged["meta"]["commands"]) == 2
+    clash = argparse.Namespace(**{**vars(more), "max_steps": 33})
+    with pytest.raises(UserError, match="max_steps"):
+        evaluate.run(clash)
+    # --merge: results of another process (here: the same rows under other seeds) join in.
+    other = json.loads(out.read_text())
+    for row in other["meta"]["episodes"]["Passive"]:
+        row["seed"] += 10
+    (tmp_path / "other.json").write_text(json.dumps(other))
+    both = tmp_path / "both.json"
+    merge = argparse.Namespace(merge=[out, tmp_path / "other.json"], out=both)
+    assert evaluate.run(merge) == 0
+    merged = json.loads(both.read_text())
+    assert merged["Passive"]["success_rate_n"] == 4 and merged["Greedy"]["success_rate_n"] == 1
+    assert merged["meta"]["max_steps"] == 32 and len(merged["meta"]["commands"]) == 4
 
 
 def test_weak_targets_and_detected_fraction():

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from seeknet_core.config import ConfigError
 from seeknet_core.policy.env import EmbodiedRecognitionEnv, EnvConfig, GroundTruthView
 from seeknet_core.policy.network import PolicyConfig
 from seeknet_core.policy.surrogate import provisional_surrogate
@@ -84,7 +85,13 @@ def test_ppo_smoke_run_improves_the_return(tmp_path):
     # Train against the same surrogate the returns are measured with, not the packaged fit.
     surrogate_path = tmp_path / "surrogate.json"
     provisional_surrogate().save(surrogate_path)
-    config = small_config(surrogate=str(surrogate_path))
+    # The paper's goal input and straight-line progress: this tests the PPO loop, and in
+    # 2,000 steps the subgoal input improved the return for two of three seeds only (seeds
+    # 0, 1, 2: -3.2 -> -20.2, -17.5 -> -10.1, -11.6 -> 27.0; the goal input, seed 0: -15.1 ->
+    # 30.5), too noisy for a test.
+    paper = dataclasses.replace(TINY_POLICY, goal_input="goal")
+    env = dataclasses.replace(small_config().env, policy=paper, progress="euclidean")
+    config = small_config(surrogate=str(surrogate_path), env=env)
     from seeknet_core.policy.train import build_model
 
     untrained = build_model(
@@ -145,7 +152,7 @@ def test_warm_start_imitates_the_shortest_path_expert(tmp_path):
     from seeknet_core.policy.train import build_model, pretrain
 
     torch.manual_seed(0)
-    config = small_config(pretrain_samples=512, pretrain_epochs=3)
+    config = small_config(pretrain_samples=512, pretrain_epochs=3, pretrain_expert="ShortestPath")
     env = make_vec_env(config, provisional_surrogate(), tiny_world)
     model = build_model(config, env, None)
     summary = pretrain(model, config, env, tmp_path)
@@ -153,3 +160,15 @@ def test_warm_start_imitates_the_shortest_path_expert(tmp_path):
     assert summary["epochs"][-1]["expert_agreement"] > 0.7
     assert summary["epochs"][-1]["loss"] < summary["epochs"][0]["loss"]
     assert json.loads((tmp_path / "pretrain.json").read_text())["expert"] == "ShortestPath"
+
+
+def test_the_default_teacher_is_greedy():
+    from seeknet_core.policy.baselines import GreedyView, ShortestPath
+    from seeknet_core.policy.train import make_expert
+
+    assert TrainConfig().pretrain_expert == "Greedy"
+    assert isinstance(make_expert(TrainConfig(), provisional_surrogate()), GreedyView)
+    shortest = make_expert(small_config(pretrain_expert="ShortestPath"), provisional_surrogate())
+    assert type(shortest) is ShortestPath
+    with pytest.raises(ConfigError, match="pretrain_expert"):
+        small_config(pretrain_expert="Oracle")

@@ -252,3 +252,52 @@ def test_missing_checkpoint_fails_configure(ros_context, tmp_path):
     )
     assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
     node.destroy_node()
+
+
+def _walled_map(origin: np.ndarray):
+    """An OccupancyGrid (8 x 8 m, 0.1 m) whose frame sits at ``origin`` (x, y, yaw) in odom:
+    a wall at odom x = 2 m from y = -1 m upward, so the way to a goal at (4, 0) dips below."""
+    from nav_msgs.msg import OccupancyGrid
+
+    n, res = 80, 0.1
+    centres = (np.arange(n) + 0.5) * res
+    gx, gy = np.meshgrid(centres, centres)  # [row, col]: y then x in the grid frame
+    c, s = math.cos(origin[2]), math.sin(origin[2])
+    ox, oy = origin[0] + c * gx - s * gy, origin[1] + s * gx + c * gy
+    occupied = (np.abs(ox - 2.0) < 0.1) & (oy > -1.0)
+    msg = OccupancyGrid(header=conversions.make_header(0.0, "robot_0/odom"))
+    msg.info.resolution = res
+    msg.info.width = msg.info.height = n
+    msg.info.origin = conversions.array_to_pose(origin)
+    msg.data = np.where(occupied, 100, 0).astype(np.int8).reshape(-1).tolist()
+    return msg
+
+
+def test_map_turns_the_goal_input_into_the_subgoal_around_a_wall(ros_context, executor, spin,
+                                                                 checkpoint):  # fmt: skip
+    from nav_msgs.msg import OccupancyGrid
+
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)  # fmt: skip
+    probe = Probe(ros_context)
+    maps = probe.node.create_publisher(OccupancyGrid, "map", latched)
+    maps.publish(_walled_map(np.array([-3.0, -4.0, 0.3])))  # before the node exists
+    node = make_node(ros_context, checkpoint)
+    executor.add_node(node)
+    executor.add_node(probe.node)
+    assert spin(executor, lambda: node.runtime.has_map)
+    assert spin(executor, lambda: probe.goal.get_subscription_count() > 0)
+    probe.send_goal(4.0, 0.0)
+    assert spin_fresh(executor, spin, probe, lambda: len(probe.twists) >= 2)
+    state = node.runtime.state()
+    # Robot at the odom origin facing +x: the subgoal dips to the right (toward the gap)
+    # and the remaining path is longer than the 4 m straight line.
+    assert state[3] < -0.05 and state[4] > 0.45
+    np.testing.assert_allclose(state[5:8], [0.4, 0.0, 0.4], atol=1e-5)  # goal, straight
+    # Without a map the subgoal lies on the straight line.
+    plain = make_node(ros_context, checkpoint)
+    plain.runtime.on_odom(np.zeros(3), np.zeros(2), 0.0)
+    plain.runtime.on_goal(np.array([4.0, 0.0]), 0.0)
+    assert not plain.runtime.has_map
+    np.testing.assert_allclose(plain.runtime.state()[2:5], [0.25, 0.0, 0.4], atol=1e-6)
+    plain.destroy_node()

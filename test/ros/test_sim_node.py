@@ -489,3 +489,40 @@ def test_step_service_is_refused_in_realtime(start, executor, spin):
     future = client.call_async(Trigger.Request())
     assert spin(executor, future.done)
     assert not future.result().success and "lockstep" in future.result().message
+
+
+def test_map_is_latched_in_each_robots_odom_frame(start, executor, spin, ros_context):
+    from nav_msgs.msg import OccupancyGrid
+    from rclpy.qos import DurabilityPolicy
+
+    from seeknet_ros.policy_node import occupancy_to_grid
+
+    sim, probe = start(robots=2, scenario=5, seed=3)
+    # Subscribed after the node published: transient-local durability still delivers it.
+    latched = QoSProfile(
+        depth=1,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+    maps: list[list[OccupancyGrid]] = [[], []]
+    for i in range(2):
+        probe.node.create_subscription(OccupancyGrid, f"robot_{i}/map", maps[i].append, latched)
+    assert spin(executor, lambda: all(maps), timeout=10.0)
+    for i, received in enumerate(maps):
+        msg = received[-1]
+        assert msg.header.frame_id == f"robot_{i}/odom"
+        grid, origin = occupancy_to_grid(msg)
+        occupied = grid.heights > 0
+        assert 0.05 < occupied.mean() < 0.5  # walls and obstacles, not the free floor
+        # A wall point of the office (x = 6, y = 2.5: the wall between the two rooms), given
+        # in the map frame, must land on an occupied cell of the robot's odom-frame grid.
+        start_pose = sim._origins[i]
+        wall = relative_pose(start_pose, np.array([6.0, 2.5, 0.0]))[:2]
+        c, s = math.cos(origin[2]), math.sin(origin[2])
+        dx, dy = wall[0] - origin[0], wall[1] - origin[1]
+        row, col = grid.cell(np.array([c * dx + s * dy, -s * dx + c * dy]))
+        assert occupied[row - 1 : row + 2, col - 1 : col + 2].any()  # the wall is 1 cell wide
+        # The robot's own start is free.
+        dx, dy = -origin[0], -origin[1]
+        cell = grid.cell(np.array([c * dx + s * dy, -s * dx + c * dy]))
+        assert not occupied[cell[0], cell[1]]

@@ -1,0 +1,117 @@
+"""Planning: inflation, path fields, the subgoal state, and the local planner's safety rules."""
+
+import math
+
+import numpy as np
+import pytest
+
+from seeknet_core.errors import UserError
+from seeknet_core.policy.network import PolicyConfig
+from seeknet_core.policy.planning import (
+    GridMap,
+    LocalPlanner,
+    PathField,
+    PlannerConfig,
+    corridor_blocked,
+    policy_state,
+    subgoal_state,
+)
+from seeknet_core.policy.safety import SafetyConfig
+
+
+def walled_grid() -> GridMap:
+    """8 x 5 m at 0.1 m: border walls and a wall at x = 4 m with a 1 m gap at y 0.5-1.5 m."""
+    heights = np.zeros((50, 80), np.float32)
+    heights[[0, -1], :] = 2.5
+    heights[:, [0, -1]] = 2.5
+    heights[15:, 40] = 2.5
+    return GridMap(0.0, 0.0, 0.1, heights)
+
+
+def test_inflation_is_exact_and_keeps_a_robot_sized_gap_open():
+    heights = np.zeros((20, 20), np.float32)
+    heights[:, 4] = heights[:, 11] = 1.0  # walls 0.7 m apart (centres), a 0.6 m free gap
+    grid = GridMap(0.0, 0.0, 0.1, heights)
+    blocked = grid.inflated(0.25)
+    # Cells 7 and 8 are 0.3 m from both walls: free; cells 5, 6, 9, 10 (0.1-0.2 m) blocked.
+    np.testing.assert_array_equal(blocked[10, 4:12], [1, 1, 1, 0, 0, 1, 1, 1])
+
+
+def test_path_field_measures_the_way_around_a_wall():
+    grid = walled_grid()
+    goal = np.array([6.0, 4.0])
+    field = PathField(grid, goal, PlannerConfig())
+    start = np.array([2.0, 4.0])
+    straight = np.hypot(*(goal - start))
+    # Down to the gap at y ~ 1 m and back up: about 2 * hypot(2, 3) m, far more than 4 m.
+    assert field.distance(start) > straight + 2.5
+    assert field.distance(goal) < 0.1
+    # The field is continuous: a 5 cm step changes it by at most about 5 cm.
+    steps = np.stack([np.linspace(2.0, 3.0, 21), np.full(21, 4.0)], 1)
+    assert np.abs(np.diff(field.distance(steps))).max() < 0.08
+
+
+def test_subgoal_lies_down_the_path_toward_the_gap():
+    grid = walled_grid()
+    field = PathField(grid, np.array([6.0, 4.0]), PlannerConfig())
+    subgoal = field.descend(np.array([2.0, 4.0]), 2.5)
+    assert subgoal[1] < 3.0  # heads down toward the gap, not straight at the goal
+    assert 1.5 < np.hypot(*(subgoal - [2.0, 4.0])) <= 2.6
+    near = field.descend(np.array([5.9, 3.9]), 2.5)
+    np.testing.assert_allclose(near, [6.0, 4.0])  # the goal itself when it is nearer
+
+
+def test_subgoal_state_is_in_the_robot_frame():
+    pose = np.array([1.0, 2.0, math.pi / 2])  # facing +y
+    state = subgoal_state(np.array([0.5, -0.2]), pose, np.array([1.0, 4.0]), 7.0,
+                          np.array([3.0, 2.0]), goal_scale=10.0)  # fmt: skip
+    np.testing.assert_allclose(
+        state, [0.5, -0.2, 0.2, 0.0, 0.7, 0.0, -0.2, 0.2], atol=1e-6
+    )  # subgoal 2 m ahead; goal 2 m to the right
+
+
+def test_policy_state_without_a_map_uses_the_straight_line():
+    config = PolicyConfig(subgoal_lookahead=2.5)
+    pose, goal = np.array([0.0, 0.0, 0.0]), np.array([10.0, 0.0])
+    state = policy_state(config, np.zeros(2), pose, goal, None)
+    np.testing.assert_allclose(state[2:5], [0.25, 0.0, 1.0], atol=1e-6)
+    paper = policy_state(PolicyConfig(goal_input="goal"), np.zeros(2), pose, goal, None)
+    np.testing.assert_allclose(paper[2:4], [1.0, 0.0], atol=1e-6)  # observation.robot_state
+
+
+def test_occupancy_round_trip_and_bad_grids():
+    grid = walled_grid()
+    back = GridMap.from_occupancy(grid.to_occupancy(), 80, 50, 0.1)
+    np.testing.assert_array_equal(back.heights > 0, grid.heights > 0)
+    unknown = np.full(4, -1, np.int8)
+    assert (GridMap.from_occupancy(unknown, 2, 2, 0.1).heights > 0).all()
+    with pytest.raises(UserError, match="cells"):
+        GridMap.from_occupancy(np.zeros(5, np.int8), 2, 2, 0.1)
+    with pytest.raises(UserError, match="resolution"):
+        GridMap.from_occupancy(np.zeros(4, np.int8), 2, 2, 0.0)
+
+
+def test_local_planner_never_drives_into_the_safety_corridor():
+    grid = walled_grid()
+    field = PathField(grid, np.array([7.0, 2.5]), PlannerConfig())
+    planner = LocalPlanner()
+    # A return 0.3 m straight ahead: the safety layer would stop any forward motion.
+    points = np.array([[0.3, y] for y in np.linspace(-0.3, 0.3, 13)])
+    command = planner.choose(np.array([1.0, 2.5, 0.0]), field, points)
+    assert command[0] == 0.0 and command[1] != 0.0  # it turns in place
+    assert corridor_blocked(points, np.zeros((1, 3)), SafetyConfig())[0]
+    # Free space: it drives toward the goal.
+    command = planner.choose(np.array([1.0, 2.5, 0.0]), field, np.zeros((0, 2)))
+    assert command[0] > 0.5
+
+
+def test_local_planner_yields_to_a_walker_crossing_its_path():
+    grid = walled_grid()
+    field = PathField(grid, np.array([7.0, 2.5]), PlannerConfig())
+    planner = LocalPlanner()
+    pose = np.array([1.0, 2.5, 0.0])
+    free = planner.choose(pose, field, np.zeros((0, 2)))
+    # A walker 1 m ahead and 1 m to the left, crossing at 1 m/s toward the robot's path.
+    walker = np.array([[1.0, 1.0, 0.0, -1.0]])
+    yielded = planner.choose(pose, field, np.zeros((0, 2)), movers=walker)
+    assert yielded[0] < free[0]
