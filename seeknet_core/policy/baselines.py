@@ -315,9 +315,12 @@ class GreedyView(ShortestPath):
                 continue
             self.looked[i] += context.dt
             points = scan_points(context.scans[i], context.angle_min, context.angle_increment)
-            admissible = self.local.admissible(self.actions, points)
+            admissible = self.local.allowed(self.actions, points, context.movers(i))
             score = self.scores(pose, targets, context.people_xy, self._fields[i], admissible)
-            out[i] = self.actions[int(np.argmax(score))] if np.isfinite(score).any() else 0.0
+            if not np.isfinite(score).any():  # nothing it may send: the planner's way out
+                out[i] = self.steer(i, context)
+                continue
+            out[i] = self.actions[int(np.argmax(score))]
             self._last[i] = out[i]
         return out
 

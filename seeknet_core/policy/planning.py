@@ -503,10 +503,6 @@ class LocalPlanner:
         w = np.linspace(-cfg.w_max, cfg.w_max, cfg.w_samples)
         self.actions = np.stack(np.meshgrid(v, w, indexing="ij"), axis=-1).reshape(-1, 2)
         self._ends = rollout(self.actions, cfg.horizon, 1)[:, -1]  # (A, 3) robot frame
-        # Poses along the first half of each rollout (the safety layer's corridor is checked
-        # there: a moving candidate must not drive to where the layer would stop it).
-        self._path = np.concatenate([np.zeros((len(self.actions), 1, 3)),
-                                     rollout(self.actions, 0.5 * cfg.horizon, 3)], 1)  # fmt: skip
 
     def gaps(self, actions: np.ndarray, points: np.ndarray) -> np.ndarray:
         """``(A,)`` :func:`clearance` of each action against the nearby ``points``."""
@@ -565,20 +561,8 @@ class LocalPlanner:
         # Keep turning the same way when the choice is close (no left-right dithering).
         previous = np.zeros(2) if previous is None else np.asarray(previous, dtype=np.float64)
         score = score + 0.05 * (np.sign(self.actions[:, 1]) == np.sign(previous[1]))
-        # The safety layer (obstacle in the corridor ahead -> v = 0) runs after every
-        # controller: never drive to where it would stop the robot.
         moving = self.actions[:, 0] > 0.0
-        blocked = corridor_blocked(points, self._path.reshape(-1, 3), self.safety)
-        shielded = blocked.reshape(self._path.shape[:2]).any(axis=1)
-        if corridor_blocked(points, np.zeros((1, 3)), self.safety)[0]:
-            shielded[:] = True
-        allowed = self.admissible(self.actions, points, gaps) & (~moving | ~shielded)
-        if movers is not None and len(movers):
-            meet = mover_clearance(self.actions, movers, cfg.mover_horizon) - PERSON_RADIUS
-            away = allowed & (meet >= cfg.clearance + cfg.mover_margin)
-            if not away.any():  # a walker comes at the robot whatever it does: dodge
-                return self.actions[int(np.argmax(np.where(allowed, meet, -np.inf)))].copy()
-            allowed = away
+        allowed = self.allowed(self.actions, points, movers, gaps)
         if not (allowed & moving).any():
             # Nothing may drive: turn toward the drivable heading that makes the most
             # progress (the heading term alone would sit still).
@@ -587,6 +571,34 @@ class LocalPlanner:
             return self._unstick(points, field, pose)
         score = np.where(allowed, score, -np.inf)
         return self.actions[int(np.argmax(score))].copy()
+
+    def allowed(self, actions: np.ndarray, points: np.ndarray, movers: np.ndarray | None = None,
+                gaps: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+        """``(A,)`` bool: the candidates any controller may send (see :meth:`choose`).
+
+        :meth:`admissible`; not driving where the safety layer (an obstacle in the corridor
+        ahead -> v = 0, which runs after every controller) would stop the robot within half
+        the horizon; keeping clear of walking people, or if none does, those keeping
+        farthest from them.
+        """
+        cfg = self.config
+        moving = actions[:, 0] > 0.0
+        path = np.concatenate(
+            [np.zeros((len(actions), 1, 3)), rollout(actions, 0.5 * cfg.horizon, 3)], 1
+        )
+        shielded = corridor_blocked(points, path.reshape(-1, 3), self.safety)
+        shielded = shielded.reshape(path.shape[:2]).any(axis=1)
+        if corridor_blocked(points, np.zeros((1, 3)), self.safety)[0]:
+            shielded[:] = True
+        allowed = self.admissible(actions, points, gaps) & (~moving | ~shielded)
+        if movers is None or len(movers) == 0 or not allowed.any():
+            return allowed
+        meet = mover_clearance(actions, movers, cfg.mover_horizon) - PERSON_RADIUS
+        away = allowed & (meet >= cfg.clearance + cfg.mover_margin)
+        if away.any():
+            return away
+        best = np.max(np.where(allowed, meet, -np.inf))  # a walker comes at it: dodge
+        return allowed & (meet >= best - 1e-9)
 
     def _unstick(self, points: np.ndarray, field: PathField, pose: np.ndarray) -> np.ndarray:
         """``(2,)`` a turn in place toward the heading from which a straight 0.3 m drive is
