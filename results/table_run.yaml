@@ -1,13 +1,23 @@
 # Input of the committed run (seeknet eval --config results/table_run.yaml --out results ...).
-# Only the packaged perception checkpoint exists (trained on make-perception-data's views), so
-# every cell uses it under the training label "Default"; the Passive- and ShortestPath-trained
-# models need `seeknet eval --prepare-perception` (two more trainings of the same budget).
+# The Training column: perception trained on Passive views and on ShortestPath views (families
+# 1-4, the same config, seed and 1000 optimiser steps each; checkpoints and cards in
+# results/perception/, made by `seeknet eval --prepare-perception`), crossed with every testing
+# path. No perception model was trained on SeekNet views, so the paper's SeekNet/SeekNet row is
+# replaced by Default/SeekNet: the packaged perception and policy, the deployed system.
 table1_cells:
-  - [Default, Passive]
-  - [Default, RandomPath]
-  - [Default, ShortestPath]
-  - [Default, Greedy]
+  - [Passive, Passive]
+  - [Passive, RandomPath]
+  - [Passive, ShortestPath]
+  - [Passive, Greedy]
+  - [Passive, SeekNet]
+  - [ShortestPath, Passive]
+  - [ShortestPath, RandomPath]
+  - [ShortestPath, ShortestPath]
+  - [ShortestPath, Greedy]
+  - [ShortestPath, SeekNet]
   - [Default, SeekNet]
 table2_cells:
-  - [Default, Passive]
+  - [Passive, Passive]
   - [Default, SeekNet]
+perception_passive: results/perception/perception_passive.pt
+perception_shortestpath: results/perception/perception_shortestpath.pt
