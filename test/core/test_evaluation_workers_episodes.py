@@ -1,10 +1,13 @@
 """``--workers N``: episodes over processes give the same rows in the same order for any N."""
 
 import json
-from dataclasses import replace
+
+import numpy as np
 
 from seeknet_core.evaluation.cli import run_cells
 from seeknet_core.evaluation.harness import EvalConfig
+from seeknet_core.evaluation.methods import Pipeline
+from seeknet_core.screening.experiment import run_episode as run_screening_episode
 
 # The packaged perception checkpoint ("" = default): people are detected and tracked, so the
 # rows have something to differ on; RandomPath draws from its controller's generator.
@@ -30,9 +33,16 @@ def test_episode_rows_do_not_depend_on_the_worker_count():
 
 
 def test_screening_episodes_do_not_depend_on_the_episodes_before_them():
-    cells = [("Default", "Passive")]
-    config = replace(CONFIG, horizons=(0.04,))
-    forward = run_cells(config, cells, screening=True)
-    backward = run_cells(replace(config, seed=1, episodes_per_family=2), cells, screening=True)
-    assert [r.seed for r in backward] == [1, 2]
-    assert canonical(forward[1:]) == canonical(backward)
+    # Ground-truth detections (cheap), 2 s episodes: the screeners see people and draw noise.
+    runner, _ = Pipeline(CONFIG).runner("Default", "ShortestPath", screening=True,
+                                        detector="ground-truth", dt=0.1)  # fmt: skip
+
+    def evidence(seed: int) -> np.ndarray:
+        run_screening_episode(runner, "ShortestPath", 1, 5, seed, steps=20)
+        state = runner.env.view.state
+        assert state.frames_observed.sum() > 0  # the noise was drawn
+        return state.sum_weighted_scores.copy()
+
+    first = evidence(1)
+    evidence(2)  # another episode draws from the same runner in between
+    np.testing.assert_array_equal(evidence(1), first)
