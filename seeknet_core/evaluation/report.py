@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shlex
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,8 @@ from seeknet_core.evaluation.tables import (
     paper_markdown_table,
     read_csv,
 )
+
+TARGET_EPISODES_PER_CELL = 200  # issue 7: "at least 200 episodes per cell"
 
 METRIC_DEFINITIONS = """\
 All metrics are computed per episode and then averaged over episodes; the ± is the half width
@@ -183,6 +186,32 @@ def _figure(results: Path, docs_dir: Path, name: str, caption: str) -> str | Non
     return f"![{caption}]({os.path.relpath(path, docs_dir)})\n\n*{caption}*"
 
 
+def command_with_episodes(command: str, per_family: int) -> str:
+    """``command`` with ``--episodes`` set to ``per_family`` (added if absent)."""
+    parts = shlex.split(command)
+    if "--episodes" in parts:
+        parts[parts.index("--episodes") + 1] = str(per_family)
+    else:
+        parts += ["--episodes", str(per_family)]
+    return shlex.join(parts)
+
+
+def _target_lines(run: Mapping[str, Any], cells: int) -> list[str]:
+    """Where a full run has fewer episodes per cell than the issue's target: the command that
+    runs the target and its time at this run's rate (wall time per episode)."""
+    done = int(run["episodes_per_cell"])
+    if run.get("quick") or done >= TARGET_EPISODES_PER_CELL:
+        return []
+    per_family = math.ceil(TARGET_EPISODES_PER_CELL / len(run["families"]))
+    hours = run["wall_time_s"] / (done * cells) * TARGET_EPISODES_PER_CELL * cells / 3600.0
+    return [
+        f"- Fewer episodes than the target: {done} per cell, the issue asks for at least "
+        f"{TARGET_EPISODES_PER_CELL}. `{command_with_episodes(run['command'], per_family)}` "
+        f"runs {per_family * len(run['families'])} per cell (about {hours:.1f} h at this run's "
+        f"rate, {run['wall_time_s'] / (done * cells):.1f} s per episode over {cells} cells)."
+    ]
+
+
 def _models_section(run: Mapping[str, Any]) -> list[str]:
     """The perception model behind each training path (from ``run.json``, read off the
     checkpoints' cards)."""
@@ -207,6 +236,8 @@ def _tables_section(results: Path, docs_path: Path) -> list[str]:
     if not table1_path.is_file():
         raise UserError(f"{table1_path}: no such file; run `seeknet eval` first")
     table1 = read_csv(table1_path)
+    table2_path = results / "table2.csv"
+    table2 = read_csv(table2_path) if table2_path.is_file() else []
     horizons = [c for c in run["columns"] if c.startswith("acc_") and c[4:5].isdigit()]
     columns1 = ["acc_cls", "miou", "acc_tr", *horizons]
     out = [
@@ -219,6 +250,7 @@ def _tables_section(results: Path, docs_path: Path) -> list[str]:
         f"families {run['families']}, episode seeds {run['seeds']} (fixed); mode: "
         f"{'quick (pipeline check, not numbers)' if run.get('quick') else 'full'}.",
         f"- Config used: `{os.path.relpath(results / 'config.yaml', docs_path.parent)}`.",
+        *_target_lines(run, len(table1) + len(table2)),
         "",
     ]
     if run.get("notes"):
@@ -236,9 +268,7 @@ def _tables_section(results: Path, docs_path: Path) -> list[str]:
     out += _comparison_lines(table1, paper.TABLE1, columns1)
     out += [line for c in columns1 if (line := _best_line(table1, c))]
     out += [""]
-    table2_path = results / "table2.csv"
-    if table2_path.is_file():
-        table2 = read_csv(table2_path)
+    if table2:
         columns2 = ["acc_cls", "miou", "acc_tr", "acc_c19", *horizons]
         out += ["## Table II: screening for visual markers", "", "Ours:", ""]
         out += [markdown_table(table2, columns2), "", "The paper's Table II:", ""]

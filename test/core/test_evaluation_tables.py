@@ -91,6 +91,12 @@ def test_report_is_built_from_files(tmp_path):
     assert "| Passive | Passive | 2 | 70.0 [0.0, 100.0] |" in text
     assert "87.5" in text  # the paper's Passive/Passive Acc_cls beside ours
     assert "Acc_cls: ours 70.0 across rows, the paper's 87.4-87.7." in text
+    assert "Fewer episodes than the target" not in text  # a quick run says nothing of it
+    run.update(quick=False, command="seeknet eval --out r --episodes 1 --workers 2")
+    (tmp_path / "run.json").write_text(json.dumps(run))
+    text = build_report(tmp_path, tmp_path / "docs" / "results.md")
+    assert "`seeknet eval --out r --episodes 100 --workers 2` runs 200 per cell" in text
+    assert "about 0.3 h at this run's rate, 6.0 s per episode over 1 cells" in text
     (tmp_path / "run.json").unlink()
     with pytest.raises(UserError, match=r"run\.json"):
         build_report(tmp_path, tmp_path / "results.md")
