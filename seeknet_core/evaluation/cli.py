@@ -132,10 +132,10 @@ def command_line(args: argparse.Namespace) -> str:
 
 
 def git_revision() -> str:
-    """The repository's HEAD commit ('unknown' outside git)."""
+    """The HEAD commit, "-dirty" if tracked files differ from it ('unknown' outside git)."""
     try:
         out = subprocess.run(
-            ["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"],
+            ["git", "-C", str(REPO), "describe", "--always", "--dirty", "--abbrev=7"],
             capture_output=True, text=True, check=True, timeout=10,
         )  # fmt: skip
         return out.stdout.strip()
