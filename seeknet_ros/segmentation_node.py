@@ -196,7 +196,14 @@ class SegmentationNode(LifecycleNode):
                 msg, self._pending = self._pending, None
             if msg is None or not self._running:
                 continue
-            self.process(msg)
+            try:
+                self.process(msg)
+            except Exception:
+                # SIGINT/SIGTERM shut the context down while this thread was publishing:
+                # stop quietly; any other failure is a bug and is raised.
+                if self.context.ok():
+                    raise
+                return
 
     def process(self, msg: Image) -> None:
         """Segment one image message and publish the results (malformed input is dropped)."""
