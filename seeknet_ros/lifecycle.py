@@ -26,6 +26,10 @@ def run_lifecycle_node(make_node: Callable[[], LifecycleNode], args: list[str] |
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        if rclpy.ok():
+            raise
+        # SIGINT/SIGTERM shut the context down while a message was being taken: a clean stop.
     finally:
         if node is not None:
             node.destroy_node()

@@ -212,6 +212,10 @@ def main(args: list[str] | None = None) -> int:
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        if rclpy.ok():
+            raise
+        # SIGINT/SIGTERM shut the context down while a message was being taken: a clean stop.
     finally:
         if node is not None:
             node.destroy_node()
