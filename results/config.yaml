@@ -1,7 +1,7 @@
 families:
 - 5
 - 6
-episodes_per_family: 12
+episodes_per_family: 10
 seed: 0
 dt: 0.04
 horizons:
@@ -12,23 +12,35 @@ horizons:
 - 3.0
 - 5.0
 table1_cells:
-- - Default
+- - Passive
   - Passive
-- - Default
+- - Passive
   - RandomPath
-- - Default
+- - Passive
   - ShortestPath
-- - Default
+- - Passive
   - Greedy
+- - Passive
+  - SeekNet
+- - ShortestPath
+  - Passive
+- - ShortestPath
+  - RandomPath
+- - ShortestPath
+  - ShortestPath
+- - ShortestPath
+  - Greedy
+- - ShortestPath
+  - SeekNet
 - - Default
   - SeekNet
 table2_cells:
-- - Default
+- - Passive
   - Passive
 - - Default
   - SeekNet
-perception_passive: checkpoints/perception_passive.pt
-perception_shortestpath: checkpoints/perception_shortestpath.pt
+perception_passive: results/perception/perception_passive.pt
+perception_shortestpath: results/perception/perception_shortestpath.pt
 perception_seeknet: checkpoints/perception_seeknet.pt
 perception_default: ''
 policy_checkpoint: ''
