@@ -5,8 +5,9 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+
+from seeknet_ros.spinning import spin_until_shutdown
 
 
 def run_lifecycle_node(make_node: Callable[[], LifecycleNode], args: list[str] | None) -> int:
@@ -23,13 +24,7 @@ def run_lifecycle_node(make_node: Callable[[], LifecycleNode], args: list[str] |
             if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                 return 1
             node.trigger_activate()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        if rclpy.ok():
-            raise
-        # SIGINT/SIGTERM shut the context down while a message was being taken: a clean stop.
+        spin_until_shutdown(node)
     finally:
         if node is not None:
             node.destroy_node()

@@ -35,7 +35,6 @@ from typing import Any
 
 import rclpy
 import yaml
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import (
@@ -51,6 +50,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from seeknet_core.config import ConfigError, help_field
 from seeknet_core.errors import UserError
 from seeknet_ros.bag import jazzy_typestore, read_metadata, ros_message_class
+from seeknet_ros.spinning import spin_until_shutdown
 
 # Per-message bytes of an MCAP Message record besides the payload (opcode, length, channel id,
 # sequence, log and publish time) plus its 16-byte message-index entry.
@@ -346,9 +346,7 @@ def record(config: RecordConfig, ros_args: list[str] | None = None) -> int:
     try:
         recorder = Recorder(config)
         recorder.discover()
-        rclpy.spin(recorder)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        spin_until_shutdown(recorder)
     finally:
         if recorder is not None:
             print(f"seeknet_record: {recorder.close()}", file=sys.stderr, flush=True)

@@ -35,7 +35,6 @@ from dataclasses import dataclass
 
 import rclpy
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import Image, PointCloud2
@@ -57,6 +56,7 @@ from seeknet_ros.conversions import (
     tracks_to_markers,
 )
 from seeknet_ros.params import declare_config, read_config
+from seeknet_ros.spinning import spin_until_shutdown
 
 
 @dataclass(frozen=True)
@@ -206,16 +206,10 @@ def main(args: list[str] | None = None) -> int:
     node = None
     try:
         node = TrackingNode()
-        rclpy.spin(node)
+        spin_until_shutdown(node)
     except ConfigError as exc:
         print(f"seeknet_tracking: bad parameter: {exc}", file=sys.stderr)
         return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        if rclpy.ok():
-            raise
-        # SIGINT/SIGTERM shut the context down while a message was being taken: a clean stop.
     finally:
         if node is not None:
             node.destroy_node()

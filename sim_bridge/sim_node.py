@@ -55,7 +55,7 @@ from nav_msgs.msg import OccupancyGrid, Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -70,6 +70,7 @@ from seeknet_core.policy.planning import GridMap
 from seeknet_core.records import COLLISION_DTYPE, COLLISION_KINDS
 from seeknet_ros import conversions
 from seeknet_ros.params import declare_config, read_config
+from seeknet_ros.spinning import spin_until_shutdown
 from sim_bridge import lidar
 from sim_bridge.config import SimConfig
 from sim_bridge.entities import CollisionEvent
@@ -576,16 +577,10 @@ def main(args: list[str] | None = None) -> int:
     try:
         node = SimNode()
         executor.add_node(node)
-        executor.spin()
+        spin_until_shutdown(node, executor)
     except (UserError, ParameterException) as exc:
         rclpy.logging.get_logger("seeknet_sim").fatal(f"cannot start: {exc}")
         return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        if rclpy.ok():
-            raise
-        # SIGINT/SIGTERM shut the context down while a step was publishing: a clean stop.
     finally:
         executor.shutdown()
         if node is not None:
