@@ -425,9 +425,9 @@ class EmbodiedRecognitionEnv:
         for i, robot in enumerate(self.world.robots):
             goal = np.asarray(robot.goal)
             targets = self.target_ids(i)
-            obs = self.history.observation(i, targets, self._command[i], robot.pose, goal)
-            obs["state"] = policy_state(
+            state = policy_state(
                 self.config.policy, self._command[i], robot.pose, goal, self.fields[i]
             )
+            obs = self.history.observation(i, targets, state)
             per_robot.append(obs)
         return {key: np.stack([o[key] for o in per_robot]) for key in per_robot[0]}

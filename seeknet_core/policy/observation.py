@@ -199,16 +199,8 @@ class ObservationHistory:
         return np.stack(list(history))
 
     def observation(
-        self,
-        robot: int,
-        targets: np.ndarray,
-        velocity: np.ndarray,
-        pose: np.ndarray,
-        goal: np.ndarray,
+        self, robot: int, targets: np.ndarray, state: np.ndarray
     ) -> dict[str, np.ndarray]:
-        """One robot's observation dict (no leading batch axis)."""
-        return {
-            "masks": self.masks(robot, targets),
-            "scans": self.scans(robot),
-            "state": robot_state(velocity, pose, goal, self.config.goal_scale),
-        }
+        """One robot's observation dict (no leading batch axis); ``state`` is the ``(8,)``
+        state input (``planning.policy_state``)."""
+        return {"masks": self.masks(robot, targets), "scans": self.scans(robot), "state": state}

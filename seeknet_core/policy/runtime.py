@@ -269,10 +269,7 @@ class PolicyRuntime:
         ranges, angle_min, increment = self.scan
         if np.isnan(ranges).any():
             return safe_command(0.0, 0.0, ages, ranges, angle_min, increment, self.config.safety)
-        obs = self.history.observation(
-            0, np.array([self.target]), self.velocity, self.pose, self.goal
-        )
-        obs["state"] = self.state()
+        obs = self.history.observation(0, np.array([self.target]), self.state())
         batch = {key: value[None] for key, value in obs.items()}
         v, w = (float(x) for x in self.controller.act(batch, self.context())[0])
         return safe_command(v, w, ages, ranges, angle_min, increment, self.config.safety)
