@@ -23,11 +23,12 @@ from collections.abc import Sequence
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, Pose, Quaternion, Twist
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import OccupancyGrid, Odometry
 from sensor_msgs.msg import CameraInfo, Image, LaserScan, PointCloud2, PointField
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
+from seeknet_core.policy.planning import GridMap
 from seeknet_core.records import TRACK_CONFIRMED, TRACK_LOST
 
 # encoding -> (element dtype, channels). Colour arrays are always RGB in memory; the encoding
@@ -649,3 +650,30 @@ def tracks_to_markers(
         text.text = f"{int(row['track_id'])} p={float(row['pursuit']):.2f}"
         markers += [box, text]
     return MarkerArray(markers=markers)
+
+
+def grid_to_occupancy(grid: GridMap, origin: np.ndarray, header: Header) -> OccupancyGrid:
+    """A ``nav_msgs/OccupancyGrid`` of ``grid`` whose cell (0, 0) corner lies at ``origin``
+    (x, y, yaw) in ``header.frame_id``."""
+    msg = OccupancyGrid(header=header)
+    rows, cols = grid.heights.shape
+    msg.info.map_load_time = header.stamp
+    msg.info.resolution = float(grid.resolution)
+    msg.info.width, msg.info.height = cols, rows
+    msg.info.origin = array_to_pose(origin)
+    msg.data = array.array("b", grid.to_occupancy().tobytes())  # the fast path of int8[]
+    return msg
+
+
+def occupancy_to_grid(msg: OccupancyGrid) -> tuple[GridMap, np.ndarray]:
+    """A ``nav_msgs/OccupancyGrid`` as a ``GridMap`` in its own frame and the ``(3,)`` pose
+    (x, y, yaw) of that frame (its ``info.origin``) in the message's frame.
+
+    Raises:
+        UserError: the data does not hold ``width * height`` cells or the resolution is not
+            positive.
+    """
+    info = msg.info
+    data = np.asarray(msg.data, dtype=np.int8)  # array.array: the buffer, no list
+    grid = GridMap.from_occupancy(data, info.width, info.height, info.resolution)
+    return grid, pose_to_array(info.origin)

@@ -49,7 +49,6 @@ import math
 import sys
 from collections import OrderedDict
 
-import numpy as np
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -63,7 +62,6 @@ from sensor_msgs.msg import Image, LaserScan, PointCloud2
 
 from seeknet_core.config import ConfigError
 from seeknet_core.errors import UserError
-from seeknet_core.policy.planning import GridMap
 from seeknet_core.policy.runtime import PolicyNodeConfig, PolicyRuntime
 from seeknet_core.policy.safety import SafetyVerdict
 from seeknet_core.records import TRACK_DTYPE
@@ -71,6 +69,7 @@ from seeknet_ros.conversions import (
     action_to_twist,
     image_to_labels,
     image_to_masks,
+    occupancy_to_grid,
     odometry_to_pose_velocity,
     pose_to_array,
     scan_to_array,
@@ -283,20 +282,6 @@ class PolicyNode(LifecycleNode):
         self.last_reason = verdict.reason
         self._publisher.publish(action_to_twist([verdict.v, verdict.w]))
         self.counts["commands"] += 1
-
-
-def occupancy_to_grid(msg: OccupancyGrid) -> tuple[GridMap, np.ndarray]:
-    """A ``nav_msgs/OccupancyGrid`` as a ``GridMap`` in its own frame and the ``(3,)`` pose
-    (x, y, yaw) of that frame (its ``info.origin``) in the message's frame.
-
-    Raises:
-        UserError: the data does not hold ``width * height`` cells or the resolution is not
-            positive.
-    """
-    info = msg.info
-    data = np.asarray(msg.data, dtype=np.int8)  # array.array: the buffer, no list
-    grid = GridMap.from_occupancy(data, info.width, info.height, info.resolution)
-    return grid, pose_to_array(info.origin)
 
 
 def main(args: list[str] | None = None) -> int:

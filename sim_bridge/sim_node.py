@@ -38,7 +38,6 @@ The node paces itself on a steady wall clock, never on its own ``/clock``.
 
 from __future__ import annotations
 
-import array
 import math
 import os
 import re
@@ -158,19 +157,6 @@ def relative_pose(origin: np.ndarray, pose: np.ndarray) -> np.ndarray:
     c, s = math.cos(origin[2]), math.sin(origin[2])
     yaw = math.atan2(math.sin(pose[2] - origin[2]), math.cos(pose[2] - origin[2]))
     return np.array([c * dx + s * dy, -s * dx + c * dy, yaw])
-
-
-def occupancy_grid(grid: GridMap, origin: np.ndarray, header: Header) -> OccupancyGrid:
-    """A ``nav_msgs/OccupancyGrid`` of ``grid`` whose cell (0, 0) corner lies at ``origin``
-    (x, y, yaw) in ``header.frame_id``."""
-    msg = OccupancyGrid(header=header)
-    rows, cols = grid.heights.shape
-    msg.info.map_load_time = header.stamp
-    msg.info.resolution = float(grid.resolution)
-    msg.info.width, msg.info.height = cols, rows
-    msg.info.origin = conversions.array_to_pose(origin)
-    msg.data = array.array("b", grid.to_occupancy().tobytes())  # the fast path of int8[]
-    return msg
 
 
 def collision_records(events: Iterable[CollisionEvent]) -> np.ndarray:
@@ -495,7 +481,7 @@ class SimNode(Node):
         for index, io in enumerate(self._robots):
             header.frame_id = io.frames["odom"]
             origin = relative_pose(self._origins[index], np.array([grid.x0, grid.y0, 0.0]))
-            io.map.publish(occupancy_grid(grid, origin, header))
+            io.map.publish(conversions.grid_to_occupancy(grid, origin, header))
 
     def _publish_observations(self, events: list[CollisionEvent]) -> None:
         now = self.sim_time

@@ -495,7 +495,7 @@ def test_map_is_latched_in_each_robots_odom_frame(start, executor, spin, ros_con
     from nav_msgs.msg import OccupancyGrid
     from rclpy.qos import DurabilityPolicy
 
-    from seeknet_ros.policy_node import occupancy_to_grid
+    from seeknet_ros.conversions import occupancy_to_grid
 
     sim, probe = start(robots=2, scenario=5, seed=3)
     # Subscribed after the node published: transient-local durability still delivers it.
