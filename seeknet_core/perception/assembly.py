@@ -1,7 +1,12 @@
 """Box2Pix instance assembly (Uhrig et al. 2018, section 3.3) with amodal boxes and masks.
 
 1. Decoded prior boxes above the score threshold, clipped to the image (the ground truth the
-   network learns from is clipped to it), go through non-maximum suppression.
+   network learns from is clipped to it), go through linear Soft-NMS (Bodla et al. 2017): a box
+   overlapping an already selected, higher-scoring box by IoU above the NMS threshold keeps its
+   place with its score multiplied by ``1 - IoU``, and is dropped only when that score falls
+   below the score threshold. People standing in a group have amodal boxes that overlap as
+   much as duplicates of one person do; hard NMS removed the one behind, Soft-NMS keeps a
+   confident one at a lowered confidence (measured on validation frames, docs/perception.md).
 2. Every person pixel (semantic argmax) votes for a centre: its own position plus its predicted
    offset. It joins the detection whose amodal box centre is nearest to that vote (Euclidean
    distance in pixels, as in Box2Pix), provided the pixel lies inside that box grown by
@@ -59,28 +64,46 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
 
 
-def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max_keep: int) -> np.ndarray:
-    """Greedy non-maximum suppression.
+def soft_nms(
+    boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, min_score: float, max_keep: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Linear Soft-NMS (Bodla et al. 2017, "Soft-NMS", eq. 2).
+
+    Repeatedly selects the box of highest current score; every box not yet selected that
+    overlaps it by IoU > ``iou_threshold`` has its score multiplied by ``1 - IoU``. A box whose
+    score falls below ``min_score`` is dropped. A near-duplicate (IoU close to 1) is thereby
+    removed as by hard NMS, while a box overlapping moderately (a second person of a group)
+    stays if it was confident enough. A lower-scoring box never lowers a higher-scoring one,
+    so the selection above any score ``t >= min_score`` does not depend on boxes scored
+    below ``t``.
 
     Args:
-        boxes: ``(N, 4)`` boxes.
+        boxes: ``(N, 4)`` boxes (x_min, y_min, x_max, y_max).
         scores: ``(N,)`` scores.
-        iou_threshold: a box overlapping a kept, higher-scoring box by more than this is dropped.
+        iou_threshold: overlap above which a lower-scoring box's score is decayed, in [0, 1].
+        min_score: boxes whose (decayed) score is below this are dropped.
         max_keep: keep at most this many.
 
     Returns:
-        ``(K,)`` int64 indices of the kept boxes, in descending score.
+        ``(K,)`` int64 indices of the kept boxes in descending decayed score, and their
+        ``(K,)`` float32 decayed scores.
     """
-    order = np.argsort(-np.asarray(scores), kind="stable")
+    boxes = np.asarray(boxes, np.float64).reshape(-1, 4)
+    current = np.asarray(scores, np.float64).copy()
+    live = np.flatnonzero(current >= min_score)
     keep: list[int] = []
-    while len(order) and len(keep) < max_keep:
-        i = int(order[0])
+    while len(live) and len(keep) < max_keep:
+        j = int(np.argmax(current[live]))
+        i = int(live[j])
         keep.append(i)
-        if len(order) == 1:
+        live = np.delete(live, j)
+        if len(live) == 0:
             break
-        overlap = box_iou(boxes[i : i + 1], boxes[order[1:]])[0]
-        order = order[1:][overlap <= iou_threshold]
-    return np.asarray(keep, dtype=np.int64)
+        overlap = box_iou(boxes[i : i + 1], boxes[live])[0]
+        current[live] *= np.where(overlap > iou_threshold, 1.0 - overlap, 1.0)
+        live = live[current[live] >= min_score]
+    kept = np.asarray(keep, dtype=np.int64)
+    return kept, current[kept].astype(np.float32)
 
 
 def assign_pixels(
@@ -210,10 +233,13 @@ def select_detections(
     nms_threshold: float,
     max_detections: int,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Boxes above the score threshold after NMS: ``(K, 4)`` boxes and ``(K,)`` scores."""
-    candidates = np.flatnonzero(scores >= score_threshold)
-    keep = candidates[nms(boxes[candidates], scores[candidates], nms_threshold, max_detections)]
-    return boxes[keep], scores[keep]
+    """Boxes whose score, after Soft-NMS (:func:`soft_nms`), is at least the score threshold.
+
+    Returns:
+        ``(K, 4)`` boxes and their ``(K,)`` decayed scores, in descending score.
+    """
+    keep, decayed = soft_nms(boxes, scores, nms_threshold, score_threshold, max_detections)
+    return np.asarray(boxes)[keep], decayed
 
 
 def drop_small(labels: np.ndarray, min_pixels: int, count: int) -> tuple[np.ndarray, np.ndarray]:

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from seeknet_core.config import help_field
-from seeknet_core.perception.assembly import make_detections, nms
+from seeknet_core.perception.assembly import make_detections, select_detections
 from seeknet_core.perception.inference import SegmentationResult
 
 
@@ -34,7 +34,9 @@ class HogConfig:
     margin_x: float = help_field(0.25, "window width removed on each side, fraction")
     margin_y: float = help_field(0.125, "window height removed on top and bottom, fraction")
     score_threshold: float = help_field(0.5, "minimum logistic score of a kept detection")
-    nms_threshold: float = help_field(0.45, "NMS IoU threshold")
+    nms_threshold: float = help_field(
+        0.45, "Soft-NMS: IoU above which a lower-scoring box's score is multiplied by 1 - IoU"
+    )
     max_detections: int = help_field(32, "at most this many detections per image")
 
 
@@ -47,7 +49,7 @@ class HogDetector:
         self.hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
 
     def _detect(self, image: np.ndarray, score_threshold: float) -> np.ndarray:
-        """``(K, 5)`` float32 (x_min, y_min, x_max, y_max, score) after NMS, source pixels."""
+        """``(K, 5)`` float32 (x_min, y_min, x_max, y_max, score) after Soft-NMS, source pixels."""
         c = self.config
         grey = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
         if c.upscale != 1.0:
@@ -64,10 +66,10 @@ class HogDetector:
         margin = rects[:, 2:] * np.array([c.margin_x, c.margin_y], np.float32)
         boxes = np.concatenate([rects[:, :2] + margin, rects[:, :2] + rects[:, 2:] - margin], 1)
         scores = 1.0 / (1.0 + np.exp(-np.asarray(weights, np.float32).ravel()))
-        sel = scores >= score_threshold
-        boxes, scores = boxes[sel], scores[sel]
-        keep = nms(boxes, scores, c.nms_threshold, c.max_detections)
-        return np.concatenate([boxes[keep], scores[keep, None]], 1).astype(np.float32)
+        boxes, scores = select_detections(
+            boxes, scores, score_threshold, c.nms_threshold, c.max_detections
+        )
+        return np.concatenate([boxes, scores[:, None]], 1).astype(np.float32)
 
     def __call__(self, image: np.ndarray) -> SegmentationResult:
         """Detect people in an ``(H, W, 3)`` uint8 RGB image (any size)."""

@@ -226,7 +226,11 @@ class Segmenter:
         x0, y0, x1, y1 = lb.boxes_to_input([[0, 0, lb.src_width, lb.src_height]])[0]
         boxes = np.clip(boxes, (x0, y0, x0, y0), (x1, y1, x1, y1)).astype(np.float32)
         return assembly.select_detections(
-            boxes, scores[candidates], 0.0, self.config.nms_threshold, self.config.max_detections
+            boxes,
+            scores[candidates],
+            threshold,
+            self.config.nms_threshold,
+            self.config.max_detections,
         )
 
     def __call__(self, image: np.ndarray) -> SegmentationResult:
@@ -243,12 +247,12 @@ class Segmenter:
         """The result at the operating threshold and, from the same pass, all boxes down to
         ``low_threshold`` (for average precision).
 
-        Greedy NMS never lets a lower score suppress a higher one, so the detections above the
-        operating threshold are the same as when NMS runs on them alone.
+        Soft-NMS never lets a lower score decay a higher one, so the detections above the
+        operating threshold are the same as when Soft-NMS runs on them alone.
 
         Returns:
-            the result and ``(K, 5)`` float32 rows (x_min, y_min, x_max, y_max, score) after NMS,
-            source pixels.
+            the result and ``(K, 5)`` float32 rows (x_min, y_min, x_max, y_max, score) after
+            Soft-NMS (decayed scores), source pixels.
         """
         batch, lb = self._prepare(image)
         semantic, offsets, deltas, logits = self.forward(batch)

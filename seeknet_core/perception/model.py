@@ -78,12 +78,18 @@ class SegmenterConfig:
     input_height: int = help_field(
         0, "network input height, pixels, a multiple of 32; 0 = the checkpoint's training size"
     )
-    # Chosen on validation frames of the training families 1-4, never on the held-out ones: for
-    # the packaged checkpoint F1 (Acc_cls vs precision) is 80.0 at 0.35 and 80.4 at 0.4, and
-    # 0.35 keeps 2.5 points more Acc_cls and higher mask mIoUs (docs/perception.md).
-    score_threshold: float = help_field(0.35, "minimum person confidence of a detection, [0, 1]")
+    # Both chosen on the 300 validation frames of the training families 1-4, never on the
+    # held-out ones (docs/perception.md, "Group-aware suppression"): linear Soft-NMS at IoU 0.35
+    # with a score threshold of 0.28 has the precision of the former hard NMS (IoU 0.45) at
+    # 0.35 (83.1 %) and finds 1.1 % more people (Acc_cls 78.2 vs 77.1), with higher visible
+    # and amodal mIoU and AP50.
+    score_threshold: float = help_field(
+        0.28, "minimum person confidence of a detection after Soft-NMS decay, [0, 1]"
+    )
     nms_threshold: float = help_field(
-        0.45, "boxes overlapping a higher-scoring box by more IoU than this are suppressed"
+        0.35,
+        "Soft-NMS IoU: a box overlapping a higher-scoring detection by more than this has its "
+        "score multiplied by 1 - IoU (and is dropped if it falls below score_threshold), [0, 1]",
     )
     min_mask_pixels: int = help_field(
         6, "detections with fewer visible pixels (source image resolution) are dropped"
@@ -101,8 +107,8 @@ class SegmenterConfig:
                 raise ValueError(f"{name} must be 0 or a positive multiple of 32, got {value}")
         if not 0.0 <= self.score_threshold <= 1.0:
             raise ValueError(f"score_threshold must be in [0, 1], got {self.score_threshold}")
-        if not 0.0 < self.nms_threshold <= 1.0:
-            raise ValueError(f"nms_threshold must be in (0, 1], got {self.nms_threshold}")
+        if not 0.0 <= self.nms_threshold <= 1.0:
+            raise ValueError(f"nms_threshold must be in [0, 1], got {self.nms_threshold}")
         if self.min_mask_pixels < 0 or self.max_detections < 1:
             raise ValueError("min_mask_pixels must be >= 0 and max_detections >= 1")
         if self.threads < 1:

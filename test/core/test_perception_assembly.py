@@ -11,7 +11,8 @@ from seeknet_core.perception.assembly import (
     drop_small,
     full_extent,
     make_detections,
-    nms,
+    select_detections,
+    soft_nms,
 )
 from seeknet_core.perception.datasets.common import Sample
 from seeknet_core.perception.evaluate import (
@@ -25,15 +26,61 @@ from seeknet_core.perception.preprocess import Letterbox
 from seeknet_core.records import DETECTION_DTYPE, GT_PERSON_DTYPE
 
 
-def test_box_iou_and_nms():
+def test_box_iou_and_soft_nms_decay():
     boxes = np.array([[0, 0, 10, 10], [1, 1, 11, 11], [20, 20, 30, 30], [0, 0, 10, 10.5]], float)
     assert box_iou(boxes[:1], boxes[1:2])[0, 0] == pytest.approx(81 / 119)
     assert box_iou(boxes[:1], boxes[2:3])[0, 0] == 0.0
     scores = np.array([0.9, 0.8, 0.7, 0.95])
-    keep = nms(boxes, scores, 0.5, 10)
-    assert keep.tolist() == [3, 2]  # 0 and 1 overlap 3 by > 0.5
-    assert nms(boxes, scores, 0.5, 1).tolist() == [3]
-    assert nms(boxes, scores, 0.99, 10).tolist() == [3, 0, 1, 2]
+    keep, decayed = soft_nms(boxes, scores, 0.5, 0.3, 10)
+    # Box 3 first; box 0 (IoU 100/105 with it) decays to 0.9 * 5/105 < 0.3 and is dropped;
+    # box 1 (IoU 85.5/119.5 with box 3) decays to 0.8 * (1 - 85.5/119.5) = 0.228: dropped.
+    assert keep.tolist() == [3, 2]
+    np.testing.assert_allclose(decayed, [0.95, 0.7], rtol=1e-6)
+    keep, decayed = soft_nms(boxes, scores, 0.5, 0.2, 10)
+    assert keep.tolist() == [3, 2, 1]  # at a lower floor box 1 survives, ranked by its decay
+    np.testing.assert_allclose(decayed[2], 0.8 * (1 - 85.5 / 119.5), rtol=1e-5)
+    assert soft_nms(boxes, scores, 0.5, 0.3, 1)[0].tolist() == [3]
+    # Above the IoU threshold nothing decays: every box is kept in score order.
+    assert soft_nms(boxes, scores, 0.99, 0.0, 10)[0].tolist() == [3, 0, 1, 2]
+    assert soft_nms(np.zeros((0, 4)), np.zeros(0), 0.5, 0.3, 10)[0].tolist() == []
+
+
+def _group_and_duplicate():
+    """Two people of a group (amodal boxes at IoU 0.6), and a duplicate box of the first."""
+    front = [100, 40, 124, 112]  # 24 x 72 px
+    behind = [106, 40, 130, 112]  # shifted 6 px: IoU 18 / 30 = 0.6
+    duplicate = [101, 41, 125, 113]  # the same person, 1 px off: IoU 0.92
+    return np.array([front, behind, duplicate], np.float32)
+
+
+def test_soft_nms_keeps_two_people_of_a_group_and_removes_a_duplicate():
+    boxes = _group_and_duplicate()
+    assert box_iou(boxes[:1], boxes[1:2])[0, 0] == pytest.approx(0.6)
+    scores = np.array([0.9, 0.8, 0.85], np.float32)
+    out_boxes, out_scores = select_detections(boxes, scores, 0.28, 0.35, 32)
+    np.testing.assert_array_equal(out_boxes, boxes[:2])  # both people, not the duplicate
+    # The person behind is kept at a lower confidence: 0.8 * (1 - 0.6) = 0.32.
+    np.testing.assert_allclose(out_scores, [0.9, 0.32], rtol=1e-5)
+    # Above its decayed score the person behind is dropped, as hard NMS would drop it.
+    assert len(select_detections(boxes, scores, 0.33, 0.35, 32)[0]) == 1
+    # A less confident person behind (0.6 * 0.4 = 0.24) is dropped with the duplicate.
+    scores = np.array([0.9, 0.6, 0.85], np.float32)
+    np.testing.assert_array_equal(select_detections(boxes, scores, 0.28, 0.35, 32)[0], boxes[:1])
+
+
+def test_soft_nms_selection_above_a_threshold_ignores_lower_boxes():
+    # What result_and_boxes relies on: the detections at the operating threshold are the same
+    # whether the weaker candidates (kept for AP) take part or not.
+    rng = np.random.default_rng(4)
+    xy = rng.uniform(0, 200, (60, 2))
+    boxes = np.concatenate([xy, xy + rng.uniform(10, 60, (60, 2))], 1)
+    scores = rng.uniform(0.05, 1.0, 60)
+    keep_all, dec_all = soft_nms(boxes, scores, 0.35, 0.05, 100)
+    strong = np.flatnonzero(scores >= 0.3)
+    keep_strong, dec_strong = soft_nms(boxes[strong], scores[strong], 0.35, 0.3, 100)
+    np.testing.assert_array_equal(keep_all[dec_all >= 0.3], strong[keep_strong])
+    np.testing.assert_allclose(dec_all[dec_all >= 0.3], dec_strong, rtol=1e-6)
+    assert np.all(np.diff(dec_all) <= 0)
 
 
 def _two_people():
