@@ -8,8 +8,8 @@
     checkpoint: ""  # .pt file (its .json card beside it); "" = packaged default; never downloads
     input_width: 0  # network input, pixels, multiple of 32; 0 = the checkpoint's (256)
     input_height: 0  # 0 = the checkpoint's (192); any image size is letterboxed into it
-    score_threshold: 0.35  # person confidence of a detection, [0, 1] (chosen on validation)
-    nms_threshold: 0.45  # IoU above which a lower-scoring box is suppressed
+    score_threshold: 0.28  # person confidence after Soft-NMS decay, [0, 1] (chosen on validation)
+    nms_threshold: 0.35  # Soft-NMS IoU: above it a lower-scoring box's score is multiplied by 1 - IoU
     min_mask_pixels: 6  # detections with fewer visible pixels (source image) are dropped
     max_detections: 32
     backend: onnx  # onnx (onnxruntime, faster on CPU) or torch

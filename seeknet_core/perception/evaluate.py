@@ -318,6 +318,7 @@ def run(args: argparse.Namespace) -> int:
         metrics["seconds"] = round(time.monotonic() - start, 1)
         if name == "segmenter":
             metrics["score_threshold"] = threshold
+            metrics["nms_threshold"] = detector.config.nms_threshold  # linear Soft-NMS IoU
         metrics["command"] = command
         report[name] = metrics
         print(json.dumps({"detector": name, **metrics}))
