@@ -5,7 +5,8 @@ letterbox, inference, Box2Pix assembly, amodal masks, and encoding of the label 
 mask stack and the detections table (no debug image). The frames are rendered by the simulator
 (held-out scenario families 5 and 6). The OpenCV HOG people detector runs through the same
 function on the same frames in the same run; the eager-PyTorch engine is timed too, to justify
-the onnxruntime default. Prints one JSON line with ``fps`` (default engine) and ``hog_fps``.
+the onnxruntime default. Prints one JSON line with ``fps`` (default engine) and ``hog_fps``,
+and the machine's load averages.
 
     .venv/bin/python bench/perception_speed.py [--frames 40] [--repeats 3] [--threads 1]
 """
@@ -70,6 +71,9 @@ def main() -> None:
                 "input": [cfg.input_width, cfg.input_height],
                 "frames": len(messages) * args.repeats,
                 "cpus": os.cpu_count(),
+                # 1, 5 and 15 minute load averages at the end: the machine is shared, and the
+                # rate depends on how much of a core the benchmark got.
+                "load_average": [round(v, 2) for v in os.getloadavg()],
             }
         )
     )
