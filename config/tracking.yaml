@@ -14,7 +14,7 @@
       motion_cost: iou  # iou (1 - IoU) or d_change (the paper's relative-change distance)
       iou_gate: 0.2  # smallest IoU of prediction and detection for a match
       d_change_gate: 6.0  # largest d_change for a match, sqrt(pixels)
-      high_score: 0.5  # first-stage detections (ByteTrack)
+      high_score: 0.45  # first-stage detections (ByteTrack: 0.5; 0.45 suits the segmenter's Soft-NMS scores)
       low_score: 0.1  # below: ignored; between low and high: second stage only
       new_track_score: 0.6  # an unmatched detection starts a track at or above this
       low_iou_gate: 0.5  # smallest IoU for a low-confidence match

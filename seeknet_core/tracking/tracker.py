@@ -64,8 +64,12 @@ class TrackerConfig:
     d_change_gate: float = help_field(
         6.0, "largest d_change for a match, square-root pixels (motion_cost: d_change)"
     )
+    # ByteTrack's 0.5 was set for its detector; the segmenter's Soft-NMS lowers the confidence
+    # of a person overlapped by a neighbour by (1 - IoU). On families 1-4 (seeds 0-9, segmenter
+    # detections) 0.45 raised MOTA 0.678 -> 0.687 and IDF1 0.750 -> 0.757 with 6 fewer id
+    # switches (0.4: more switches, 0.35: more false positives; docs/tracking.md).
     high_score: float = help_field(
-        0.5, "detections at or above this confidence are matched first (ByteTrack: 0.5)"
+        0.45, "detections at or above this confidence are matched first (ByteTrack: 0.5)"
     )
     low_score: float = help_field(
         0.1, "detections below this confidence are ignored (ByteTrack: 0.1)"
