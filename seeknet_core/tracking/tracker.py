@@ -65,9 +65,10 @@ class TrackerConfig:
         6.0, "largest d_change for a match, square-root pixels (motion_cost: d_change)"
     )
     # ByteTrack's 0.5 was set for its detector; the segmenter's Soft-NMS lowers the confidence
-    # of a person overlapped by a neighbour by (1 - IoU). On families 1-4 (seeds 0-9, segmenter
-    # detections) 0.45 raised MOTA 0.678 -> 0.687 and IDF1 0.750 -> 0.757 with 6 fewer id
-    # switches (0.4: more switches, 0.35: more false positives; docs/tracking.md).
+    # of a person overlapped by a neighbour by (1 - IoU). On families 1-4 with segmenter
+    # detections 0.45 raised MOTA 0.683 -> 0.701 (seeds 0-4) and 0.674 -> 0.676 (seeds 5-9),
+    # IDF1 0.750 -> 0.762 and 0.750 -> 0.753, with 6 fewer id switches (0.4: more switches,
+    # 0.35: more false positives; docs/tracking.md).
     high_score: float = help_field(
         0.45, "detections at or above this confidence are matched first (ByteTrack: 0.5)"
     )
