@@ -95,7 +95,14 @@ class TrainConfig:
         " positions; the student sees only masks, LiDAR and the subgoal), then goes to the"
         " goal; ShortestPath only navigates",
     )
-    pretrain_epochs: int = help_field(4, "passes over the warm-start samples")
+    pretrain_rounds: int = help_field(
+        1,
+        "DAgger rounds of the warm start (Ross et al. 2011): round 0 rolls the teacher; each"
+        " later round rolls the student (the teacher's command with probability 0.5**round),"
+        " labels every visited state with the teacher's command, and retrains on all samples so"
+        " far; each round adds pretrain_samples; 1 = plain behaviour cloning",
+    )
+    pretrain_epochs: int = help_field(4, "passes over the warm-start samples per round")
     pretrain_learning_rate: float = help_field(1e-3, "Adam learning rate of the warm start")
     pretrain_value_weight: float = help_field(
         0.02, "weight of the value regression against the imitation loss in the warm start"
@@ -110,6 +117,8 @@ class TrainConfig:
             )
         if list(self.curriculum) != sorted(self.curriculum) or self.curriculum[0] != 0.0:
             raise ConfigError("curriculum: increasing fractions starting at 0.0")
+        if self.pretrain_rounds < 1:
+            raise ConfigError("pretrain_rounds must be >= 1 (1 = behaviour cloning only)")
         if self.pretrain_expert not in ("ShortestPath", "Greedy"):
             raise ConfigError(
                 f"pretrain_expert: 'ShortestPath' or 'Greedy', got {self.pretrain_expert!r}"
@@ -311,23 +320,43 @@ def make_expert(config: TrainConfig, surrogate: ConfidenceSurrogate):
     return ShortestPath()
 
 
-def expert_samples(config: TrainConfig, env: RecognitionVecEnv, samples: int, seed: int):
-    """Roll the teacher baseline, its commands snapped to the action grid, in ``env``.
+def expert_samples(
+    config: TrainConfig,
+    env: RecognitionVecEnv,
+    samples: int,
+    seed: int,
+    student=None,
+    beta: float = 1.0,
+):
+    """Roll ``env`` and label every visited state with the teacher's command on the grid.
+
+    Args:
+        config: training settings (the teacher, gamma).
+        env: the training env (its worlds are reset here).
+        samples: robot transitions to collect (rounded up to whole env steps).
+        seed: seed of the teachers' state and of the student/teacher coin.
+        student: an SB3 policy; ``None`` = the teacher drives (behaviour cloning).
+        beta: per world and step, the probability that the teacher's command is executed
+            instead of the student's deterministic action (DAgger's mixture).
 
     Returns:
-        ``(observations dict of (N, ...) arrays, (N,) grid action indices, (N,) discounted
-        returns)``; a return is cut (bootstrapped with 0) where a world's episode ended.
+        ``(observations dict of (N, ...) arrays, (N,) teacher grid action indices, (N,)
+        discounted returns of the executed actions, outcomes)``; a return is cut
+        (bootstrapped with 0) where a world's episode ended; ``outcomes`` counts the robot
+        episodes that ended (``episodes``, ``arrived``, ``collided``).
     """
     from seeknet_core.policy.baselines import context_from_env
 
     grid_actions = env.policy_config.action_grid()
     surrogate = env.worlds[0].view.surrogate
+    coin = np.random.default_rng(seed)
     experts = []
     obs = env.reset()
     for k, world in enumerate(env.worlds):
         experts.append(make_expert(config, surrogate))
         experts[-1].reset(world.config.n_robots, seed + k)
     observations, actions, rewards, dones = [], [], [], []
+    outcomes = {"episodes": 0, "arrived": 0, "collided": 0}
     r = env.n_robots
     while len(actions) * env.num_envs < samples:
         commands = np.concatenate(
@@ -337,12 +366,22 @@ def expert_samples(config: TrainConfig, env: RecognitionVecEnv, samples: int, se
             ]
         )
         scale = np.array([1.0, 0.5])  # a w step of the grid is about twice a v step
-        index = np.argmin(
+        labels = np.argmin(
             np.linalg.norm((commands[:, None] - grid_actions[None]) * scale, axis=-1), axis=1
         )
+        executed = labels
+        if student is not None:
+            own, _ = student.predict(obs, deterministic=True)
+            teacher_drives = np.repeat(coin.random(len(env.worlds)) < beta, r)
+            executed = np.where(teacher_drives, labels, np.asarray(own).reshape(-1))
         observations.append({key: value.copy() for key, value in obs.items()})
-        obs, reward, done, _ = env.step(index)
-        actions.append(index)
+        obs, reward, done, infos = env.step(executed)
+        for info in infos:
+            if "episode" in info:
+                outcomes["episodes"] += 1
+                outcomes["arrived"] += int(info["episode"]["arrived"])
+                outcomes["collided"] += int(info["episode"]["collided"])
+        actions.append(labels)
         rewards.append(reward)
         dones.append(done)
         for k, world in enumerate(env.worlds):
@@ -355,21 +394,16 @@ def expert_samples(config: TrainConfig, env: RecognitionVecEnv, samples: int, se
         running = rewards_arr[t] + config.gamma * running * (~dones_arr[t])
         returns[t] = running
     stacked = {key: np.concatenate([o[key] for o in observations]) for key in observations[0]}
-    return stacked, np.concatenate(actions), returns.reshape(-1)
+    return stacked, np.concatenate(actions), returns.reshape(-1), outcomes
 
 
-def pretrain(model: PPO, config: TrainConfig, env: RecognitionVecEnv, out: Path) -> dict:
-    """Warm start: imitate the teacher (cross-entropy) and regress the value on its returns."""
-    observations, actions, returns = expert_samples(
-        config, env, config.pretrain_samples, config.seed
-    )
-    policy = model.policy
+def fit_to_teacher(policy, config: TrainConfig, observations, actions, returns, rng) -> list:
+    """``pretrain_epochs`` of cross-entropy to the teacher's actions plus value regression."""
     policy.set_training_mode(True)
     optimizer = torch.optim.Adam(policy.parameters(), lr=config.pretrain_learning_rate)
-    rng = np.random.default_rng(config.seed)
     n = len(actions)
     history = []
-    for epoch in range(config.pretrain_epochs):
+    for _ in range(config.pretrain_epochs):
         order = rng.permutation(n)
         losses, agree = [], []
         for start in range(0, n, config.batch_size):
@@ -389,9 +423,44 @@ def pretrain(model: PPO, config: TrainConfig, env: RecognitionVecEnv, out: Path)
             with torch.no_grad():
                 best = policy.get_distribution(obs).distribution.probs.argmax(1)
             agree.append(float((best == target).float().mean()))
-        history.append({"epoch": epoch, "loss": float(np.mean(losses)),
-                        "expert_agreement": float(np.mean(agree))})  # fmt: skip
-    summary = {"samples": int(n), "expert": config.pretrain_expert, "epochs": history}
+        history.append({"loss": float(np.mean(losses)), "expert_agreement": float(np.mean(agree))})
+    policy.set_training_mode(False)
+    return history
+
+
+def pretrain(model: PPO, config: TrainConfig, env: RecognitionVecEnv, out: Path) -> dict:
+    """Warm start: DAgger rounds (round 0 = behaviour cloning) imitating the teacher.
+
+    Writes ``out/pretrain.json``: per round the samples so far, the student's share of the
+    executed commands, the finished episodes' arrival and collision rates, and the loss and
+    agreement with the teacher per epoch.
+    """
+    rng = np.random.default_rng(config.seed)
+    data: list[tuple] = []
+    rounds = []
+    for round_index in range(config.pretrain_rounds):
+        student = None if round_index == 0 else model.policy
+        beta = 0.5**round_index
+        *samples, outcomes = expert_samples(
+            config, env, config.pretrain_samples, config.seed + 7919 * round_index,
+            student=student, beta=beta,
+        )  # fmt: skip
+        data.append(samples)
+        observations = {k: np.concatenate([d[0][k] for d in data]) for k in data[0][0]}
+        actions = np.concatenate([d[1] for d in data])
+        returns = np.concatenate([d[2] for d in data])
+        history = fit_to_teacher(model.policy, config, observations, actions, returns, rng)
+        rounds.append(
+            {
+                "round": round_index,
+                "teacher_probability": beta if student is not None else 1.0,
+                "samples": len(actions),
+                **outcomes,
+                "epochs": history,
+            }
+        )
+        print(json.dumps({k: v for k, v in rounds[-1].items() if k != "epochs"}), flush=True)
+    summary = {"expert": config.pretrain_expert, "rounds": rounds}
     (out / "pretrain.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 

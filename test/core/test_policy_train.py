@@ -156,10 +156,51 @@ def test_warm_start_imitates_the_shortest_path_expert(tmp_path):
     env = make_vec_env(config, provisional_surrogate(), tiny_world)
     model = build_model(config, env, None)
     summary = pretrain(model, config, env, tmp_path)
-    assert summary["samples"] >= 512
-    assert summary["epochs"][-1]["expert_agreement"] > 0.7
-    assert summary["epochs"][-1]["loss"] < summary["epochs"][0]["loss"]
+    (cloning,) = summary["rounds"]
+    assert cloning["samples"] >= 512 and cloning["teacher_probability"] == 1.0
+    assert cloning["epochs"][-1]["expert_agreement"] > 0.7
+    assert cloning["epochs"][-1]["loss"] < cloning["epochs"][0]["loss"]
     assert json.loads((tmp_path / "pretrain.json").read_text())["expert"] == "ShortestPath"
+
+
+def test_dagger_rounds_aggregate_student_visited_states(tmp_path):
+    from seeknet_core.policy.train import build_model, pretrain
+
+    torch.manual_seed(0)
+    config = small_config(
+        pretrain_samples=256, pretrain_epochs=2, pretrain_rounds=2, pretrain_expert="ShortestPath"
+    )
+    env = make_vec_env(config, provisional_surrogate(), tiny_world)
+    model = build_model(config, env, None)
+    first, second = pretrain(model, config, env, tmp_path)["rounds"]
+    assert first["samples"] >= 256 and second["samples"] >= first["samples"] + 256
+    assert second["teacher_probability"] == 0.5
+
+
+class StandingStudent:
+    """A student that always sends the grid action closest to (0, 0)."""
+
+    def __init__(self, config):
+        grid = config.env.policy.action_grid()
+        self.index = int(np.argmin(np.abs(grid).sum(axis=1)))
+
+    def predict(self, obs, deterministic=True):
+        return np.full(len(obs["state"]), self.index), None
+
+
+def test_dagger_executes_the_student_but_records_the_teacher():
+    from seeknet_core.policy.train import expert_samples
+
+    config = small_config(pretrain_expert="ShortestPath")
+    env = make_vec_env(config, provisional_surrogate(), tiny_world)
+    student = StandingStudent(config)
+    observations, labels, _, outcomes = expert_samples(
+        config, env, 64, seed=0, student=student, beta=0.0
+    )
+    # state[:, :2] is v_{t-1}: the standing student drove, not the teacher
+    assert np.abs(observations["state"][:, :2]).max() < 1e-6
+    assert np.mean(labels != student.index) > 0.5  # the labels are the teacher's moves
+    assert outcomes["episodes"] == 0
 
 
 def test_the_default_teacher_is_greedy():
