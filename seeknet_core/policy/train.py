@@ -95,6 +95,11 @@ class TrainConfig:
         " positions; the student sees only masks, LiDAR and the subgoal), then goes to the"
         " goal; ShortestPath only navigates",
     )
+    pretrain_look_budget: float = help_field(
+        8.0,
+        "seconds per episode the Greedy teacher looks at weak targets before it drives to the"
+        " goal (GreedyView.look_budget; the evaluated Greedy baseline keeps its 8 s)",
+    )
     pretrain_rounds: int = help_field(
         1,
         "DAgger rounds of the warm start (Ross et al. 2011): round 0 rolls the teacher; each"
@@ -117,6 +122,8 @@ class TrainConfig:
             )
         if list(self.curriculum) != sorted(self.curriculum) or self.curriculum[0] != 0.0:
             raise ConfigError("curriculum: increasing fractions starting at 0.0")
+        if self.pretrain_look_budget < 0.0:
+            raise ConfigError("pretrain_look_budget must be >= 0 seconds")
         if self.pretrain_rounds < 1:
             raise ConfigError("pretrain_rounds must be >= 1 (1 = behaviour cloning only)")
         if self.pretrain_expert not in ("ShortestPath", "Greedy"):
@@ -316,7 +323,7 @@ def make_expert(config: TrainConfig, surrogate: ConfidenceSurrogate):
     from seeknet_core.policy.baselines import GreedyView, ShortestPath
 
     if config.pretrain_expert == "Greedy":
-        return GreedyView(config.env.policy, surrogate)
+        return GreedyView(config.env.policy, surrogate, look_budget=config.pretrain_look_budget)
     return ShortestPath()
 
 
@@ -435,6 +442,7 @@ def pretrain(model: PPO, config: TrainConfig, env: RecognitionVecEnv, out: Path)
     executed commands, the finished episodes' arrival and collision rates, and the loss and
     agreement with the teacher per epoch.
     """
+    started = time.monotonic()
     rng = np.random.default_rng(config.seed)
     data: list[tuple] = []
     rounds = []
@@ -460,7 +468,11 @@ def pretrain(model: PPO, config: TrainConfig, env: RecognitionVecEnv, out: Path)
             }
         )
         print(json.dumps({k: v for k, v in rounds[-1].items() if k != "epochs"}), flush=True)
-    summary = {"expert": config.pretrain_expert, "rounds": rounds}
+    summary = {
+        "expert": config.pretrain_expert,
+        "wall_s": round(time.monotonic() - started, 1),
+        "rounds": rounds,
+    }
     (out / "pretrain.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 
@@ -560,6 +572,12 @@ def train(
         "steps_per_s_last_session": round(steps / max(wall, 1e-9), 1),
         "surrogate": {"source": surrogate.source, **surrogate.fit},
     }
+    warm_start = out / "pretrain.json"
+    if warm_start.is_file():
+        rounds = json.loads(warm_start.read_text())
+        for entry in rounds["rounds"]:
+            entry["final_epoch"] = entry.pop("epochs")[-1]
+        summary["warm_start"] = rounds
     return model, summary
 
 

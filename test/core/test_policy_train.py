@@ -209,6 +209,8 @@ def test_the_default_teacher_is_greedy():
 
     assert TrainConfig().pretrain_expert == "Greedy"
     assert isinstance(make_expert(TrainConfig(), provisional_surrogate()), GreedyView)
+    brief = make_expert(TrainConfig(pretrain_look_budget=3.0), provisional_surrogate())
+    assert brief.look_budget == 3.0
     shortest = make_expert(small_config(pretrain_expert="ShortestPath"), provisional_surrogate())
     assert type(shortest) is ShortestPath
     with pytest.raises(ConfigError, match="pretrain_expert"):
