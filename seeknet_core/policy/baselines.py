@@ -20,7 +20,7 @@ world (:func:`context_from_env`); the ROS node from its inputs.
   cost-to-go field, among the actions the local planner admits (clear of LiDAR returns); with
   no target, or once its ``look_budget`` seconds of looking are spent, it is ShortestPath. Its
   greediness (one step of look-ahead) is the paper's stated limitation of such planners.
-- ``LearnedPolicy``: the trained SeekNet network (deterministic by default).
+- ``LearnedPolicy``: the trained SeekNet network (actions sampled with a seeded generator).
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ from typing import Protocol
 
 import cv2
 import numpy as np
+import torch
 
 from seeknet_core.errors import UserError
 from seeknet_core.policy.network import PolicyConfig, SeekNetPolicy
@@ -326,21 +327,43 @@ class GreedyView(ShortestPath):
 
 
 class LearnedPolicy:
-    """The trained SeekNet policy."""
+    """The trained SeekNet policy.
+
+    By default it samples its action from the policy's distribution (as PPO trained it) with a
+    generator seeded by :meth:`reset`, so a seeded episode replays exactly; sampling breaks
+    the dead-locks (a forward command the safety layer keeps stopping) in which the most likely
+    action repeats itself (docs/policy.md: 85% vs 75% arrivals on families 1-4).
+    ``deterministic=True`` takes the most likely action (the mean for a Gaussian head).
+    """
 
     name = "SeekNet"
 
     def __init__(self, policy: SeekNetPolicy, config: PolicyConfig,
-                 deterministic: bool = True) -> None:  # fmt: skip
+                 deterministic: bool = False) -> None:  # fmt: skip
         self.policy = policy
         self.config = config
         self.deterministic = deterministic
+        self.rng = np.random.default_rng(0)
 
     def reset(self, n_robots: int, seed: int) -> None:
         self.policy.set_training_mode(False)
+        self.rng = np.random.default_rng(seed)
 
     def act(self, obs, context: ControlContext) -> np.ndarray:
-        action, _ = self.policy.predict(obs, deterministic=self.deterministic)
+        if self.deterministic:
+            action, _ = self.policy.predict(obs, deterministic=True)
+            return self.config.action_to_velocity(action)
+        with torch.no_grad():
+            tensors, _ = self.policy.obs_to_tensor(obs)
+            distribution = self.policy.get_distribution(tensors).distribution
+        if self.config.action_head == "categorical":
+            probs = distribution.probs.numpy().astype(np.float64)
+            cumulative = np.cumsum(probs / probs.sum(axis=1, keepdims=True), axis=1)
+            draw = self.rng.random((len(probs), 1))
+            action = np.minimum((cumulative < draw).sum(axis=1), probs.shape[1] - 1)
+        else:
+            mean, std = distribution.mean.numpy(), distribution.stddev.numpy()
+            action = mean + std * self.rng.standard_normal(mean.shape)
         return self.config.action_to_velocity(action)
 
 

@@ -280,9 +280,3 @@ def load_policy(path: str | Path) -> tuple[SeekNetPolicy, PolicyConfig, dict]:
         raise UserError(f"{path}: not a policy matching its card: {exc}") from exc
     policy.set_training_mode(False)
     return policy, config, card
-
-
-def act(policy: SeekNetPolicy, observation: dict[str, np.ndarray], deterministic: bool = True):
-    """Actions for a batch of observations (arrays with a leading robot axis)."""
-    action, _ = policy.predict(observation, deterministic=deterministic)
-    return action

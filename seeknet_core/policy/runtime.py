@@ -65,8 +65,12 @@ class PolicyNodeConfig:
         " timer in a 1/rate s period without one (training used 0.1 s steps)",
     )
     range_max: float = help_field(6.0, "LiDAR range that normalises the scan input, metres")
-    deterministic: bool = help_field(True, "take the most likely action instead of sampling")
-    seed: int = help_field(0, "seed of the random baseline")
+    deterministic: bool = help_field(
+        False,
+        "take the most likely action instead of sampling from the policy (sampling is the"
+        " default: it reached the goal more often, docs/policy.md)",
+    )
+    seed: int = help_field(0, "seed of the learned policy's sampling and the random baseline")
     safety: SafetyConfig = help_field(
         SafetyConfig(), "safety layer: stale inputs, obstacle ahead, limits"
     )

@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import torch
 
 from seeknet_core.policy.baselines import (
     GreedyView,
@@ -115,6 +116,30 @@ def test_learned_policy_has_the_same_interface():
     env = make_env(room(), max_steps=5)
     _, path = run(env, LearnedPolicy(build_policy(POLICY), POLICY))
     assert path.shape == (6, 3)
+
+
+def test_learned_policy_samples_reproducibly_from_its_distribution():
+    torch.manual_seed(0)
+    policy = build_policy(POLICY)
+    env = make_env(room(), max_steps=5)
+    obs = env.reset(seed=0)
+    sampler = LearnedPolicy(policy, POLICY)
+    draws = []
+    for seed in (3, 3, 4):
+        sampler.reset(1, seed)
+        draws.append(np.concatenate([sampler.act(obs, None) for _ in range(200)]))
+    assert np.array_equal(draws[0], draws[1]) and not np.array_equal(draws[0], draws[2])
+    # the empirical action frequencies follow the policy's probabilities
+    with torch.no_grad():
+        tensors, _ = policy.obs_to_tensor(obs)
+        probs = policy.get_distribution(tensors).distribution.probs.numpy()[0]
+    grid = POLICY.action_grid()
+    index = np.argmin(np.abs(draws[0][:, None] - grid[None]).sum(-1), axis=1)
+    frequencies = np.bincount(index, minlength=len(grid)) / len(index)
+    assert np.abs(frequencies - probs).max() < 0.1
+    most_likely = LearnedPolicy(policy, POLICY, deterministic=True)
+    most_likely.reset(1, 0)
+    assert np.array_equal(most_likely.act(obs, None)[0], grid[int(np.argmax(probs))])
 
 
 def test_shortest_path_passes_a_narrow_doorway_under_the_shield():
