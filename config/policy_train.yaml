@@ -1,12 +1,12 @@
 # Training of the default policy (TrainConfig of seeknet_core.policy.train):
 #   seeknet train-policy --config config/policy_train.yaml --out runs/policy
 # Deviations from the paper, with the evidence in docs/policy.md: a warm start by imitating the
-# Greedy baseline before PPO; r_h against the best confidence so far in a pursuit; the
+# ShortestPath baseline (DAgger) before PPO; r_h against the best confidence so far in a pursuit; the
 # hierarchical goal (subgoal input, geodesic progress; the defaults of PolicyConfig/EnvConfig).
 train:
   n_worlds: 8  # worlds stepped together (one robot each)
   total_steps: 500000  # robot transitions; the time budget usually ends the run first
-  time_budget_s: 1200.0  # seconds of PPO wall clock this session (resume continues)
+  time_budget_s: 600.0  # seconds of PPO wall clock this session (resume continues)
   n_steps: 128  # per world per rollout
   batch_size: 256
   n_epochs: 3
@@ -20,10 +20,12 @@ train:
   checkpoint_every: 20000
   seed: 0
   threads: 1
-  pretrain_samples: 8000  # teacher transitions imitated before PPO (warm start)
-  pretrain_expert: Greedy  # looks at the weak targets, then drives to the goal
-  pretrain_epochs: 10
+  pretrain_samples: 8000  # teacher-labelled transitions added per warm-start round
+  pretrain_rounds: 4  # DAgger: round 0 the teacher drives, then the student (teacher 0.5**round)
+  pretrain_expert: ShortestPath  # reached the goal more often as a teacher than Greedy (docs)
+  pretrain_epochs: 12  # per round, over all samples so far
   pretrain_learning_rate: 0.001  # Adam, warm start only
+  pretrain_value_weight: 0.005  # the value regression shares the features: keep it light
   env:
     families: [1, 2, 3, 4]
     n_robots: 1
