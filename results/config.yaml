@@ -1,7 +1,7 @@
 families:
 - 5
 - 6
-episodes_per_family: 10
+episodes_per_family: 20
 seed: 0
 dt: 0.04
 horizons:
@@ -125,7 +125,7 @@ screening:
   symptom_markers:
   - cough
   - flush
-score_threshold: 0.35
+score_threshold: 0.28
 score_floor: 0.1
 shield: true
 tracking_min_visible: 0.1
