@@ -7,7 +7,7 @@ from collections.abc import Callable
 import rclpy
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
-from seeknet_ros.spinning import spin_until_shutdown
+from seeknet_ros.spinning import spin_until_shutdown, stopping_on_signal
 
 
 def run_lifecycle_node(make_node: Callable[[], LifecycleNode], args: list[str] | None) -> int:
@@ -19,12 +19,13 @@ def run_lifecycle_node(make_node: Callable[[], LifecycleNode], args: list[str] |
     rclpy.init(args=args)
     node = None
     try:
-        node = make_node()
-        if node.get_parameter("autostart").value:
-            if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
-                return 1
-            node.trigger_activate()
-        spin_until_shutdown(node)
+        with stopping_on_signal():  # a signal can land while the node still starts
+            node = make_node()
+            if node.get_parameter("autostart").value:
+                if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                    return 1
+                node.trigger_activate()
+            spin_until_shutdown(node)
     finally:
         if node is not None:
             node.destroy_node()

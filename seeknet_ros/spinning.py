@@ -1,25 +1,38 @@
-"""Spinning a node until Ctrl-C / SIGTERM, shared by every console script."""
+"""Running a node until Ctrl-C / SIGTERM, shared by every console script."""
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+
 import rclpy
+from rclpy.context import Context
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 
 
-def spin_until_shutdown(node: Node, executor: Executor | None = None) -> None:
-    """Spin ``node`` (on ``executor`` if given) until SIGINT/SIGTERM shut the context down.
+@contextlib.contextmanager
+def stopping_on_signal(context: Context | None = None) -> Iterator[None]:
+    """Treat a stop by SIGINT/SIGTERM inside the block as clean, start-up included.
 
-    A ``RuntimeError`` from a take or publish that raced the signal handler's shutdown is a
-    clean stop; one raised while the context is still ok is a bug and propagates.
+    rclpy's signal handlers shut the context down; whatever rcl call was running then (a take,
+    a publish, a rosout log line of a node still starting) raises ``RuntimeError``. Raised after
+    the context went down it is a clean stop; raised while the context is ok it is a bug and
+    propagates. ``context``: the one the signal shuts down (default: rclpy's global one).
     """
     try:
+        yield
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RuntimeError:
+        if rclpy.ok(context=context):
+            raise
+
+
+def spin_until_shutdown(node: Node, executor: Executor | None = None) -> None:
+    """Spin ``node`` (on ``executor`` if given) until SIGINT/SIGTERM shut the context down."""
+    with stopping_on_signal():
         if executor is None:
             rclpy.spin(node)
         else:
             executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        if rclpy.ok():
-            raise

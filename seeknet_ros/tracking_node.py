@@ -56,7 +56,7 @@ from seeknet_ros.conversions import (
     tracks_to_markers,
 )
 from seeknet_ros.params import declare_config, read_config
-from seeknet_ros.spinning import spin_until_shutdown
+from seeknet_ros.spinning import spin_until_shutdown, stopping_on_signal
 
 
 @dataclass(frozen=True)
@@ -205,8 +205,9 @@ def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args)
     node = None
     try:
-        node = TrackingNode()
-        spin_until_shutdown(node)
+        with stopping_on_signal():  # a signal can land while the node still starts
+            node = TrackingNode()
+            spin_until_shutdown(node)
     except ConfigError as exc:
         print(f"seeknet_tracking: bad parameter: {exc}", file=sys.stderr)
         return 2
