@@ -438,9 +438,9 @@ def fit_to_teacher(policy, config: TrainConfig, observations, actions, returns, 
 def pretrain(model: PPO, config: TrainConfig, env: RecognitionVecEnv, out: Path) -> dict:
     """Warm start: DAgger rounds (round 0 = behaviour cloning) imitating the teacher.
 
-    Writes ``out/pretrain.json``: per round the samples so far, the student's share of the
-    executed commands, the finished episodes' arrival and collision rates, and the loss and
-    agreement with the teacher per epoch.
+    Writes ``out/pretrain.json``: per round the samples so far, the probability that the
+    teacher's command was executed, the finished episodes' arrival and collision counts, and
+    the loss and agreement with the teacher per epoch.
     """
     started = time.monotonic()
     rng = np.random.default_rng(config.seed)
@@ -461,7 +461,7 @@ def pretrain(model: PPO, config: TrainConfig, env: RecognitionVecEnv, out: Path)
         rounds.append(
             {
                 "round": round_index,
-                "teacher_probability": beta if student is not None else 1.0,
+                "teacher_probability": beta,  # 1.0 in round 0: the teacher drives
                 "samples": len(actions),
                 **outcomes,
                 "epochs": history,
