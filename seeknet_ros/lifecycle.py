@@ -7,7 +7,7 @@ from collections.abc import Callable
 import rclpy
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
-from seeknet_ros.spinning import spin_until_shutdown, stopping_on_signal
+from seeknet_ros.spinning import stopping_on_signal
 
 
 def run_lifecycle_node(make_node: Callable[[], LifecycleNode], args: list[str] | None) -> int:
@@ -25,7 +25,7 @@ def run_lifecycle_node(make_node: Callable[[], LifecycleNode], args: list[str] |
                 if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                     return 1
                 node.trigger_activate()
-            spin_until_shutdown(node)
+            rclpy.spin(node)
     finally:
         if node is not None:
             node.destroy_node()

@@ -50,7 +50,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from seeknet_core.config import ConfigError, help_field
 from seeknet_core.errors import UserError
 from seeknet_ros.bag import jazzy_typestore, read_metadata, ros_message_class
-from seeknet_ros.spinning import spin_until_shutdown, stopping_on_signal
+from seeknet_ros.spinning import stopping_on_signal
 
 # Per-message bytes of an MCAP Message record besides the payload (opcode, length, channel id,
 # sequence, log and publish time) plus its 16-byte message-index entry.
@@ -347,7 +347,7 @@ def record(config: RecordConfig, ros_args: list[str] | None = None) -> int:
         with stopping_on_signal():  # a signal can land while the recorder still starts
             recorder = Recorder(config)
             recorder.discover()
-            spin_until_shutdown(recorder)
+            rclpy.spin(recorder)
     finally:
         if recorder is not None:
             print(f"seeknet_record: {recorder.close()}", file=sys.stderr, flush=True)

@@ -1,4 +1,4 @@
-"""Running a node until Ctrl-C / SIGTERM, shared by every console script."""
+"""Stopping a node cleanly on Ctrl-C / SIGTERM, shared by every console script."""
 
 from __future__ import annotations
 
@@ -7,13 +7,12 @@ from collections.abc import Iterator
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import Executor, ExternalShutdownException
-from rclpy.node import Node
+from rclpy.executors import ExternalShutdownException
 
 
 @contextlib.contextmanager
 def stopping_on_signal(context: Context | None = None) -> Iterator[None]:
-    """Treat a stop by SIGINT/SIGTERM inside the block as clean, start-up included.
+    """Treat a stop by SIGINT/SIGTERM inside the block (start-up and spin) as clean.
 
     rclpy's signal handlers shut the context down; whatever rcl call was running then (a take,
     a publish, a rosout log line of a node still starting) raises ``RuntimeError``. Raised after
@@ -27,12 +26,3 @@ def stopping_on_signal(context: Context | None = None) -> Iterator[None]:
     except RuntimeError:
         if rclpy.ok(context=context):
             raise
-
-
-def spin_until_shutdown(node: Node, executor: Executor | None = None) -> None:
-    """Spin ``node`` (on ``executor`` if given) until SIGINT/SIGTERM shut the context down."""
-    with stopping_on_signal():
-        if executor is None:
-            rclpy.spin(node)
-        else:
-            executor.spin()

@@ -56,7 +56,7 @@ from seeknet_ros.conversions import (
     tracks_to_markers,
 )
 from seeknet_ros.params import declare_config, read_config
-from seeknet_ros.spinning import spin_until_shutdown, stopping_on_signal
+from seeknet_ros.spinning import stopping_on_signal
 
 
 @dataclass(frozen=True)
@@ -207,7 +207,7 @@ def main(args: list[str] | None = None) -> int:
     try:
         with stopping_on_signal():  # a signal can land while the node still starts
             node = TrackingNode()
-            spin_until_shutdown(node)
+            rclpy.spin(node)
     except ConfigError as exc:
         print(f"seeknet_tracking: bad parameter: {exc}", file=sys.stderr)
         return 2

@@ -69,7 +69,7 @@ from seeknet_core.policy.planning import GridMap
 from seeknet_core.records import COLLISION_DTYPE, COLLISION_KINDS
 from seeknet_ros import conversions
 from seeknet_ros.params import declare_config, read_config
-from seeknet_ros.spinning import spin_until_shutdown, stopping_on_signal
+from seeknet_ros.spinning import stopping_on_signal
 from sim_bridge import lidar
 from sim_bridge.config import SimConfig
 from sim_bridge.entities import CollisionEvent
@@ -564,7 +564,7 @@ def main(args: list[str] | None = None) -> int:
         with stopping_on_signal():  # a signal can land while the node still starts
             node = SimNode()
             executor.add_node(node)
-            spin_until_shutdown(node, executor)
+            executor.spin()
     except (UserError, ParameterException) as exc:
         rclpy.logging.get_logger("seeknet_sim").fatal(f"cannot start: {exc}")
         return 2
