@@ -142,6 +142,27 @@ def test_learned_policy_samples_reproducibly_from_its_distribution():
     assert np.array_equal(most_likely.act(obs, None)[0], grid[int(np.argmax(probs))])
 
 
+def test_learned_policy_samples_a_gaussian_head_around_its_mean():
+    import dataclasses
+
+    config = dataclasses.replace(POLICY, action_head="gaussian")
+    torch.manual_seed(0)
+    policy = build_policy(config)
+    obs = make_env(room(), max_steps=5).reset(seed=0)  # same observation space
+    sampler = LearnedPolicy(policy, config)
+    sampler.reset(1, 7)
+    first = np.concatenate([sampler.act(obs, None) for _ in range(300)])
+    sampler.reset(1, 7)
+    assert np.array_equal(first, np.concatenate([sampler.act(obs, None) for _ in range(300)]))
+    assert first[:, 0].min() >= 0.0 and first[:, 0].max() <= 1.0  # clamped to the limits
+    assert np.abs(first[:, 1]).max() <= 1.0 and first.std(axis=0).min() > 0.01
+    with torch.no_grad():
+        tensors, _ = policy.obs_to_tensor(obs)
+        mean = policy.get_distribution(tensors).distribution.mean.numpy()[0]
+    most_likely = LearnedPolicy(policy, config, deterministic=True)
+    assert np.allclose(most_likely.act(obs, None)[0], config.action_to_velocity(mean)[0])
+
+
 def test_shortest_path_passes_a_narrow_doorway_under_the_shield():
     # A 0.6 m doorway (the office's doorway half closed by a shelf leaves about that): a
     # dilation of the map by ceil(0.25 / 0.1) cells closed it; the robot (0.4 m) fits, and the
