@@ -1,9 +1,9 @@
 # Input of the committed run (seeknet eval --config results/table_run.yaml --out results ...).
-# The Training column: perception trained on Passive views and on ShortestPath views (families
-# 1-4, the same config, seed and 1000 optimiser steps each; checkpoints and cards in
-# results/perception/, made by `seeknet eval --prepare-perception`), crossed with every testing
-# path. No perception model was trained on SeekNet views, so the paper's SeekNet/SeekNet row is
-# replaced by Default/SeekNet: the packaged perception and policy, the deployed system.
+# The Training column: perception trained on Passive views, on ShortestPath views and on views
+# along the SeekNet policy's path (families 1-4, 4000 frames each, the same config, seed and
+# 1500 optimiser steps each; checkpoints and cards in results/perception/, made by
+# `seeknet eval --prepare-perception`), crossed with every testing path. Default/SeekNet is the
+# deployed system: the packaged perception (a longer training on random views) and policy.
 table1_cells:
   - [Passive, Passive]
   - [Passive, RandomPath]
@@ -16,8 +16,10 @@ table1_cells:
   - [ShortestPath, Greedy]
   - [ShortestPath, SeekNet]
   - [Default, SeekNet]
+  - [SeekNet, SeekNet]
 table2_cells:
   - [Passive, Passive]
-  - [Default, SeekNet]
+  - [SeekNet, SeekNet]
 perception_passive: results/perception/perception_passive.pt
 perception_shortestpath: results/perception/perception_shortestpath.pt
+perception_seeknet: results/perception/perception_seeknet.pt

@@ -10,6 +10,10 @@ seeds, machine, git revision, notes), ``episodes.csv`` (one row per episode), ``
 ``table1.md``, ``table2.csv`` / ``table2.md`` (one row per training/testing pair, 95% CIs),
 ``accuracy_curves.csv`` and the PNGs ``accuracy_over_time.png``, ``trajectories.png`` and
 ``scenarios.png``; then regenerates ``docs/results.md`` from them.
+
+Each finished episode is also kept in ``--out``/``episode_cache/`` until the run completes:
+after an interruption, the same command with ``--resume`` runs only the episodes that are
+missing (reused only under the same config and the same model files).
 """
 
 from __future__ import annotations
@@ -49,7 +53,7 @@ from seeknet_core.evaluation.training_views import (
     training_commands,
     write_path_views,
 )
-from seeknet_core.evaluation.workers import run_tasks
+from seeknet_core.evaluation.workers import TaskCache, file_digest, run_tasks
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_TRAIN_CONFIG = REPO / "seeknet_core" / "checkpoints" / "segmenter.train.yaml"
@@ -69,6 +73,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--workers", type=int, default=1, help="processes running episodes (same results)"
     )
+    parser.add_argument(
+        "--resume", action="store_true",
+        help="reuse the episodes an interrupted run of the same config left in --out",
+    )  # fmt: skip
     parser.add_argument(
         "--docs", default=str(REPO / "docs" / "results.md"), help="results page to write"
     )
@@ -128,6 +136,8 @@ def command_line(args: argparse.Namespace) -> str:
         parts.append("--quick")
     if args.workers != 1:
         parts += ["--workers", str(args.workers)]
+    if args.resume:
+        parts.append("--resume")
     return shlex.join(parts)
 
 
@@ -175,9 +185,11 @@ def run_cells(
     screening: bool,
     workers: int = 1,
     progress: tqdm | None = None,
+    cache: TaskCache | None = None,
 ) -> list[EpisodeResult]:
     """Every episode of every cell (the same worlds for every cell), cell by cell, over
-    ``workers`` processes; the same results in the same order for any ``workers``."""
+    ``workers`` processes; the same results in the same order for any ``workers``. Episodes
+    found in ``cache`` are not rerun; new ones are added to it."""
     tasks = [
         (training, testing, family, seed) for training, testing in cells
         for family, seed in config.episode_seeds()
@@ -188,7 +200,47 @@ def run_cells(
             progress.set_postfix_str("{}/{} f{} s{}".format(*task))
             progress.update(1)
 
-    return run_tasks(tasks, partial(EpisodeWorker, config, screening), workers, tick)
+    return run_tasks(tasks, partial(EpisodeWorker, config, screening), workers, tick, cache)
+
+
+def model_files(config: EvalConfig, cells: Sequence[tuple[str, str]]) -> dict[str, str]:
+    """The perception checkpoint of each training path in ``cells`` and the policy's."""
+    from seeknet_core.perception.inference import default_checkpoint
+    from seeknet_core.policy.train import DEFAULT_POLICY
+
+    files = {
+        training: config.perception_checkpoint(training) or str(default_checkpoint())
+        for training in dict.fromkeys(t for t, _ in cells)
+    }
+    files["policy"] = config.policy_checkpoint or str(DEFAULT_POLICY)
+    return files
+
+
+def episode_caches(
+    out: Path, config: EvalConfig, cells: Sequence[tuple[str, str]], resume: bool
+) -> dict[bool, TaskCache]:
+    """The episode caches of Table I (``False``) and Table II (``True``, screening) under
+    ``out/episode_cache``; emptied first unless ``resume``.
+
+    An episode depends on the config (less the cell list, episode count and first seed: cells
+    and seeds can be added to a resumed run), the policy, and its training path's perception
+    checkpoint (by digest, in the episode's key)."""
+    digests = {name: file_digest(path) for name, path in model_files(config, cells).items()}
+    settings = {
+        name: value for name, value in to_dict(config).items()
+        if name not in ("table1_cells", "table2_cells", "episodes_per_family", "seed")
+    }  # fmt: skip
+    caches = {
+        screening: TaskCache(
+            out / "episode_cache",
+            {"config": settings, "policy": digests["policy"], "screening": screening},
+            key=lambda task: (task, digests[task[0]]),
+        )
+        for screening in (False, True)
+    }
+    if not resume:
+        caches[False].clear()
+    return caches
 
 
 def curve_rows(results: Sequence[EpisodeResult]) -> list[dict[str, Any]]:
@@ -339,9 +391,10 @@ def run(args: argparse.Namespace) -> int:
     started = time.time()
     cells1, cells2 = list(config.table1_cells), list(config.table2_cells)
     total = (len(cells1) + len(cells2)) * len(config.episode_seeds())
+    caches = episode_caches(out, config, cells1 + cells2, args.resume)
     with tqdm(total=total, desc="seeknet eval", unit="episode") as progress:
-        table1 = run_cells(config, cells1, False, args.workers, progress)
-        table2 = run_cells(config, cells2, True, args.workers, progress)
+        table1 = run_cells(config, cells1, False, args.workers, progress, caches[False])
+        table2 = run_cells(config, cells2, True, args.workers, progress, caches[True])
     horizons = tuple(config.horizons)
     columns = metric_columns(horizons)
     episodes = [
@@ -374,6 +427,7 @@ def run(args: argparse.Namespace) -> int:
         "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores, {platform.system()}",
         "git_revision": git_revision(),
         "quick": bool(args.quick),
+        "resumed": bool(args.resume),
         "episodes_per_cell": len(config.episode_seeds()),
         "families": list(config.families),
         "seeds": f"{config.seed}-{config.seed + config.episodes_per_family - 1}",
@@ -383,6 +437,7 @@ def run(args: argparse.Namespace) -> int:
         "notes": notes(config, cells1 + cells2),
     }
     (out / "run.json").write_text(json.dumps(run_info, indent=2) + "\n")
+    caches[False].clear()  # everything is in episodes.csv and the figures now
     print(markdown_table(rows1, columns1))
     print(markdown_table(rows2, columns))
     print(f"wrote {out}/ in {wall:.0f} s")

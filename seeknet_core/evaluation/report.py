@@ -244,7 +244,9 @@ def _tables_section(results: Path, docs_path: Path) -> list[str]:
         "## How these numbers were made",
         "",
         f"- Command: `{run['command']}`",
-        f"- Wall time: {run['wall_time_s']:.0f} s on {run.get('machine', 'this machine')}; "
+        f"- Wall time: {run['wall_time_s']:.0f} s"
+        f"{' (this invocation only: it resumed an interrupted run)' if run.get('resumed') else ''}"
+        f" on {run.get('machine', 'this machine')}; "
         f"finished {run.get('finished', '?')}; git revision `{run.get('git_revision', '?')}`.",
         f"- Episodes: {run['episodes_per_cell']} per (training, testing) cell, held-out scenario "
         f"families {run['families']}, episode seeds {run['seeds']} (fixed); mode: "

@@ -7,7 +7,9 @@ Every (method, robot count) cell runs the same held-out worlds; robots share one
 state and are assigned unscreened people by the policy package's Hungarian target assignment
 (``docs/screening.md``). Writes ``screening.csv``, ``screening.md``, ``screening_curves.csv``,
 ``screening_over_time.png`` and ``screening_run.json`` (command, wall time, config) into
-``--out``; ``seeknet eval --report`` puts them on the results page.
+``--out``; ``seeknet eval --report`` puts them on the results page. As in ``seeknet eval``,
+finished episodes wait in ``--out``/``screening_cache/`` until the run completes, and
+``--resume`` reruns only the missing ones.
 """
 
 from __future__ import annotations
@@ -24,10 +26,11 @@ import yaml
 from tqdm import tqdm
 
 from seeknet_core.config import to_dict
-from seeknet_core.evaluation.cli import config_from_args
+from seeknet_core.evaluation.cli import config_from_args, model_files
 from seeknet_core.evaluation.harness import EvalConfig
 from seeknet_core.evaluation.stats import Estimate
 from seeknet_core.evaluation.tables import format_estimate
+from seeknet_core.evaluation.workers import TaskCache, file_digest
 from seeknet_core.screening.experiment import (
     ScreeningEpisode,
     ScreeningExperimentConfig,
@@ -58,6 +61,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--workers", type=int, default=1, help="processes running episodes (same results)"
     )
+    parser.add_argument(
+        "--resume", action="store_true",
+        help="reuse the episodes an interrupted run of the same config left in --out",
+    )  # fmt: skip
 
 
 def command_line(args: argparse.Namespace) -> str:
@@ -76,6 +83,8 @@ def command_line(args: argparse.Namespace) -> str:
         parts.append("--quick")
     if args.workers != 1:
         parts += ["--workers", str(args.workers)]
+    if args.resume:
+        parts.append("--resume")
     return shlex.join(parts)
 
 
@@ -129,8 +138,17 @@ def run(args: argparse.Namespace) -> int:
     )  # fmt: skip
     make_worker = partial(ScreeningWorker, eval_config, config, args.detector)
     total = len(experiment_tasks(config))
+    models = model_files(eval_config, [("SeekNet", "SeekNet")])
+    cache = TaskCache(out / "screening_cache", {
+        "config": to_dict(config), "detector": args.detector,
+        "models": {name: file_digest(path) for name, path in models.items()},
+    })  # fmt: skip
+    if not args.resume:
+        cache.clear()
     with tqdm(total=total, desc="seeknet screening", unit="episode") as progress:
-        episodes = run_experiment(config, make_worker, args.workers, lambda _: progress.update(1))
+        episodes = run_experiment(
+            config, make_worker, args.workers, lambda _: progress.update(1), cache
+        )
     write_outputs(out, episodes, config)
     rows = summary_rows(episodes, config.report_times)
     table = markdown(rows, config.report_times)
@@ -139,8 +157,9 @@ def run(args: argparse.Namespace) -> int:
     (out / "screening_run.json").write_text(json.dumps({
         "command": command_line(args), "wall_time_s": round(wall, 1),
         "detector": args.detector, "dt": SCREENING_DT, "workers": args.workers,
-        "config": to_dict(config),
+        "resumed": bool(args.resume), "config": to_dict(config),
     }, indent=2) + "\n")  # fmt: skip
+    cache.clear()
     (out / "screening_config.yaml").write_text(yaml.safe_dump(to_dict(config), sort_keys=False))
     print(table)
     print(f"wrote {out}/screening.* in {wall:.0f} s")

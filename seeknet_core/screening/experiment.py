@@ -28,7 +28,7 @@ from seeknet_core.config import help_field
 from seeknet_core.evaluation.harness import reseed_screening
 from seeknet_core.evaluation.plots import plot_curves, plot_trajectories
 from seeknet_core.evaluation.stats import PERCENT, mean_ci, mean_ci_curve
-from seeknet_core.evaluation.workers import run_tasks
+from seeknet_core.evaluation.workers import TaskCache, run_tasks
 from seeknet_core.screening.ensemble import ScreeningConfig
 
 METHODS = ("Passive", "ShortestPath", "Greedy", "SeekNet")
@@ -131,6 +131,7 @@ def run_experiment(
     make_worker: Callable[[], Callable[[tuple[str, int, int, int]], ScreeningEpisode]],
     workers: int = 1,
     progress: Callable[[Any], None] | None = None,
+    cache: TaskCache | None = None,
 ) -> list[ScreeningEpisode]:
     """Every episode of ``config`` (:func:`experiment_tasks`) over ``workers`` processes.
 
@@ -141,11 +142,12 @@ def run_experiment(
             ``ScreeningWorker``).
         workers: processes (``seeknet_core.evaluation.workers.run_tasks``).
         progress: called with each task as it finishes.
+        cache: finished episodes (reused, not rerun) and where new ones are kept.
 
     Returns:
         The episodes in task order, the same for any ``workers``.
     """
-    return run_tasks(experiment_tasks(config), make_worker, workers, progress)
+    return run_tasks(experiment_tasks(config), make_worker, workers, progress, cache)
 
 
 def _label(method: str, robots: int) -> str:

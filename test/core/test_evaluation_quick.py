@@ -13,7 +13,9 @@ import pytest
 import torch
 import yaml
 
-from seeknet_core.config import to_dict
+from seeknet_core.config import from_dict, to_dict
+from seeknet_core.evaluation.cli import QUICK, episode_caches
+from seeknet_core.evaluation.harness import EpisodeResult, EvalConfig
 from seeknet_core.perception.inference import save_checkpoint
 from seeknet_core.perception.model import Box2PixNet, NetworkConfig
 from seeknet_core.policy.network import PolicyConfig, build_policy, save_policy
@@ -90,3 +92,25 @@ def test_bad_config_fails_clearly(tmp_path, capsys):
     assert main(["eval", "--quick", "--config", str(config), "--out", str(tmp_path)]) == 2
     assert "whole number" in capsys.readouterr().err
     assert not Path(tmp_path / "run.json").exists()
+
+
+def test_resume_reuses_the_episodes_an_interrupted_run_left(tmp_path, checkpoints):
+    fields = {**checkpoints, "table1_cells": [["Passive", "Passive"]],
+              "table2_cells": [["Passive", "Passive"]]}  # fmt: skip
+    config_file = tmp_path / "eval.yaml"
+    config_file.write_text(yaml.safe_dump(fields))
+    out = tmp_path / "results"
+    # What an interrupted run left: Table I's only episode, with a value no episode computes.
+    config = from_dict(EvalConfig, {**fields, **QUICK, "seed": 3})
+    caches = episode_caches(out, config, [("Passive", "Passive")] * 2, resume=True)
+    steps = np.arange(2) * 0.04
+    left = EpisodeResult("Passive", "Passive", 5, 3, 0.123, 0.5, 0.5, 2, steps, np.ones(2),
+                         np.ones(2), np.zeros((2, 2)))  # fmt: skip
+    caches[False].save(("Passive", "Passive", 5, 3), left)
+    assert main(["eval", "--quick", "--resume", "--config", str(config_file), "--out", str(out),
+                 "--no-docs", "--seed", "3"]) == 0  # fmt: skip
+    episodes = list(csv.DictReader((out / "episodes.csv").open()))
+    assert (episodes[0]["table"], episodes[0]["acc_cls"]) == ("I", "0.1230")
+    assert episodes[1]["table"] == "II" and episodes[1]["acc_cls"] != "0.1230"
+    assert json.loads((out / "run.json").read_text())["resumed"]
+    assert not (out / "episode_cache").exists()  # a finished run leaves no cache behind

@@ -1,11 +1,12 @@
 """``run_tasks``: results in task order for any worker count; a failing worker stops the run."""
 
 from functools import partial
+from typing import ClassVar
 
 import pytest
 
 from seeknet_core.errors import UserError
-from seeknet_core.evaluation.workers import run_tasks
+from seeknet_core.evaluation.workers import TaskCache, file_digest, run_tasks
 
 
 class Square:
@@ -34,3 +35,62 @@ def test_a_failing_worker_stops_the_run_with_its_traceback():
         run_tasks([1, -2, 3], partial(Square, 0), workers=2)
     with pytest.raises(UserError, match="--workers"):
         run_tasks([1], partial(Square, 0), workers=0)
+
+
+class Counted:
+    """A worker that records every task it really runs (in-process runs only)."""
+
+    calls: ClassVar[list[int]] = []
+
+    def __call__(self, task: int) -> int:
+        Counted.calls.append(task)
+        return 10 * task
+
+
+def test_a_resumed_run_reruns_only_the_missing_tasks(tmp_path):
+    cache = TaskCache(tmp_path / "cache", {"config": 1})
+    Counted.calls = []
+    assert run_tasks([1, 2], Counted, cache=cache) == [10, 20]
+    seen = []
+    assert run_tasks([1, 2, 3], Counted, progress=seen.append, cache=cache) == [10, 20, 30]
+    assert Counted.calls == [1, 2, 3] and sorted(seen) == [1, 2, 3]
+    # The same tasks over two processes: all cached, nothing spawned, same results.
+    assert run_tasks([1, 2, 3], partial(Square, 0), workers=2, cache=cache) == [10, 20, 30]
+
+
+def test_results_are_reused_only_under_the_same_fingerprint(tmp_path):
+    first = TaskCache(tmp_path / "cache", {"config": 1, "models": {"policy": "aa"}})
+    first.save(4, "old")
+    assert first.load(4) == (True, "old")
+    retrained = TaskCache(tmp_path / "cache", {"config": 1, "models": {"policy": "bb"}})
+    assert retrained.load(4) == (False, None)
+    assert run_tasks([4], partial(Square, 0), cache=retrained) == [(4, 16)]
+    first.clear()
+    assert first.load(4) == (False, None) and not (tmp_path / "cache").exists()
+
+
+def test_a_result_cut_short_counts_as_not_finished(tmp_path):
+    cache = TaskCache(tmp_path / "cache", "run")
+    cache.save(3, "stale")
+    (stored,) = (tmp_path / "cache").rglob("*.pkl")
+    stored.write_bytes(stored.read_bytes()[:5])
+    assert cache.load(3) == (False, None)
+    assert run_tasks([3], partial(Square, 0), cache=cache) == [(3, 9)]
+    assert cache.load(3) == (True, (3, 9))
+
+
+def test_file_digest_names_the_bytes(tmp_path):
+    one, two = tmp_path / "a.pt", tmp_path / "b.pt"
+    one.write_bytes(b"weights")
+    two.write_bytes(b"weights")
+    assert file_digest(one) == file_digest(two) != file_digest(tmp_path / "missing.pt") == ""
+
+
+def test_the_key_adds_what_one_task_depends_on(tmp_path):
+    digests = {"a": "1", "b": "2"}
+    cache = TaskCache(tmp_path / "cache", "run", key=lambda task: (task, digests[task]))
+    cache.save("a", "done with model 1")
+    cache.save("b", "done with model 2")
+    digests["b"] = "3"  # model b retrained: only its task is stale
+    assert cache.load("a") == (True, "done with model 1")
+    assert cache.load("b") == (False, None)
