@@ -1,7 +1,7 @@
 families:
 - 5
 - 6
-episodes_per_family: 20
+episodes_per_family: 100
 seed: 0
 dt: 0.04
 horizons:
@@ -34,14 +34,16 @@ table1_cells:
   - SeekNet
 - - Default
   - SeekNet
+- - SeekNet
+  - SeekNet
 table2_cells:
 - - Passive
   - Passive
-- - Default
+- - SeekNet
   - SeekNet
 perception_passive: results/perception/perception_passive.pt
 perception_shortestpath: results/perception/perception_shortestpath.pt
-perception_seeknet: checkpoints/perception_seeknet.pt
+perception_seeknet: results/perception/perception_seeknet.pt
 perception_default: ''
 policy_checkpoint: ''
 camera_width: 320

@@ -223,18 +223,22 @@ def episode_caches(
     ``out/episode_cache``; emptied first unless ``resume``.
 
     An episode depends on the config (less the cell list, episode count and first seed: cells
-    and seeds can be added to a resumed run), the policy, and its training path's perception
-    checkpoint (by digest, in the episode's key)."""
+    and seeds can be added to a resumed run), its training path's perception checkpoint and,
+    when it tests SeekNet, the policy (both by digest, in the episode's key: retraining the
+    policy reruns only the SeekNet cells)."""
     digests = {name: file_digest(path) for name, path in model_files(config, cells).items()}
     settings = {
         name: value for name, value in to_dict(config).items()
         if name not in ("table1_cells", "table2_cells", "episodes_per_family", "seed")
     }  # fmt: skip
+
+    def key(task: tuple[str, str, int, int]) -> tuple:
+        training, testing = task[:2]
+        return task, digests[training], digests["policy"] if testing == "SeekNet" else ""
+
     caches = {
         screening: TaskCache(
-            out / "episode_cache",
-            {"config": settings, "policy": digests["policy"], "screening": screening},
-            key=lambda task: (task, digests[task[0]]),
+            out / "episode_cache", {"config": settings, "screening": screening}, key=key
         )
         for screening in (False, True)
     }

@@ -114,3 +114,22 @@ def test_resume_reuses_the_episodes_an_interrupted_run_left(tmp_path, checkpoint
     assert episodes[1]["table"] == "II" and episodes[1]["acc_cls"] != "0.1230"
     assert json.loads((out / "run.json").read_text())["resumed"]
     assert not (out / "episode_cache").exists()  # a finished run leaves no cache behind
+
+
+def test_retraining_the_policy_invalidates_only_the_seeknet_episodes(tmp_path):
+    files = {name: tmp_path / f"{name}.pt" for name in ("passive", "policy")}
+    for path in files.values():
+        path.write_bytes(b"v1")
+    config = EvalConfig(perception_passive=str(files["passive"]),
+                        policy_checkpoint=str(files["policy"]))  # fmt: skip
+    cells = [("Passive", "Passive"), ("Passive", "SeekNet")]
+    before = episode_caches(tmp_path / "out", config, cells, resume=False)[False]
+    for testing in ("Passive", "SeekNet"):
+        before.save(("Passive", testing, 5, 0), testing)
+    files["policy"].write_bytes(b"v2")
+    after = episode_caches(tmp_path / "out", config, cells, resume=True)[False]
+    assert after.load(("Passive", "Passive", 5, 0)) == (True, "Passive")
+    assert after.load(("Passive", "SeekNet", 5, 0)) == (False, None)
+    files["passive"].write_bytes(b"v2")  # the perception model is in every episode's key
+    again = episode_caches(tmp_path / "out", config, cells, resume=True)[False]
+    assert again.load(("Passive", "Passive", 5, 0)) == (False, None)
