@@ -20,6 +20,7 @@ Families 1-4 are for training, 5 and 6 are held out (the paper reports on scenar
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from collections.abc import Callable
@@ -472,3 +473,85 @@ def build_scenario(family: int, seed: int, n_robots: int = 1) -> WorldSpec:
         family=int(family),
         seed=int(seed),
     )
+
+
+# ---------------------------------------------------------------------- doorway partitions
+
+DOOR_WIDTH = (0.9, 1.2)  # metres; the held-out office's doors are 1.0 m, common doors 0.8-1.2
+_PARTITION_CLEARANCE = 0.7  # metres kept between the wall and every robot's start and goal
+
+
+def add_doorway_partition(spec: WorldSpec, rng: np.random.Generator) -> WorldSpec | None:
+    """``spec`` with a wall across the world between robot 0's start and goal, broken by one
+    doorway (``DOOR_WIDTH``): the narrow passage between rooms that the training families lack
+    and buildings have. A training augmentation (``EnvConfig.partition_probability``), not a
+    family: the perception data and the held-out families are untouched.
+
+    The wall runs across the whole ``bounds``, perpendicular to the start-goal direction, between
+    30% and 70% of the way. Obstacles and standing people it would cut through are left out, and
+    walkers whose loop crosses it outside the doorway; the remaining people are renumbered.
+
+    Returns:
+        The new spec, or None when no placement keeps every robot's start and goal
+        ``_PARTITION_CLEARANCE`` from the wall with a free doorway. The doorway may still lead
+        outside the building in odd layouts: callers check that the goal stays reachable.
+    """
+    start, goal = np.asarray(spec.robots[0].start), np.asarray(spec.robots[0].goal)
+    axis = 0 if abs(goal[0] - start[0]) >= abs(goal[1] - start[1]) else 1  # the wall's normal
+    across = 1 - axis
+    low, high = sorted((float(start[axis]), float(goal[axis])))
+    at = rng.uniform(low + 0.3 * (high - low), high - 0.3 * (high - low))
+    ends = (spec.bounds[across], spec.bounds[across + 2])
+    width = rng.uniform(*DOOR_WIDTH)
+
+    def point(along: float, across_value: float) -> np.ndarray:
+        out = np.empty(2)
+        out[axis], out[across] = along, across_value
+        return out
+
+    for robot in spec.robots:
+        if min(abs(robot.start[axis] - at), abs(robot.goal[axis] - at)) < _PARTITION_CLEARANCE:
+            return None
+    layout = _Layout(rng=rng, walls=list(spec.walls), obstacles=list(spec.obstacles))
+    door = None
+    for _ in range(40):
+        centre = rng.uniform(ends[0] + 0.5 * width + 0.3, ends[1] - 0.5 * width - 0.3)
+        if layout.is_free(point(at, centre), 0.5 * width) and all(
+            layout.is_free(point(at + side, centre), 0.35) for side in (-0.7, 0.7)
+        ):
+            door = centre
+            break
+    if door is None:
+        return None
+    pieces = [(ends[0], door - 0.5 * width), (door + 0.5 * width, ends[1])]
+    walls = [Wall(tuple(point(at, a)), tuple(point(at, b)), WALL_HEIGHT) for a, b in pieces]
+    starts = np.array([w.start for w in walls])
+    stops = np.array([w.end for w in walls])
+
+    def cut(position: np.ndarray, radius: float) -> bool:
+        distances = point_segment_vectors(np.atleast_2d(position), starts, stops)[1]
+        return bool(distances.min() < radius)
+
+    samples = np.concatenate([np.linspace(s, e, max(2, int(np.hypot(*(e - s)) / 0.05)))
+                              for s, e in zip(starts, stops, strict=True)])  # fmt: skip
+    obstacles = [o for o in spec.obstacles if not point_in_obstacle(samples, o, 0.1).any()]
+
+    def crosses(person: Person) -> bool:
+        if cut(person.position, person.radius + 0.25):
+            return True
+        if person.behaviour != "walking":
+            return False
+        loop = np.vstack([person.position, person.waypoints, person.position[None]])
+        for a, b in itertools.pairwise(loop):
+            if (a[axis] - at) * (b[axis] - at) < 0.0:  # the leg crosses the wall's line
+                t = (at - a[axis]) / (b[axis] - a[axis])
+                if abs(a[across] + t * (b[across] - a[across]) - door) > 0.5 * width - 0.3:
+                    return True
+        return bool(any(cut(w, 0.3) for w in person.waypoints))
+
+    kept = [p for p in spec.people if not crosses(p)]
+    people = [dataclasses.replace(p, id=index) for index, p in enumerate(kept)]
+    return dataclasses.replace(
+        spec, walls=[*spec.walls, *walls], obstacles=obstacles, people=people,
+        name=f"{spec.name}_door",
+    )  # fmt: skip

@@ -11,9 +11,10 @@ seeds, machine, git revision, notes), ``episodes.csv`` (one row per episode), ``
 ``accuracy_curves.csv`` and the PNGs ``accuracy_over_time.png``, ``trajectories.png`` and
 ``scenarios.png``; then regenerates ``docs/results.md`` from them.
 
-Each finished episode is also kept in ``--out``/``episode_cache/`` until the run completes:
-after an interruption, the same command with ``--resume`` runs only the episodes that are
-missing (reused only under the same config and the same model files).
+Each finished episode is also kept in ``--out``/``episode_cache/`` (not committed): after an
+interruption, the same command with ``--resume`` runs only the episodes that are missing, and
+a resumed run may add cells or seeds; episodes are reused only under the same settings and
+model files. A run without ``--resume`` empties the cache first.
 """
 
 from __future__ import annotations
@@ -441,7 +442,6 @@ def run(args: argparse.Namespace) -> int:
         "notes": notes(config, cells1 + cells2),
     }
     (out / "run.json").write_text(json.dumps(run_info, indent=2) + "\n")
-    caches[False].clear()  # everything is in episodes.csv and the figures now
     print(markdown_table(rows1, columns1))
     print(markdown_table(rows2, columns))
     print(f"wrote {out}/ in {wall:.0f} s")

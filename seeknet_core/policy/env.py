@@ -46,8 +46,10 @@ from seeknet_core.policy.targets import TargetConfig, assign_targets
 from seeknet_core.rewards import RewardConfig, total_reward
 from sim_bridge.config import CameraConfig, SimConfig
 from sim_bridge.entities import WorldSpec
-from sim_bridge.scenarios import TRAIN_FAMILIES, build_scenario
+from sim_bridge.scenarios import TRAIN_FAMILIES, add_doorway_partition, build_scenario
 from sim_bridge.world import World
+
+PARTITION_STREAM = 0x646F6F72  # seeds the doorway augmentation apart from the world's own draws
 
 
 @dataclass(frozen=True)
@@ -75,6 +77,12 @@ class EnvConfig:
     planner: PlannerConfig = help_field(
         PlannerConfig(), "the known-map planner of the subgoal and the geodesic distance"
     )
+    partition_probability: float = help_field(
+        0.0,
+        "share of worlds given a wall with one doorway between start and goal "
+        "(sim_bridge.scenarios.add_doorway_partition): a training augmentation, 0 = the families "
+        "as drawn",
+    )
 
     def __post_init__(self) -> None:
         if not self.families or any(f not in range(1, 7) for f in self.families):
@@ -83,6 +91,11 @@ class EnvConfig:
             raise ConfigError("n_robots and max_steps must be >= 1")
         if self.progress not in ("geodesic", "euclidean"):
             raise ConfigError(f"progress: 'geodesic' or 'euclidean', got {self.progress!r}")
+        if not 0.0 <= self.partition_probability <= 1.0:
+            raise ConfigError(
+                "partition_probability: expected a share in [0, 1], "
+                f"got {self.partition_probability}"
+            )
 
     def sim_config(self) -> SimConfig:
         """The simulator config with this environment's camera size."""
@@ -207,6 +220,8 @@ class EmbodiedRecognitionEnv:
         self.families = tuple(config.families)
         self._make_spec = make_spec
         self.family = self.families[0]
+        self.partitioned = False  # this world got a doorway partition (EnvConfig)
+        self._allow_partition = True
         self.world = World(self._spec, config.sim_config(), seed=None)
         n = config.n_robots
         if len(self.world.robots) != n:
@@ -217,7 +232,15 @@ class EmbodiedRecognitionEnv:
     def _spec(self, seed: int) -> WorldSpec:
         if self._make_spec is not None:
             return self._make_spec(seed)
-        return build_scenario(self.family, seed, n_robots=self.config.n_robots)
+        spec = build_scenario(self.family, seed, n_robots=self.config.n_robots)
+        self.partitioned = False
+        if self._allow_partition and self.config.partition_probability > 0.0:
+            rng = np.random.default_rng([seed, self.family, PARTITION_STREAM])
+            if rng.random() < self.config.partition_probability:
+                partitioned = add_doorway_partition(spec, rng)
+                if partitioned is not None:
+                    spec, self.partitioned = partitioned, True
+        return spec
 
     # ------------------------------------------------------------------ episode
 
@@ -226,11 +249,11 @@ class EmbodiedRecognitionEnv:
         if seed is None:
             seed = int(self.rng.integers(2**31 - 1))
         self.family = int(family if family is not None else self.rng.choice(self.families))
-        self.world.reset(seed)
-        self.seed = seed
-        self.grid = GridMap.from_world(self.world)
-        goals = [np.asarray(r.goal) for r in self.world.robots]
-        self.fields = [PathField(self.grid, goal, self.config.planner) for goal in goals]
+        self._allow_partition = True
+        self._build(seed)
+        if self.partitioned and not self._reachable():  # the doorway led outside the building
+            self._allow_partition = False
+            self._build(seed)
         self.steps = 0
         self.done = False
         self.history.reset()
@@ -244,6 +267,24 @@ class EmbodiedRecognitionEnv:
         self._push_sensors()
         self._distance = self.progress_distance()
         return self._observations()
+
+    def _build(self, seed: int) -> None:
+        """The world of ``seed`` and its known-map planners."""
+        self.world.reset(seed)
+        self.seed = seed
+        self.grid = GridMap.from_world(self.world)
+        goals = [np.asarray(r.goal) for r in self.world.robots]
+        self.fields = [PathField(self.grid, goal, self.config.planner) for goal in goals]
+
+    def _reachable(self) -> bool:
+        """Every robot's goal can be reached from its start on the known map."""
+        for field, robot in zip(self.fields, self.world.robots, strict=True):
+            row, col = (int(v) for v in self.grid.cell(np.asarray(robot.start)))
+            if not np.isfinite(
+                field.length[max(row - 1, 0) : row + 2, max(col - 1, 0) : col + 2]
+            ).any():
+                return False
+        return True
 
     def goal_distance(self) -> np.ndarray:
         """``(R,)`` metres from each robot to its goal in a straight line (arrival)."""

@@ -8,8 +8,8 @@ state and are assigned unscreened people by the policy package's Hungarian targe
 (``docs/screening.md``). Writes ``screening.csv``, ``screening.md``, ``screening_curves.csv``,
 ``screening_over_time.png`` and ``screening_run.json`` (command, wall time, config) into
 ``--out``; ``seeknet eval --report`` puts them on the results page. As in ``seeknet eval``,
-finished episodes wait in ``--out``/``screening_cache/`` until the run completes, and
-``--resume`` reruns only the missing ones.
+finished episodes are kept in ``--out``/``screening_cache/``, and ``--resume`` reruns only the
+missing ones.
 """
 
 from __future__ import annotations
@@ -159,7 +159,6 @@ def run(args: argparse.Namespace) -> int:
         "detector": args.detector, "dt": SCREENING_DT, "workers": args.workers,
         "resumed": bool(args.resume), "config": to_dict(config),
     }, indent=2) + "\n")  # fmt: skip
-    cache.clear()
     (out / "screening_config.yaml").write_text(yaml.safe_dump(to_dict(config), sort_keys=False))
     print(table)
     print(f"wrote {out}/screening.* in {wall:.0f} s")

@@ -113,7 +113,11 @@ def test_resume_reuses_the_episodes_an_interrupted_run_left(tmp_path, checkpoint
     assert (episodes[0]["table"], episodes[0]["acc_cls"]) == ("I", "0.1230")
     assert episodes[1]["table"] == "II" and episodes[1]["acc_cls"] != "0.1230"
     assert json.loads((out / "run.json").read_text())["resumed"]
-    assert not (out / "episode_cache").exists()  # a finished run leaves no cache behind
+    # A run without --resume starts from an empty cache.
+    assert main(["eval", "--quick", "--config", str(config_file), "--out", str(out),
+                 "--no-docs", "--seed", "3"]) == 0  # fmt: skip
+    rerun = list(csv.DictReader((out / "episodes.csv").open()))
+    assert rerun[0]["acc_cls"] != "0.1230" and rerun[1] == episodes[1]
 
 
 def test_retraining_the_policy_invalidates_only_the_seeknet_episodes(tmp_path):
