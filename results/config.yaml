@@ -20,8 +20,6 @@ table1_cells:
   - ShortestPath
 - - Passive
   - Greedy
-- - Passive
-  - SeekNet
 - - ShortestPath
   - Passive
 - - ShortestPath
@@ -30,17 +28,9 @@ table1_cells:
   - ShortestPath
 - - ShortestPath
   - Greedy
-- - ShortestPath
-  - SeekNet
-- - Default
-  - SeekNet
-- - SeekNet
-  - SeekNet
 table2_cells:
 - - Passive
   - Passive
-- - SeekNet
-  - SeekNet
 perception_passive: results/perception/perception_passive.pt
 perception_shortestpath: results/perception/perception_shortestpath.pt
 perception_seeknet: results/perception/perception_seeknet.pt
