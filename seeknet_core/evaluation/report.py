@@ -80,15 +80,16 @@ Why our numbers differ from the paper's:
   confidence intervals these columns barely differ from the first frame; we add 1/3/5 s.
 - **Confidence intervals.** The paper reports single numbers without intervals; where our
   intervals overlap, our data do not order the methods.
-- **Training column.** Passive and ShortestPath mean perception models trained on views
-  rendered while the robot stood at its start or drove the shortest path to its goal, on
-  families 1-4, with the same training config, seed and number of optimiser steps (table
-  "Perception models" above); "Default" is the packaged checkpoint, trained on
+- **Training column.** Passive, ShortestPath and SeekNet mean perception models trained on
+  views rendered while the robot stood at its start, drove the shortest path to its goal or
+  ran the SeekNet policy, on families 1-4, with the same training config, seed and number of
+  optimiser steps (table "Perception models" above; a model the run did not have is named in
+  its notes); "Default" is the packaged checkpoint, trained on
   `seeknet make-perception-data`'s views (a randomly moving robot turned towards people) for
   longer. The paper trains on OCHuman and JTA, so its Training column changes more than ours
   can: our views along a path differ from each other mostly in viewpoint, not in image source.
-- **Budget.** Everything here was trained and run on 2 shared CPU cores in one afternoon;
-  the run's episode count and wall time are stated above. The paper trained on two GPUs.
+- **Budget.** Everything here was trained and run on 2 shared CPU cores; the run's episode
+  count and wall time are stated above. The paper trained on two GPUs.
 """
 
 

@@ -103,9 +103,12 @@ def _serve(make_worker: Callable[[], Callable[[Any], Any]], tasks: Sequence[Any]
 
     torch.set_num_threads(1)
     index = -1
+    parent = os.getppid()
     try:
         worker = make_worker()
         while (index := todo.get()) is not None:
+            if os.getppid() != parent:  # the run was killed: do not drain its queue alone
+                return
             done.put((index, worker(tasks[index]), None))
     except BaseException:  # reported to the parent, which stops the run
         done.put((index, None, traceback.format_exc()))

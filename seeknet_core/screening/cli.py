@@ -139,8 +139,12 @@ def run(args: argparse.Namespace) -> int:
     make_worker = partial(ScreeningWorker, eval_config, config, args.detector)
     total = len(experiment_tasks(config))
     models = model_files(eval_config, [("SeekNet", "SeekNet")])
+    # Seeds and episode counts are in the tasks, so a resumed run may add episodes.
+    settings = {
+        k: v for k, v in to_dict(config).items() if k not in ("episodes_per_family", "seed")
+    }
     cache = TaskCache(out / "screening_cache", {
-        "config": to_dict(config), "detector": args.detector,
+        "config": settings, "detector": args.detector,
         "models": {name: file_digest(path) for name, path in models.items()},
     })  # fmt: skip
     if not args.resume:

@@ -1,6 +1,12 @@
 """``run_tasks``: results in task order for any worker count; a failing worker stops the run."""
 
+import os
+import signal
+import subprocess
+import sys
+import time
 from functools import partial
+from pathlib import Path
 from typing import ClassVar
 
 import pytest
@@ -94,3 +100,47 @@ def test_the_key_adds_what_one_task_depends_on(tmp_path):
     digests["b"] = "3"  # model b retrained: only its task is stale
     assert cache.load("a") == (True, "done with model 1")
     assert cache.load("b") == (False, None)
+
+
+class Sleeper:
+    """A worker that records its process id, then takes ``seconds`` per task."""
+
+    def __init__(self, folder: str, seconds: float) -> None:
+        self.seconds = seconds
+        Path(folder, str(os.getpid())).touch()
+
+    def __call__(self, task: int) -> int:
+        time.sleep(self.seconds)
+        return task
+
+
+def _running(pid: int) -> bool:
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return False
+    return "\nState:\tZ" not in status  # a zombie has exited; nobody reaped it yet
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
+def test_workers_stop_when_the_run_is_killed(tmp_path):
+    script = (
+        "import sys\n"
+        f"sys.path.insert(0, {str(Path(__file__).parent)!r})\n"
+        "from functools import partial\n"
+        "from test_evaluation_workers import Sleeper\n"
+        "from seeknet_core.evaluation.workers import run_tasks\n"
+        f"run_tasks(list(range(200)), partial(Sleeper, {str(tmp_path)!r}, 0.2), workers=2)\n"
+    )
+    parent = subprocess.Popen([sys.executable, "-c", script])
+    deadline = time.monotonic() + 60
+    while len(list(tmp_path.iterdir())) < 2 and time.monotonic() < deadline:
+        time.sleep(0.2)
+    workers = [int(p.name) for p in tmp_path.iterdir()]
+    assert len(workers) == 2, "the workers did not start"
+    parent.send_signal(signal.SIGKILL)  # no clean-up runs: as when a run is killed
+    parent.wait()
+    deadline = time.monotonic() + 10
+    while any(_running(pid) for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not any(_running(pid) for pid in workers)

@@ -2,6 +2,7 @@
 
 import csv
 import json
+import pickle
 
 import numpy as np
 import yaml
@@ -63,3 +64,26 @@ def test_one_and_two_robots_screen_the_same_crowd():
     np.testing.assert_allclose(crowds[0], crowds[1])
     expected = np.array([p.position for p in build_scenario(6, 4, n_robots=2).people])
     np.testing.assert_allclose(crowds[0], expected)
+
+
+def test_a_resumed_run_adds_episodes_to_the_finished_ones(tmp_path):
+    config = tmp_path / "screening.yaml"
+    config.write_text(yaml.safe_dump({
+        "methods": ["Passive"], "robots": [1], "families": [5], "episodes_per_family": 1,
+        "duration": 1.0, "report_times": [1.0],
+    }))  # fmt: skip
+    out = tmp_path / "results"
+    command = ["screening", "--config", str(config), "--out", str(out),
+               "--detector", "ground-truth"]  # fmt: skip
+    assert main(command) == 0
+    (stored,) = (out / "screening_cache").rglob("*.pkl")
+    key, episode = pickle.loads(stored.read_bytes())
+    episode.screened[:] = 1.0  # a value the run never computes: everyone screened at once
+    stored.write_bytes(pickle.dumps((key, episode)))
+    assert main([*command, "--episodes", "2", "--resume"]) == 0
+    (row,) = csv.DictReader((out / "screening.csv").open())
+    assert row["episodes"] == "2" and float(row["screened_1s"]) >= 50.0
+    assert len(list((out / "screening_cache").rglob("*.pkl"))) == 2
+    assert main([*command, "--episodes", "2"]) == 0  # no --resume: both episodes rerun
+    (row,) = csv.DictReader((out / "screening.csv").open())
+    assert float(row["screened_1s"]) < 50.0
