@@ -20,6 +20,8 @@ table1_cells:
   - ShortestPath
 - - Passive
   - Greedy
+- - Passive
+  - SeekNet
 - - ShortestPath
   - Passive
 - - ShortestPath
@@ -28,9 +30,17 @@ table1_cells:
   - ShortestPath
 - - ShortestPath
   - Greedy
+- - ShortestPath
+  - SeekNet
+- - Default
+  - SeekNet
+- - SeekNet
+  - SeekNet
 table2_cells:
 - - Passive
   - Passive
+- - SeekNet
+  - SeekNet
 perception_passive: results/perception/perception_passive.pt
 perception_shortestpath: results/perception/perception_shortestpath.pt
 perception_seeknet: results/perception/perception_seeknet.pt

@@ -9,7 +9,7 @@ robots:
 families:
 - 5
 - 6
-episodes_per_family: 4
+episodes_per_family: 25
 seed: 0
 duration: 20.0
 report_times:

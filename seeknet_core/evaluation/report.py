@@ -93,6 +93,9 @@ Why our numbers differ from the paper's:
 """
 
 
+RESUMED_NOTE = " (this invocation only: it resumed an interrupted or shorter run)"
+
+
 def _load_run(results: Path) -> dict:
     path = results / "run.json"
     if not path.is_file():
@@ -246,7 +249,7 @@ def _tables_section(results: Path, docs_path: Path) -> list[str]:
         "",
         f"- Command: `{run['command']}`",
         f"- Wall time: {run['wall_time_s']:.0f} s"
-        f"{' (this invocation only: it resumed an interrupted run)' if run.get('resumed') else ''}"
+        f"{RESUMED_NOTE if run.get('resumed') else ''}"
         f" on {run.get('machine', 'this machine')}; "
         f"finished {run.get('finished', '?')}; git revision `{run.get('git_revision', '?')}`.",
         f"- Episodes: {run['episodes_per_cell']} per (training, testing) cell, held-out scenario "
@@ -287,8 +290,9 @@ def _screening_section(results: Path) -> list[str]:
     if run_file.is_file():
         info = json.loads(run_file.read_text())
         out += [
-            f"- Command: `{info['command']}`; wall time {info['wall_time_s']:.0f} s; people "
-            f"found by the `{info['detector']}` detector; step {info['dt']} s.",
+            f"- Command: `{info['command']}`; wall time {info['wall_time_s']:.0f} s"
+            f"{RESUMED_NOTE if info.get('resumed') else ''}"
+            f"; people found by the `{info['detector']}` detector; step {info['dt']} s.",
             "",
         ]
     out += [
