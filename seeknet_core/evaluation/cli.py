@@ -40,7 +40,7 @@ from tqdm import tqdm
 from seeknet_core.config import from_dict, load_yaml, to_dict
 from seeknet_core.evaluation.harness import EpisodeResult, EvalConfig, run_episode
 from seeknet_core.evaluation.plots import plot_curves, plot_scenario_gallery, plot_trajectories
-from seeknet_core.evaluation.report import write_report
+from seeknet_core.evaluation.report import update_readme, write_report
 from seeknet_core.evaluation.stats import PERCENT, mean_ci_curve
 from seeknet_core.evaluation.tables import (
     aggregate,
@@ -82,6 +82,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--docs", default=str(REPO / "docs" / "results.md"), help="results page to write"
     )
     parser.add_argument("--no-docs", action="store_true", help="do not write the results page")
+    parser.add_argument(
+        "--readme", default="",
+        help="also regenerate this README's results section (between its results markers)",
+    )  # fmt: skip
     prepare = parser.add_argument_group(
         "--prepare-perception: the Training column's models (one training set per path)"
     )
@@ -381,13 +385,20 @@ def prepare_perception(args: argparse.Namespace) -> int:
     return max(codes)
 
 
+def write_pages(out: Path, args: argparse.Namespace) -> None:
+    """The results page, and the README's results section when ``--readme`` names one."""
+    docs = write_report(out, Path(args.docs))
+    print(f"wrote {docs}")
+    if args.readme:
+        print(f"wrote {update_readme(Path(args.readme), out, docs)}")
+
+
 def run(args: argparse.Namespace) -> int:
     if args.prepare_perception:
         return prepare_perception(args)
     out = Path(args.out)
     if args.report:
-        path = write_report(out, Path(args.docs))
-        print(f"wrote {path}")
+        write_pages(out, args)
         return 0
     config = load_config(args)
     command = command_line(args)
@@ -446,5 +457,5 @@ def run(args: argparse.Namespace) -> int:
     print(markdown_table(rows2, columns))
     print(f"wrote {out}/ in {wall:.0f} s")
     if not args.no_docs:
-        print(f"wrote {write_report(out, Path(args.docs))}")
+        write_pages(out, args)
     return 0

@@ -16,6 +16,7 @@ import yaml
 from seeknet_core.config import from_dict, to_dict
 from seeknet_core.evaluation.cli import QUICK, episode_caches
 from seeknet_core.evaluation.harness import EpisodeResult, EvalConfig
+from seeknet_core.evaluation.report import README_BEGIN, README_END
 from seeknet_core.perception.inference import save_checkpoint
 from seeknet_core.perception.model import Box2PixNet, NetworkConfig
 from seeknet_core.policy.network import PolicyConfig, build_policy, save_policy
@@ -137,3 +138,25 @@ def test_retraining_the_policy_invalidates_only_the_seeknet_episodes(tmp_path):
     files["passive"].write_bytes(b"v2")  # the perception model is in every episode's key
     again = episode_caches(tmp_path / "out", config, cells, resume=True)[False]
     assert again.load(("Passive", "Passive", 5, 0)) == (False, None)
+
+
+def test_report_regenerates_the_readme_section_between_its_markers(tmp_path, checkpoints):
+    config = tmp_path / "eval.yaml"
+    config.write_text(yaml.safe_dump({**checkpoints, "table1_cells": [["Passive", "Passive"]],
+                                      "table2_cells": [["Passive", "Passive"]]}))  # fmt: skip
+    out, docs = tmp_path / "results", tmp_path / "docs" / "results.md"
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# Title\n\nbefore\n{README_BEGIN}\nstale\n{README_END}\nafter\n")
+    assert main(["eval", "--quick", "--config", str(config), "--out", str(out), "--docs",
+                 str(docs), "--readme", str(readme)]) == 0  # fmt: skip
+    text = readme.read_text()
+    assert text.startswith("# Title\n\nbefore\n") and text.endswith(f"{README_END}\nafter\n")
+    assert "stale" not in text and "](docs/results.md)" in text
+    assert "| Passive/Passive | Passive/Passive |" in text and "Table II" in text
+    assert main(["eval", "--report", "--out", str(out), "--docs", str(docs),
+                 "--readme", str(readme)]) == 0  # fmt: skip
+    assert readme.read_text() == text  # regenerating from the same files changes nothing
+    readme.write_text("# No markers\n")
+    assert main(["eval", "--report", "--out", str(out), "--docs", str(docs),
+                 "--readme", str(readme)]) == 2  # fmt: skip
+    assert readme.read_text() == "# No markers\n"
