@@ -398,6 +398,7 @@ def readme_section(results: Path, docs_path: Path) -> str:
     if table2:
         columns2 = ["acc_cls", "miou", "acc_tr", "acc_c19"]
         out += ["", "Table II (screening):", "", side_by_side(table2, paper.TABLE2, columns2)]
+    out += ["", "The metrics:", "", METRIC_DEFINITIONS.rstrip()]
     return "\n".join(out)
 
 
