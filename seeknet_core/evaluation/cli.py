@@ -221,6 +221,23 @@ def model_files(config: EvalConfig, cells: Sequence[tuple[str, str]]) -> dict[st
     return files
 
 
+def model_digests(config: EvalConfig, cells: Sequence[tuple[str, str]]) -> dict[str, str]:
+    """:func:`model_files` by their sha256 (what a cached episode's key holds)."""
+    return {name: file_digest(path) for name, path in model_files(config, cells).items()}
+
+
+def models_key(digests: dict[str, str], training: str, testing: str) -> tuple[str, str]:
+    """The model files an episode of ``(training, testing)`` depends on: its perception
+    checkpoint, and the policy only when SeekNet moves the robot."""
+    return digests[training], digests["policy"] if testing == "SeekNet" else ""
+
+
+def cache_settings(config: Any, per_task: Sequence[str]) -> dict[str, Any]:
+    """``config`` as a dict without the fields that only say which tasks run (those are in
+    the tasks), so a resumed run may add cells or seeds."""
+    return {name: value for name, value in to_dict(config).items() if name not in per_task}
+
+
 def episode_caches(
     out: Path, config: EvalConfig, cells: Sequence[tuple[str, str]], resume: bool
 ) -> dict[bool, TaskCache]:
@@ -231,15 +248,13 @@ def episode_caches(
     and seeds can be added to a resumed run), its training path's perception checkpoint and,
     when it tests SeekNet, the policy (both by digest, in the episode's key: retraining the
     policy reruns only the SeekNet cells)."""
-    digests = {name: file_digest(path) for name, path in model_files(config, cells).items()}
-    settings = {
-        name: value for name, value in to_dict(config).items()
-        if name not in ("table1_cells", "table2_cells", "episodes_per_family", "seed")
-    }  # fmt: skip
+    digests = model_digests(config, cells)
+    settings = cache_settings(
+        config, ("table1_cells", "table2_cells", "episodes_per_family", "seed")
+    )
 
     def key(task: tuple[str, str, int, int]) -> tuple:
-        training, testing = task[:2]
-        return task, digests[training], digests["policy"] if testing == "SeekNet" else ""
+        return task, *models_key(digests, task[0], task[1])
 
     caches = {
         screening: TaskCache(

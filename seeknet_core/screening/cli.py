@@ -26,11 +26,16 @@ import yaml
 from tqdm import tqdm
 
 from seeknet_core.config import to_dict
-from seeknet_core.evaluation.cli import config_from_args, model_files
+from seeknet_core.evaluation.cli import (
+    cache_settings,
+    config_from_args,
+    model_digests,
+    models_key,
+)
 from seeknet_core.evaluation.harness import EvalConfig
 from seeknet_core.evaluation.stats import Estimate
 from seeknet_core.evaluation.tables import format_estimate
-from seeknet_core.evaluation.workers import TaskCache, file_digest
+from seeknet_core.evaluation.workers import TaskCache
 from seeknet_core.screening.experiment import (
     ScreeningEpisode,
     ScreeningExperimentConfig,
@@ -138,15 +143,14 @@ def run(args: argparse.Namespace) -> int:
     )  # fmt: skip
     make_worker = partial(ScreeningWorker, eval_config, config, args.detector)
     total = len(experiment_tasks(config))
-    models = model_files(eval_config, [("SeekNet", "SeekNet")])
-    # Seeds and episode counts are in the tasks, so a resumed run may add episodes.
-    settings = {
-        k: v for k, v in to_dict(config).items() if k not in ("episodes_per_family", "seed")
-    }
-    cache = TaskCache(out / "screening_cache", {
-        "config": settings, "detector": args.detector,
-        "models": {name: file_digest(path) for name, path in models.items()},
-    })  # fmt: skip
+    # Every cell detects with the SeekNet-path perception; only SeekNet runs the policy.
+    digests = model_digests(eval_config, [("SeekNet", "SeekNet")])
+    cache = TaskCache(
+        out / "screening_cache",
+        {"config": cache_settings(config, ("episodes_per_family", "seed")),
+         "detector": args.detector},
+        key=lambda task: (task, *models_key(digests, "SeekNet", task[0])),
+    )  # fmt: skip
     if not args.resume:
         cache.clear()
     with tqdm(total=total, desc="seeknet screening", unit="episode") as progress:
