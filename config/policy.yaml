@@ -18,3 +18,7 @@
       lookahead_time: 0.0  # seconds of travel added to the checked distance (v * t)
       v_limits: [0.0, 1.0]  # m/s (paper's action space)
       w_limits: [-1.0, 1.0]  # rad/s (paper's action space)
+    recovery:  # progress checker around the learned policy (needs the map topic)
+      window: 3.0  # seconds in which the path to the goal must shorten, else stuck (0 = off)
+      min_progress: 0.3  # metres of path length to gain per window
+      duration: 2.0  # seconds ShortestPath's local planner drives once stuck

@@ -227,9 +227,15 @@ def model_digests(config: EvalConfig, cells: Sequence[tuple[str, str]]) -> dict[
 
 
 def models_key(digests: dict[str, str], training: str, testing: str) -> tuple[str, str]:
-    """The model files an episode of ``(training, testing)`` depends on: its perception
-    checkpoint, and the policy only when SeekNet moves the robot."""
-    return digests[training], digests["policy"] if testing == "SeekNet" else ""
+    """What an episode of ``(training, testing)`` depends on besides the config: its
+    perception checkpoint, and only when SeekNet moves the robot, the policy and the settings
+    of its recovery (``policy.baselines.RecoveryConfig``)."""
+    if testing != "SeekNet":
+        return digests[training], ""
+    from seeknet_core.policy.baselines import RecoveryConfig
+
+    recovery = json.dumps(to_dict(RecoveryConfig()), sort_keys=True)
+    return digests[training], f"{digests['policy']} recovery {recovery}"
 
 
 def cache_settings(config: Any, per_task: Sequence[str]) -> dict[str, Any]:

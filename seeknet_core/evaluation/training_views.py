@@ -74,20 +74,16 @@ class PathMotion:
                  policy: tuple[Any, Any] | None = None) -> None:  # fmt: skip
         from seeknet_core.policy import baselines
         from seeknet_core.policy.env import EmbodiedRecognitionEnv, EnvConfig, GroundTruthView
+        from seeknet_core.policy.evaluate import make_controller
         from seeknet_core.policy.network import PolicyConfig
         from seeknet_core.policy.train import load_surrogate
 
         if path not in VIEW_PATHS:
             raise UserError(f"path must be one of {VIEW_PATHS}, got {path!r}")
-        if path == "Passive":
-            controller: Any = baselines.Passive()
-        elif path == "ShortestPath":
-            controller = baselines.ShortestPath()
-        elif policy is None:
+        if path == "SeekNet" and policy is None:
             raise UserError("the SeekNet path needs the policy checkpoint")
-        else:
-            controller = baselines.LearnedPolicy(*policy)
-        policy_config = policy[1] if policy is not None else PolicyConfig()
+        network, policy_config = policy if policy is not None else (None, PolicyConfig())
+        controller = make_controller(path, network, policy_config, surrogate=None)
         self.path = path
         self.view = _LastFrame(GroundTruthView(load_surrogate("")))
         env_config = EnvConfig(families=tuple(families), camera_width=320, camera_height=240,

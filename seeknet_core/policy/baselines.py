@@ -33,6 +33,7 @@ import cv2
 import numpy as np
 import torch
 
+from seeknet_core.config import ConfigError, help_field
 from seeknet_core.errors import UserError
 from seeknet_core.policy.network import PolicyConfig, SeekNetPolicy
 from seeknet_core.policy.planning import (
@@ -113,6 +114,8 @@ class ControlContext:
             angle_increment`` radians (the local planner keeps clear of them).
         people_velocity: ``(P, 2)`` velocities of ``people_xy``, m/s (the baselines dodge
             walkers); None where unknown (the node).
+        known_map: ``grid`` is the known map of the world, not a local map built from the
+            current scan (the node without a ``map``).
     """
 
     poses: np.ndarray
@@ -125,6 +128,7 @@ class ControlContext:
     angle_min: float
     angle_increment: float
     people_velocity: np.ndarray | None = None
+    known_map: bool = True
 
     def movers(self, robot: int, min_speed: float = 0.05) -> np.ndarray:
         """``(M, 4)`` walking people (speed above ``min_speed`` m/s) in robot ``robot``'s
@@ -365,6 +369,96 @@ class LearnedPolicy:
             mean, std = distribution.mean.numpy(), distribution.stddev.numpy()
             action = mean + std * self.rng.standard_normal(mean.shape)
         return self.config.action_to_velocity(action)
+
+
+@dataclass(frozen=True)
+class RecoveryConfig:
+    """When a controller counts as stuck, and for how long the recovery drives."""
+
+    window: float = help_field(
+        3.0, "seconds over which the robot must shorten its path to the goal (0 = no recovery)"
+    )
+    min_progress: float = help_field(
+        0.3, "metres of path length the robot must gain in each window, or it is stuck"
+    )
+    duration: float = help_field(
+        2.0, "seconds the recovery (ShortestPath's local planner) drives before handing back"
+    )
+
+    def __post_init__(self) -> None:
+        if self.window < 0.0 or self.min_progress <= 0.0 or self.duration <= 0.0:
+            raise ConfigError("recovery: window must be >= 0, min_progress and duration > 0")
+
+
+class ProgressRecovery:
+    """A progress checker with a recovery behaviour around a controller, as nav2's controller
+    server runs one around its local planner (its ``SimpleProgressChecker`` and recovery
+    behaviours).
+
+    Each robot's shortest-path length to its goal is measured on the known map every step; a
+    robot whose path has not shortened by ``min_progress`` metres within ``window`` seconds is
+    stuck, and ``ShortestPath``'s local planner drives it for ``duration`` seconds before the
+    wrapped controller takes over again with a fresh window. The policy's typical dead-lock is
+    a doorway jamb in front of it: it keeps asking to drive forward, the safety layer keeps
+    stopping it (docs/policy.md). Without a known map (``context.grid`` None or a map of the
+    current scan) it only passes the wrapped controller's commands through. Windows are
+    counted in steps of ``context.dt``. Since the last :meth:`reset`, per robot:
+    ``recoveries`` counts the recoveries and ``recovery_steps`` the steps they drove.
+    """
+
+    def __init__(self, inner: Controller, config: RecoveryConfig | None = None,
+                 fallback: Controller | None = None) -> None:  # fmt: skip
+        self.inner = inner
+        self.name = inner.name
+        self.config = config or RecoveryConfig()
+        self.fallback = fallback or ShortestPath()
+        self.planner = PlannerConfig()
+
+    def reset(self, n_robots: int, seed: int) -> None:
+        self.inner.reset(n_robots, seed)
+        self.fallback.reset(n_robots, seed)
+        self._fields: list[PathField] = []
+        self._grid: GridMap | None = None
+        self._goals = np.full((n_robots, 2), np.nan)
+        self._history: list[list[float]] = [[] for _ in range(n_robots)]
+        self._left = np.zeros(n_robots, np.int64)  # recovery steps left per robot
+        self.recoveries = np.zeros(n_robots, np.int64)
+        self.recovery_steps = np.zeros(n_robots, np.int64)
+
+    def _distances(self, context: ControlContext) -> np.ndarray:
+        goals = np.asarray(context.goals, np.float64)
+        if context.grid is not self._grid or not np.array_equal(goals, self._goals):
+            # A new map or goal: new path lengths, and each robot's window starts again.
+            self._fields = [PathField(context.grid, goal, self.planner) for goal in goals]
+            self._grid, self._goals = context.grid, goals.copy()
+            self._history = [[] for _ in goals]
+        return np.array([f.distance(p[:2]) for f, p in zip(self._fields, context.poses)])
+
+    def act(self, obs, context: ControlContext) -> np.ndarray:
+        command = np.asarray(self.inner.act(obs, context), np.float64).copy()
+        if context.grid is None or not context.known_map or self.config.window <= 0.0:
+            return command
+        distances = self._distances(context)
+        window = max(1, round(self.config.window / context.dt))
+        for i, distance in enumerate(distances):
+            if self._left[i] > 0:
+                continue
+            history = self._history[i]
+            history.append(float(distance))
+            if len(history) > window:
+                del history[0]
+                if history[0] - history[-1] < self.config.min_progress:
+                    self._left[i] = max(1, round(self.config.duration / context.dt))
+                    self.recoveries[i] += 1
+        if self._left.any():
+            fallback = self.fallback.act(obs, context)
+            for i in np.flatnonzero(self._left > 0):
+                command[i] = fallback[i]
+                self.recovery_steps[i] += 1
+                self._left[i] -= 1
+                if self._left[i] == 0:
+                    self._history[i] = []
+        return command
 
 
 def context_from_env(env, grid: GridMap | None) -> ControlContext:

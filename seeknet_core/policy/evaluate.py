@@ -43,6 +43,7 @@ from seeknet_core.policy.baselines import (
     GreedyView,
     LearnedPolicy,
     Passive,
+    ProgressRecovery,
     RandomPath,
     Runner,
     ShortestPath,
@@ -51,7 +52,9 @@ from seeknet_core.policy.env import EmbodiedRecognitionEnv, EnvConfig, GroundTru
 from seeknet_core.policy.network import load_policy
 from seeknet_core.policy.train import DEFAULT_POLICY, load_surrogate
 
-METHODS = ("Passive", "RandomPath", "ShortestPath", "Greedy", "SeekNet")
+# SeekNet is the deployed system: the policy inside the progress checker and its recovery;
+# SeekNetNoRecovery is the policy alone (the ablation).
+METHODS = ("Passive", "RandomPath", "ShortestPath", "Greedy", "SeekNet", "SeekNetNoRecovery")
 # The settings every merged or appended run must share.
 SETTINGS = ("max_steps", "network_steps", "policy", "perception", "surrogate",
             "detect_threshold", "score_threshold")  # fmt: skip
@@ -69,6 +72,8 @@ def make_controller(name: str, policy, policy_config, surrogate):
     if name == "Greedy":
         return GreedyView(policy_config, surrogate)
     if name == "SeekNet":
+        return ProgressRecovery(LearnedPolicy(policy, policy_config))
+    if name == "SeekNetNoRecovery":
         return LearnedPolicy(policy, policy_config)
     raise UserError(f"unknown method {name!r}; choose from {', '.join(METHODS)}")
 
@@ -146,7 +151,7 @@ def summarise(rows: list[dict]) -> dict:
 
 def format_table(results: dict) -> str:
     """A fixed-width table of the summaries (percent, 95% CI)."""
-    header = f"{'method':<13}" + "".join(
+    header = f"{'method':<18}" + "".join(
         f"{k:>22}" for k in ("success_rate", "collision_rate", *HORIZONS)
     )
     lines = [header, "-" * len(header)]
@@ -155,7 +160,7 @@ def format_table(results: dict) -> str:
         for key in ("success_rate", "collision_rate", *HORIZONS):
             mean, lo, hi = (100 * s[key + suffix] for suffix in ("", "_lo", "_hi"))
             cells.append(f"{mean:6.1f} [{lo:5.1f},{hi:5.1f}] n={s[key + '_n']:<3d}")
-        lines.append(f"{method:<13}" + "".join(f"{c:>22}" for c in cells))
+        lines.append(f"{method:<18}" + "".join(f"{c:>22}" for c in cells))
     return "\n".join(lines)
 
 
@@ -317,7 +322,7 @@ def merge_runs(previous: dict, rows: dict[str, list[dict]], settings: dict,
     """
     meta = previous.get("meta", {})
     for key, value in settings.items():
-        if key == "policy" and "SeekNet" not in rows:
+        if key == "policy" and not any(m.startswith("SeekNet") for m in rows):
             continue  # the policy only matters to the SeekNet rows
         if key in meta and meta[key] != value:
             raise UserError(

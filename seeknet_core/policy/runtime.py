@@ -34,7 +34,9 @@ from seeknet_core.policy.baselines import (
     GridMap,
     LearnedPolicy,
     Passive,
+    ProgressRecovery,
     RandomPath,
+    RecoveryConfig,
     ShortestPath,
 )
 from seeknet_core.policy.network import load_policy
@@ -74,6 +76,11 @@ class PolicyNodeConfig:
     safety: SafetyConfig = help_field(
         SafetyConfig(), "safety layer: stale inputs, obstacle ahead, limits"
     )
+    recovery: RecoveryConfig = help_field(
+        RecoveryConfig(),
+        "progress checker of the learned policy: stuck -> ShortestPath drives for a while"
+        " (needs the map; recovery.window 0 turns it off)",
+    )
     autostart: bool = help_field(
         True, "configure and activate at start-up (there is no lifecycle manager here)"
     )
@@ -100,7 +107,9 @@ class PolicyRuntime:
         policy, self.policy_config, _ = load_policy(path)
         self.checkpoint = path
         controllers = {
-            "policy": lambda: LearnedPolicy(policy, self.policy_config, config.deterministic),
+            "policy": lambda: ProgressRecovery(
+                LearnedPolicy(policy, self.policy_config, config.deterministic), config.recovery
+            ),
             "passive": Passive,
             "random": lambda: RandomPath(self.policy_config),
             "shortest_path": ShortestPath,
@@ -246,7 +255,7 @@ class PolicyRuntime:
             poses=pose[None], goals=goal[None], grid=grid,
             targets_xy=np.full((1, 1, 2), np.nan), people_xy=np.zeros((0, 2)),
             dt=1.0 / self.config.rate, scans=ranges[None].astype(np.float64),
-            angle_min=angle_min, angle_increment=increment,
+            angle_min=angle_min, angle_increment=increment, known_map=self.grid is not None,
         )  # fmt: skip
 
     def watchdog(self, now: float) -> SafetyVerdict | None:

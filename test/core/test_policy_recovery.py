@@ -1,0 +1,164 @@
+"""ProgressRecovery: the progress checker and recovery around the learned policy."""
+
+import math
+
+import numpy as np
+import pytest
+
+from seeknet_core.config import ConfigError
+from seeknet_core.policy.baselines import (
+    ControlContext,
+    LearnedPolicy,
+    Passive,
+    ProgressRecovery,
+    RecoveryConfig,
+    ShortestPath,
+)
+from seeknet_core.policy.evaluate import make_controller
+from seeknet_core.policy.network import build_policy, save_policy
+from seeknet_core.policy.planning import GridMap
+from seeknet_core.policy.runtime import PolicyNodeConfig, PolicyRuntime
+from seeknet_core.policy.surrogate import provisional_surrogate
+from seeknet_core.records import TRACK_DTYPE
+from test_policy_baselines import POLICY, make_env, room, run
+
+
+class Forward:
+    """Always asks to drive straight ahead (the policy's dead-lock against a wall)."""
+
+    name = "Forward"
+
+    def reset(self, n_robots, seed):
+        pass
+
+    def act(self, obs, context):
+        return np.tile([0.5, 0.0], (len(context.poses), 1))
+
+
+class Constant:
+    """A stand-in fallback that always commands the same (v, w)."""
+
+    def __init__(self, command):
+        self.command = np.asarray(command, float)
+        self.calls = 0
+
+    def reset(self, n_robots, seed):
+        self.calls = 0
+
+    def act(self, obs, context):
+        self.calls += 1
+        return np.tile(self.command, (len(context.poses), 1))
+
+
+def open_grid() -> GridMap:
+    return GridMap(0.0, 0.0, 0.1, np.zeros((40, 70), np.float32))
+
+
+def context(grid, x=1.0, goal=(5.0, 2.0), known_map=True) -> ControlContext:
+    return ControlContext(
+        poses=np.array([[x, 2.0, 0.0]]), goals=np.array([goal]), grid=grid,
+        targets_xy=np.full((1, 1, 2), np.nan), people_xy=np.zeros((0, 2)), dt=0.1,
+        scans=np.full((1, 32), 6.0), angle_min=-math.pi / 2, angle_increment=math.pi / 31,
+        known_map=known_map,
+    )  # fmt: skip
+
+
+def test_a_stuck_robot_is_recovered_for_the_duration_then_handed_back():
+    fallback = Constant([0.3, 0.2])
+    config = RecoveryConfig(window=1.0, min_progress=0.3, duration=0.5)
+    controller = ProgressRecovery(Passive(), config, fallback)
+    controller.reset(1, 0)
+    grid = open_grid()
+    commands = [controller.act({}, context(grid))[0] for _ in range(30)]
+    moved = [i for i, c in enumerate(commands) if c[0] > 0.0]
+    # The window fills over 11 steps (10 steps of 0.1 s between its ends); the 11th shows no
+    # progress, so steps 10-14 are recovered; a fresh window then fills over steps 15-25.
+    assert moved == [10, 11, 12, 13, 14, 25, 26, 27, 28, 29]
+    np.testing.assert_allclose(commands[10], [0.3, 0.2])
+    assert controller.recoveries[0] == 2 and controller.recovery_steps[0] == 10
+
+
+def test_a_robot_making_progress_is_left_alone():
+    fallback = Constant([0.3, 0.2])
+    controller = ProgressRecovery(Passive(), RecoveryConfig(window=1.0), fallback)
+    controller.reset(1, 0)
+    grid = open_grid()
+    for step in range(40):  # 0.05 m per step: 0.5 m per 1 s window, above 0.3 m
+        assert controller.act({}, context(grid, x=1.0 + 0.05 * step))[0][0] == 0.0
+    assert controller.recoveries[0] == 0 and fallback.calls == 0
+
+
+def test_without_a_known_map_the_commands_pass_through():
+    fallback = Constant([0.3, 0.2])
+    controller = ProgressRecovery(Passive(), RecoveryConfig(window=0.5), fallback)
+    controller.reset(1, 0)
+    scan_map = open_grid()
+    for _ in range(20):
+        assert not controller.act({}, context(None)).any()
+        assert not controller.act({}, context(scan_map, known_map=False)).any()
+    assert controller.recoveries[0] == 0
+
+
+def test_a_new_goal_starts_a_fresh_window():
+    fallback = Constant([0.3, 0.2])
+    controller = ProgressRecovery(Passive(), RecoveryConfig(window=1.0), fallback)
+    controller.reset(1, 0)
+    grid = open_grid()
+    for step in range(20):  # the goal moves before each window fills: never stuck
+        goal = (5.0, 2.0) if (step // 8) % 2 == 0 else (5.0, 1.0)
+        controller.act({}, context(grid, goal=goal))
+    assert controller.recoveries[0] == 0
+
+
+def test_the_recovery_frees_a_controller_driving_into_a_wall():
+    # The goal is behind the robot, a wall 0.3 m ahead: the safety layer stops every forward
+    # command, so "always forward" never arrives on its own; with the recovery, ShortestPath
+    # turns it round and it makes its way to the goal in the short drives between.
+    spec = room(goal=(1.0, 2.0), start=(6.45, 2.0, 0.0))
+    info, _ = run(make_env(spec, max_steps=300, shield=True), Forward())
+    assert not info["arrived"]
+    recovered = ProgressRecovery(Forward(), RecoveryConfig(window=1.0, duration=2.0))
+    info, _ = run(make_env(spec, max_steps=300, shield=True), recovered)
+    assert info["arrived"] and not info["collided"]
+    assert recovered.recoveries[0] >= 1
+    assert isinstance(recovered.fallback, ShortestPath)
+
+
+def test_recovery_config_is_validated():
+    for bad in ({"window": -1.0}, {"min_progress": 0.0}, {"duration": 0.0}):
+        with pytest.raises(ConfigError):
+            RecoveryConfig(**bad)
+
+
+def test_seeknet_is_the_policy_inside_the_recovery_and_the_ablation_is_the_policy_alone():
+    policy = build_policy(POLICY)
+    seeknet = make_controller("SeekNet", policy, POLICY, provisional_surrogate())
+    assert isinstance(seeknet, ProgressRecovery) and isinstance(seeknet.inner, LearnedPolicy)
+    assert seeknet.name == "SeekNet"
+    alone = make_controller("SeekNetNoRecovery", policy, POLICY, provisional_surrogate())
+    assert isinstance(alone, LearnedPolicy)
+
+
+def test_node_runtime_recovers_a_stuck_policy_only_with_a_map(tmp_path):
+    path = tmp_path / "tiny.pt"
+    save_policy(build_policy(POLICY), POLICY, path, {"note": "untrained, for tests"})
+    config = PolicyNodeConfig(checkpoint=str(path), recovery=RecoveryConfig(window=0.5))
+
+    def drive(with_map: bool) -> ProgressRecovery:
+        runtime = PolicyRuntime(config)
+        if with_map:
+            runtime.on_map(open_grid(), np.zeros(3), 0.0)
+        runtime.on_goal(np.array([5.0, 2.0]), 0.0)
+        tracks = np.zeros(0, TRACK_DTYPE)
+        labels = np.zeros((16, 16), np.uint16)
+        masks = np.zeros((0, 16, 16), bool)
+        for step in range(20):  # the robot never moves, whatever it is told
+            now = 0.1 * step
+            runtime.on_odom(np.array([1.0, 2.0, 0.0]), np.zeros(2), now)
+            runtime.on_scan(np.full(32, 6.0), -math.pi / 2, math.pi / 31, now)
+            runtime.on_frame(tracks, labels, masks, now)
+            runtime.step(now)
+        return runtime.controller
+
+    assert drive(with_map=True).recoveries[0] >= 1
+    assert drive(with_map=False).recoveries[0] == 0
