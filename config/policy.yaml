@@ -22,3 +22,4 @@
       window: 3.0  # seconds in which the path to the goal must shorten, else stuck (0 = off)
       min_progress: 0.3  # metres of path length to gain per window
       duration: 2.0  # seconds ShortestPath's local planner drives once stuck
+      dodge_walkers: true  # needs people's velocities, which the node does not have: no effect here

@@ -384,6 +384,12 @@ class RecoveryConfig:
     duration: float = help_field(
         2.0, "seconds the recovery (ShortestPath's local planner) drives before handing back"
     )
+    dodge_walkers: bool = help_field(
+        True,
+        "also hand a step to ShortestPath's local planner when a walker would come within its"
+        " clearance along the controller's command (needs people's velocities: the"
+        " simulator's; the node has none, so there it never acts)",
+    )
 
     def __post_init__(self) -> None:
         if self.window < 0.0 or self.min_progress <= 0.0 or self.duration <= 0.0:
@@ -400,7 +406,9 @@ class ProgressRecovery:
     stuck, and ``ShortestPath``'s local planner drives it for ``duration`` seconds before the
     wrapped controller takes over again with a fresh window. The policy's typical dead-lock is
     a doorway jamb in front of it: it keeps asking to drive forward, the safety layer keeps
-    stopping it (docs/policy.md). Without a known map (``context.grid`` None or a map of the
+    stopping it (docs/policy.md). With ``dodge_walkers``, a step whose command would let a
+    walking person (``context.movers``) come within the local planner's clearance is also
+    ShortestPath's: the simulator's walkers do not yield, and the policy does not dodge them. Without a known map (``context.grid`` None or a map of the
     current scan) it only passes the wrapped controller's commands through. Windows are
     counted in steps of ``context.dt``. Since the last :meth:`reset`, per robot:
     ``recoveries`` counts the recoveries and ``recovery_steps`` the steps they drove.
@@ -413,6 +421,7 @@ class ProgressRecovery:
         self.config = config or RecoveryConfig()
         self.fallback = fallback or ShortestPath()
         self.planner = PlannerConfig()
+        self.local = LocalPlanner()
 
     def reset(self, n_robots: int, seed: int) -> None:
         self.inner.reset(n_robots, seed)
@@ -424,6 +433,7 @@ class ProgressRecovery:
         self._left = np.zeros(n_robots, np.int64)  # recovery steps left per robot
         self.recoveries = np.zeros(n_robots, np.int64)
         self.recovery_steps = np.zeros(n_robots, np.int64)
+        self.dodge_steps = np.zeros(n_robots, np.int64)
 
     def _distances(self, context: ControlContext) -> np.ndarray:
         goals = np.asarray(context.goals, np.float64)
@@ -450,8 +460,18 @@ class ProgressRecovery:
                 if history[0] - history[-1] < self.config.min_progress:
                     self._left[i] = max(1, round(self.config.duration / context.dt))
                     self.recoveries[i] += 1
-        if self._left.any():
+        dodge = np.zeros(len(command), bool)
+        if self.config.dodge_walkers:
+            for i in np.flatnonzero(self._left == 0):
+                movers = context.movers(i)
+                dodge[i] = len(movers) > 0 and bool(
+                    self.local.walker_threat(command[i : i + 1], movers)[0]
+                )
+        if self._left.any() or dodge.any():
             fallback = self.fallback.act(obs, context)
+            for i in np.flatnonzero(dodge):
+                command[i] = fallback[i]
+                self.dodge_steps[i] += 1
             for i in np.flatnonzero(self._left > 0):
                 command[i] = fallback[i]
                 self.recovery_steps[i] += 1

@@ -593,12 +593,23 @@ class LocalPlanner:
         allowed = self.admissible(actions, points, gaps) & (~moving | ~shielded)
         if movers is None or len(movers) == 0 or not allowed.any():
             return allowed
-        meet = mover_clearance(actions, movers, cfg.mover_horizon) - PERSON_RADIUS
+        meet = self.walker_gap(actions, movers)
         away = allowed & (meet >= cfg.clearance + cfg.mover_margin)
         if away.any():
             return away
         best = np.max(np.where(allowed, meet, -np.inf))  # a walker comes at it: dodge
         return allowed & (meet >= best - 1e-9)
+
+    def walker_gap(self, actions: np.ndarray, movers: np.ndarray) -> np.ndarray:
+        """``(A,)`` metres from the robot centre to the nearest walker's surface along each
+        action within ``mover_horizon`` (:func:`mover_clearance`)."""
+        return mover_clearance(actions, movers, self.config.mover_horizon) - PERSON_RADIUS
+
+    def walker_threat(self, actions: np.ndarray, movers: np.ndarray) -> np.ndarray:
+        """``(A,)`` bool: a walker would come closer than ``clearance + mover_margin`` along
+        the action (the candidates :meth:`allowed` drops)."""
+        cfg = self.config
+        return self.walker_gap(actions, movers) < cfg.clearance + cfg.mover_margin
 
     def _unstick(self, points: np.ndarray, field: PathField, pose: np.ndarray) -> np.ndarray:
         """``(2,)`` a turn in place toward the heading from which a straight 0.3 m drive is

@@ -54,12 +54,13 @@ def open_grid() -> GridMap:
     return GridMap(0.0, 0.0, 0.1, np.zeros((40, 70), np.float32))
 
 
-def context(grid, x=1.0, goal=(5.0, 2.0), known_map=True) -> ControlContext:
+def context(grid, x=1.0, goal=(5.0, 2.0), known_map=True, people_xy=(), people_velocity=()):
     return ControlContext(
         poses=np.array([[x, 2.0, 0.0]]), goals=np.array([goal]), grid=grid,
-        targets_xy=np.full((1, 1, 2), np.nan), people_xy=np.zeros((0, 2)), dt=0.1,
-        scans=np.full((1, 32), 6.0), angle_min=-math.pi / 2, angle_increment=math.pi / 31,
-        known_map=known_map,
+        targets_xy=np.full((1, 1, 2), np.nan), people_xy=np.array(people_xy).reshape(-1, 2),
+        dt=0.1, scans=np.full((1, 32), 6.0), angle_min=-math.pi / 2,
+        angle_increment=math.pi / 31, known_map=known_map,
+        people_velocity=np.array(people_velocity, float).reshape(-1, 2),
     )  # fmt: skip
 
 
@@ -122,6 +123,21 @@ def test_the_recovery_frees_a_controller_driving_into_a_wall():
     assert info["arrived"] and not info["collided"]
     assert recovered.recoveries[0] >= 1
     assert isinstance(recovered.fallback, ShortestPath)
+
+
+def test_a_walker_coming_at_the_robot_hands_the_step_to_the_planner():
+    grid = open_grid()
+    # A walker 1.2 m ahead walking at the standing robot at 1 m/s: within the local planner's
+    # clearance inside its horizon. Another one as far, walking away, is no threat.
+    coming = context(grid, people_xy=[(2.2, 2.0)], people_velocity=[(-1.0, 0.0)])
+    leaving = context(grid, people_xy=[(2.2, 2.0)], people_velocity=[(1.0, 0.0)])
+    for dodge, expected in ((True, [0.3, 0.2]), (False, [0.0, 0.0])):
+        fallback = Constant([0.3, 0.2])
+        controller = ProgressRecovery(Passive(), RecoveryConfig(dodge_walkers=dodge), fallback)
+        controller.reset(1, 0)
+        np.testing.assert_allclose(controller.act({}, coming)[0], expected)
+        np.testing.assert_allclose(controller.act({}, leaving)[0], [0.0, 0.0])
+        assert controller.dodge_steps[0] == int(dodge) and controller.recoveries[0] == 0
 
 
 def test_recovery_config_is_validated():
