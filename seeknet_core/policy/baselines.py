@@ -114,8 +114,9 @@ class ControlContext:
             angle_increment`` radians (the local planner keeps clear of them).
         people_velocity: ``(P, 2)`` velocities of ``people_xy``, m/s (the baselines dodge
             walkers); None where unknown (the node).
-        known_map: ``grid`` is the known map of the world, not a local map built from the
-            current scan (the node without a ``map``).
+        path_fields: per robot, the shortest paths to its goal on the known map, as the
+            caller already has them (the environment's, the node's with a ``map``); None
+            without a known map.
     """
 
     poses: np.ndarray
@@ -128,7 +129,7 @@ class ControlContext:
     angle_min: float
     angle_increment: float
     people_velocity: np.ndarray | None = None
-    known_map: bool = True
+    path_fields: list[PathField] | None = None
 
     def movers(self, robot: int, min_speed: float = 0.05) -> np.ndarray:
         """``(M, 4)`` walking people (speed above ``min_speed`` m/s) in robot ``robot``'s
@@ -401,17 +402,19 @@ class ProgressRecovery:
     server runs one around its local planner (its ``SimpleProgressChecker`` and recovery
     behaviours).
 
-    Each robot's shortest-path length to its goal is measured on the known map every step; a
-    robot whose path has not shortened by ``min_progress`` metres within ``window`` seconds is
-    stuck, and ``ShortestPath``'s local planner drives it for ``duration`` seconds before the
-    wrapped controller takes over again with a fresh window. The policy's typical dead-lock is
-    a doorway jamb in front of it: it keeps asking to drive forward, the safety layer keeps
+    Each robot's shortest-path length to its goal is read every step from the context's
+    ``path_fields`` (the known map's, which the caller already has); a robot whose path has
+    not shortened by ``min_progress`` metres within ``window`` seconds is stuck, and
+    ``ShortestPath``'s local planner drives it for ``duration`` seconds before the wrapped
+    controller takes over again with a fresh window. The policy's typical dead-lock is a
+    doorway jamb in front of it: it keeps asking to drive forward, the safety layer keeps
     stopping it (docs/policy.md). With ``dodge_walkers``, a step whose command would let a
     walking person (``context.movers``) come within the local planner's clearance is also
-    ShortestPath's: the simulator's walkers do not yield, and the policy does not dodge them. Without a known map (``context.grid`` None or a map of the
-    current scan) it only passes the wrapped controller's commands through. Windows are
-    counted in steps of ``context.dt``. Since the last :meth:`reset`, per robot:
-    ``recoveries`` counts the recoveries and ``recovery_steps`` the steps they drove.
+    ShortestPath's: the simulator's walkers do not yield, and the policy does not dodge them.
+    Without path fields (no known map) it only passes the wrapped controller's commands
+    through. Windows are counted in steps of ``context.dt``. Since the last :meth:`reset`, per
+    robot: ``recoveries`` counts the recoveries, ``recovery_steps`` the steps they drove and
+    ``dodge_steps`` the steps handed over for a walker.
     """
 
     def __init__(self, inner: Controller, config: RecoveryConfig | None = None,
@@ -420,35 +423,32 @@ class ProgressRecovery:
         self.name = inner.name
         self.config = config or RecoveryConfig()
         self.fallback = fallback or ShortestPath()
-        self.planner = PlannerConfig()
         self.local = LocalPlanner()
 
     def reset(self, n_robots: int, seed: int) -> None:
         self.inner.reset(n_robots, seed)
         self.fallback.reset(n_robots, seed)
         self._fields: list[PathField] = []
-        self._grid: GridMap | None = None
-        self._goals = np.full((n_robots, 2), np.nan)
         self._history: list[list[float]] = [[] for _ in range(n_robots)]
         self._left = np.zeros(n_robots, np.int64)  # recovery steps left per robot
         self.recoveries = np.zeros(n_robots, np.int64)
         self.recovery_steps = np.zeros(n_robots, np.int64)
         self.dodge_steps = np.zeros(n_robots, np.int64)
 
-    def _distances(self, context: ControlContext) -> np.ndarray:
-        goals = np.asarray(context.goals, np.float64)
-        if context.grid is not self._grid or not np.array_equal(goals, self._goals):
+    def _distances(self, fields: list[PathField], poses: np.ndarray) -> np.ndarray:
+        if len(fields) != len(self._fields) or any(
+            new is not old for new, old in zip(fields, self._fields, strict=True)
+        ):
             # A new map or goal: new path lengths, and each robot's window starts again.
-            self._fields = [PathField(context.grid, goal, self.planner) for goal in goals]
-            self._grid, self._goals = context.grid, goals.copy()
-            self._history = [[] for _ in goals]
-        return np.array([f.distance(p[:2]) for f, p in zip(self._fields, context.poses)])
+            self._fields = list(fields)
+            self._history = [[] for _ in fields]
+        return np.array([f.distance(p[:2]) for f, p in zip(fields, poses, strict=True)])
 
     def act(self, obs, context: ControlContext) -> np.ndarray:
         command = np.asarray(self.inner.act(obs, context), np.float64).copy()
-        if context.grid is None or not context.known_map or self.config.window <= 0.0:
+        if context.path_fields is None or self.config.window <= 0.0:
             return command
-        distances = self._distances(context)
+        distances = self._distances(context.path_fields, context.poses)
         window = max(1, round(self.config.window / context.dt))
         for i, distance in enumerate(distances):
             if self._left[i] > 0:
@@ -502,6 +502,7 @@ def context_from_env(env, grid: GridMap | None) -> ControlContext:
         angle_min=angle_min,
         angle_increment=increment,
         people_velocity=np.array([p.velocity for p in world.people], float).reshape(-1, 2),
+        path_fields=env.fields,
     )
 
 

@@ -55,6 +55,7 @@ from seeknet_core.policy.train import DEFAULT_POLICY, load_surrogate
 # SeekNet is the deployed system: the policy inside the progress checker and its recovery;
 # SeekNetNoRecovery is the policy alone (the ablation).
 METHODS = ("Passive", "RandomPath", "ShortestPath", "Greedy", "SeekNet", "SeekNetNoRecovery")
+POLICY_METHODS = ("SeekNet", "SeekNetNoRecovery")  # the methods that run the policy
 # The settings every merged or appended run must share.
 SETTINGS = ("max_steps", "network_steps", "policy", "perception", "surrogate",
             "detect_threshold", "score_threshold")  # fmt: skip
@@ -322,7 +323,7 @@ def merge_runs(previous: dict, rows: dict[str, list[dict]], settings: dict,
     """
     meta = previous.get("meta", {})
     for key, value in settings.items():
-        if key == "policy" and not any(m.startswith("SeekNet") for m in rows):
+        if key == "policy" and not any(m in POLICY_METHODS for m in rows):
             continue  # the policy only matters to the SeekNet rows
         if key in meta and meta[key] != value:
             raise UserError(

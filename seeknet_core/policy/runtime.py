@@ -248,6 +248,7 @@ class PolicyRuntime:
         frame), or without one a local map from the scan (in the odometry frame)."""
         ranges, angle_min, increment = self.scan
         pose, goal, grid = self.to_map(self.pose), self.to_map(self.goal), self.grid
+        field = self.field()
         if grid is None:
             angles = angle_min + increment * np.arange(ranges.size)
             grid = GridMap.from_scan(ranges, angles, self.pose)
@@ -255,7 +256,8 @@ class PolicyRuntime:
             poses=pose[None], goals=goal[None], grid=grid,
             targets_xy=np.full((1, 1, 2), np.nan), people_xy=np.zeros((0, 2)),
             dt=1.0 / self.config.rate, scans=ranges[None].astype(np.float64),
-            angle_min=angle_min, angle_increment=increment, known_map=self.grid is not None,
+            angle_min=angle_min, angle_increment=increment,
+            path_fields=None if field is None else [field],
         )  # fmt: skip
 
     def watchdog(self, now: float) -> SafetyVerdict | None:

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from test_policy_baselines import POLICY, make_env, room, run
 
 from seeknet_core.config import ConfigError
 from seeknet_core.policy.baselines import (
@@ -16,11 +17,10 @@ from seeknet_core.policy.baselines import (
 )
 from seeknet_core.policy.evaluate import make_controller
 from seeknet_core.policy.network import build_policy, save_policy
-from seeknet_core.policy.planning import GridMap
+from seeknet_core.policy.planning import GridMap, PathField, PlannerConfig
 from seeknet_core.policy.runtime import PolicyNodeConfig, PolicyRuntime
 from seeknet_core.policy.surrogate import provisional_surrogate
 from seeknet_core.records import TRACK_DTYPE
-from test_policy_baselines import POLICY, make_env, room, run
 
 
 class Forward:
@@ -54,12 +54,18 @@ def open_grid() -> GridMap:
     return GridMap(0.0, 0.0, 0.1, np.zeros((40, 70), np.float32))
 
 
-def context(grid, x=1.0, goal=(5.0, 2.0), known_map=True, people_xy=(), people_velocity=()):
+GRID = open_grid()
+FIELDS = {  # the known-map path fields a caller hands over, one per goal
+    goal: PathField(GRID, np.array(goal), PlannerConfig()) for goal in ((5.0, 2.0), (5.0, 1.0))
+}
+
+
+def context(x=1.0, goal=(5.0, 2.0), known_map=True, people_xy=(), people_velocity=()):
     return ControlContext(
-        poses=np.array([[x, 2.0, 0.0]]), goals=np.array([goal]), grid=grid,
+        poses=np.array([[x, 2.0, 0.0]]), goals=np.array([goal]), grid=GRID,
         targets_xy=np.full((1, 1, 2), np.nan), people_xy=np.array(people_xy).reshape(-1, 2),
         dt=0.1, scans=np.full((1, 32), 6.0), angle_min=-math.pi / 2,
-        angle_increment=math.pi / 31, known_map=known_map,
+        angle_increment=math.pi / 31, path_fields=[FIELDS[goal]] if known_map else None,
         people_velocity=np.array(people_velocity, float).reshape(-1, 2),
     )  # fmt: skip
 
@@ -69,8 +75,7 @@ def test_a_stuck_robot_is_recovered_for_the_duration_then_handed_back():
     config = RecoveryConfig(window=1.0, min_progress=0.3, duration=0.5)
     controller = ProgressRecovery(Passive(), config, fallback)
     controller.reset(1, 0)
-    grid = open_grid()
-    commands = [controller.act({}, context(grid))[0] for _ in range(30)]
+    commands = [controller.act({}, context())[0] for _ in range(30)]
     moved = [i for i, c in enumerate(commands) if c[0] > 0.0]
     # The window fills over 11 steps (10 steps of 0.1 s between its ends); the 11th shows no
     # progress, so steps 10-14 are recovered; a fresh window then fills over steps 15-25.
@@ -83,9 +88,8 @@ def test_a_robot_making_progress_is_left_alone():
     fallback = Constant([0.3, 0.2])
     controller = ProgressRecovery(Passive(), RecoveryConfig(window=1.0), fallback)
     controller.reset(1, 0)
-    grid = open_grid()
     for step in range(40):  # 0.05 m per step: 0.5 m per 1 s window, above 0.3 m
-        assert controller.act({}, context(grid, x=1.0 + 0.05 * step))[0][0] == 0.0
+        assert controller.act({}, context(x=1.0 + 0.05 * step))[0][0] == 0.0
     assert controller.recoveries[0] == 0 and fallback.calls == 0
 
 
@@ -93,10 +97,8 @@ def test_without_a_known_map_the_commands_pass_through():
     fallback = Constant([0.3, 0.2])
     controller = ProgressRecovery(Passive(), RecoveryConfig(window=0.5), fallback)
     controller.reset(1, 0)
-    scan_map = open_grid()
     for _ in range(20):
-        assert not controller.act({}, context(None)).any()
-        assert not controller.act({}, context(scan_map, known_map=False)).any()
+        assert not controller.act({}, context(known_map=False)).any()
     assert controller.recoveries[0] == 0
 
 
@@ -104,10 +106,9 @@ def test_a_new_goal_starts_a_fresh_window():
     fallback = Constant([0.3, 0.2])
     controller = ProgressRecovery(Passive(), RecoveryConfig(window=1.0), fallback)
     controller.reset(1, 0)
-    grid = open_grid()
     for step in range(20):  # the goal moves before each window fills: never stuck
         goal = (5.0, 2.0) if (step // 8) % 2 == 0 else (5.0, 1.0)
-        controller.act({}, context(grid, goal=goal))
+        controller.act({}, context(goal=goal))
     assert controller.recoveries[0] == 0
 
 
@@ -126,11 +127,10 @@ def test_the_recovery_frees_a_controller_driving_into_a_wall():
 
 
 def test_a_walker_coming_at_the_robot_hands_the_step_to_the_planner():
-    grid = open_grid()
     # A walker 1.2 m ahead walking at the standing robot at 1 m/s: within the local planner's
     # clearance inside its horizon. Another one as far, walking away, is no threat.
-    coming = context(grid, people_xy=[(2.2, 2.0)], people_velocity=[(-1.0, 0.0)])
-    leaving = context(grid, people_xy=[(2.2, 2.0)], people_velocity=[(1.0, 0.0)])
+    coming = context(people_xy=[(2.2, 2.0)], people_velocity=[(-1.0, 0.0)])
+    leaving = context(people_xy=[(2.2, 2.0)], people_velocity=[(1.0, 0.0)])
     for dodge, expected in ((True, [0.3, 0.2]), (False, [0.0, 0.0])):
         fallback = Constant([0.3, 0.2])
         controller = ProgressRecovery(Passive(), RecoveryConfig(dodge_walkers=dodge), fallback)
