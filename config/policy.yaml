@@ -21,5 +21,7 @@
     recovery:  # progress checker around the learned policy (needs the map topic)
       window: 3.0  # seconds in which the path to the goal must shorten, else stuck (0 = off)
       min_progress: 0.3  # metres of path length to gain per window
-      duration: 2.0  # seconds ShortestPath's local planner drives once stuck
+      duration: 2.0  # seconds ShortestPath's local planner drives at least once stuck
+      exit_progress: 1.0  # metres of path it must gain before handing back (0 = after duration)
+      max_duration: 8.0  # seconds after which it hands back regardless
       dodge_walkers: true  # needs people's velocities, which the node does not have: no effect here

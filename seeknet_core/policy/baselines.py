@@ -383,7 +383,15 @@ class RecoveryConfig:
         0.3, "metres of path length the robot must gain in each window, or it is stuck"
     )
     duration: float = help_field(
-        2.0, "seconds the recovery (ShortestPath's local planner) drives before handing back"
+        2.0, "seconds the recovery (ShortestPath's local planner) drives at least"
+    )
+    exit_progress: float = help_field(
+        1.0,
+        "metres of path length the recovery must gain before it hands back (after"
+        " `duration`; 0 = hand back after `duration`)",
+    )
+    max_duration: float = help_field(
+        8.0, "seconds after which the recovery hands back, progress or not (>= duration)"
     )
     dodge_walkers: bool = help_field(
         True,
@@ -395,6 +403,8 @@ class RecoveryConfig:
     def __post_init__(self) -> None:
         if self.window < 0.0 or self.min_progress <= 0.0 or self.duration <= 0.0:
             raise ConfigError("recovery: window must be >= 0, min_progress and duration > 0")
+        if self.exit_progress < 0.0 or self.max_duration < self.duration:
+            raise ConfigError("recovery: exit_progress must be >= 0, max_duration >= duration")
 
 
 class ProgressRecovery:
@@ -405,16 +415,18 @@ class ProgressRecovery:
     Each robot's shortest-path length to its goal is read every step from the context's
     ``path_fields`` (the known map's, which the caller already has); a robot whose path has
     not shortened by ``min_progress`` metres within ``window`` seconds is stuck, and
-    ``ShortestPath``'s local planner drives it for ``duration`` seconds before the wrapped
-    controller takes over again with a fresh window. The policy's typical dead-lock is a
-    doorway jamb in front of it: it keeps asking to drive forward, the safety layer keeps
-    stopping it (docs/policy.md). With ``dodge_walkers``, a step whose command would let a
-    walking person (``context.movers``) come within the local planner's clearance is also
-    ShortestPath's: the simulator's walkers do not yield, and the policy does not dodge them.
-    Without path fields (no known map) it only passes the wrapped controller's commands
-    through. Windows are counted in steps of ``context.dt``. Since the last :meth:`reset`, per
-    robot: ``recoveries`` counts the recoveries, ``recovery_steps`` the steps they drove and
-    ``dodge_steps`` the steps handed over for a walker.
+    ``ShortestPath``'s local planner drives it for at least ``duration`` seconds and until it
+    has shortened the path by ``exit_progress`` metres (at most ``max_duration`` seconds);
+    then the wrapped controller takes over again with a fresh window. The policy's typical
+    dead-lock is a doorway jamb in front of it: it keeps asking to drive forward, the safety
+    layer keeps stopping it (docs/policy.md); handing back only once the path is shorter
+    takes it through the doorway instead of back to the jamb. With ``dodge_walkers``, a step
+    whose command would let a walking person (``context.movers``) come within the local
+    planner's clearance is also ShortestPath's: the simulator's walkers do not yield, and the
+    policy does not dodge them. Without path fields (no known map) it only passes the wrapped
+    controller's commands through. Windows are counted in steps of ``context.dt``. Since the
+    last :meth:`reset`, per robot: ``recoveries`` counts the recoveries, ``recovery_steps``
+    the steps they drove and ``dodge_steps`` the steps handed over for a walker.
     """
 
     def __init__(self, inner: Controller, config: RecoveryConfig | None = None,
@@ -430,7 +442,8 @@ class ProgressRecovery:
         self.fallback.reset(n_robots, seed)
         self._fields: list[PathField] = []
         self._history: list[list[float]] = [[] for _ in range(n_robots)]
-        self._left = np.zeros(n_robots, np.int64)  # recovery steps left per robot
+        self._driven = np.full(n_robots, -1, np.int64)  # steps of the running recovery, -1: none
+        self._start = np.zeros(n_robots)  # path length when the running recovery began, metres
         self.recoveries = np.zeros(n_robots, np.int64)
         self.recovery_steps = np.zeros(n_robots, np.int64)
         self.dodge_steps = np.zeros(n_robots, np.int64)
@@ -439,9 +452,11 @@ class ProgressRecovery:
         if len(fields) != len(self._fields) or any(
             new is not old for new, old in zip(fields, self._fields, strict=True)
         ):
-            # A new map or goal: new path lengths, and each robot's window starts again.
+            # A new map or goal: new path lengths; each robot's window starts again, and a
+            # running recovery ends (its progress was measured on the old paths).
             self._fields = list(fields)
             self._history = [[] for _ in fields]
+            self._driven[:] = -1
         return np.array([f.distance(p[:2]) for f, p in zip(fields, poses, strict=True)])
 
     def act(self, obs, context: ControlContext) -> np.ndarray:
@@ -450,34 +465,40 @@ class ProgressRecovery:
             return command
         distances = self._distances(context.path_fields, context.poses)
         window = max(1, round(self.config.window / context.dt))
+        least = max(1, round(self.config.duration / context.dt))
+        most = max(least, round(self.config.max_duration / context.dt))
         for i, distance in enumerate(distances):
-            if self._left[i] > 0:
-                continue
+            if self._driven[i] >= 0:
+                gained = self._start[i] - distance >= self.config.exit_progress
+                if self._driven[i] < least or (self._driven[i] < most and not gained):
+                    continue
+                self._driven[i] = -1  # handed back: a fresh window starts with this step
+                self._history[i] = []
             history = self._history[i]
             history.append(float(distance))
             if len(history) > window:
                 del history[0]
                 if history[0] - history[-1] < self.config.min_progress:
-                    self._left[i] = max(1, round(self.config.duration / context.dt))
+                    self._driven[i] = 0
+                    self._start[i] = distance
                     self.recoveries[i] += 1
+        recovering = self._driven >= 0
         dodge = np.zeros(len(command), bool)
         if self.config.dodge_walkers:
-            for i in np.flatnonzero(self._left == 0):
+            for i in np.flatnonzero(~recovering):
                 movers = context.movers(i)
                 dodge[i] = len(movers) > 0 and bool(
                     self.local.walker_threat(command[i : i + 1], movers)[0]
                 )
-        if self._left.any() or dodge.any():
+        if recovering.any() or dodge.any():
             fallback = self.fallback.act(obs, context)
             for i in np.flatnonzero(dodge):
                 command[i] = fallback[i]
                 self.dodge_steps[i] += 1
-            for i in np.flatnonzero(self._left > 0):
+            for i in np.flatnonzero(recovering):
                 command[i] = fallback[i]
                 self.recovery_steps[i] += 1
-                self._left[i] -= 1
-                if self._left[i] == 0:
-                    self._history[i] = []
+                self._driven[i] += 1
         return command
 
 

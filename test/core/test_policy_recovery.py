@@ -72,7 +72,7 @@ def context(x=1.0, goal=(5.0, 2.0), known_map=True, people_xy=(), people_velocit
 
 def test_a_stuck_robot_is_recovered_for_the_duration_then_handed_back():
     fallback = Constant([0.3, 0.2])
-    config = RecoveryConfig(window=1.0, min_progress=0.3, duration=0.5)
+    config = RecoveryConfig(window=1.0, min_progress=0.3, duration=0.5, exit_progress=0.0)
     controller = ProgressRecovery(Passive(), config, fallback)
     controller.reset(1, 0)
     commands = [controller.act({}, context())[0] for _ in range(30)]
@@ -82,6 +82,26 @@ def test_a_stuck_robot_is_recovered_for_the_duration_then_handed_back():
     assert moved == [10, 11, 12, 13, 14, 25, 26, 27, 28, 29]
     np.testing.assert_allclose(commands[10], [0.3, 0.2])
     assert controller.recoveries[0] == 2 and controller.recovery_steps[0] == 10
+
+
+def test_the_recovery_hands_back_once_the_path_is_shorter_or_at_its_longest():
+    # Stuck until step 10, then each recovery step moves the robot 0.12 m towards the goal:
+    # past its 0.5 s minimum, it hands back at step 19, the first with 1 m of path gained.
+    config = RecoveryConfig(window=1.0, duration=0.5, exit_progress=1.0, max_duration=3.0)
+    controller = ProgressRecovery(Passive(), config, Constant([0.3, 0.2]))
+    controller.reset(1, 0)
+    x, moved = 1.0, []
+    for step in range(25):  # (a fresh window would find it stuck again at step 29)
+        command = controller.act({}, context(x=x))[0]
+        if command[0] > 0.0:
+            moved.append(step)
+            x += 0.12
+    assert moved == list(range(10, 19))
+    # A robot the recovery cannot move is handed back after max_duration (3 s = 30 steps).
+    controller.reset(1, 0)
+    moved = [i for i in range(50) if controller.act({}, context())[0][0] > 0.0]
+    assert moved == list(range(10, 40))
+    assert controller.recoveries[0] == 1
 
 
 def test_a_robot_making_progress_is_left_alone():
@@ -141,7 +161,8 @@ def test_a_walker_coming_at_the_robot_hands_the_step_to_the_planner():
 
 
 def test_recovery_config_is_validated():
-    for bad in ({"window": -1.0}, {"min_progress": 0.0}, {"duration": 0.0}):
+    for bad in ({"window": -1.0}, {"min_progress": 0.0}, {"duration": 0.0},
+                {"exit_progress": -0.5}, {"duration": 3.0, "max_duration": 2.0}):  # fmt: skip
         with pytest.raises(ConfigError):
             RecoveryConfig(**bad)
 
