@@ -24,4 +24,12 @@
       duration: 2.0  # seconds ShortestPath's local planner drives at least once stuck
       exit_progress: 1.0  # metres of path it must gain before handing back (0 = after duration)
       max_duration: 8.0  # seconds after which it hands back regardless
-      dodge_walkers: true  # needs people's velocities, which the node does not have: no effect here
+      dodge_walkers: true  # needs people's velocities: from camera_info + tracks (people below)
+    people:  # tracked people placed on the floor for the controllers (needs camera/camera_info)
+      person_height: 1.72  # metres, depth from the amodal box height
+      person_radius: 0.22  # metres from the LiDAR's return to the person's centre
+      lidar_agreement: 0.1  # use the LiDAR range when within this fraction of that depth
+      alpha: 0.4  # alpha-beta filter position gain
+      beta: 0.1  # alpha-beta filter velocity gain
+      walking_speed: 0.3  # m/s; slower estimates count as standing
+      forget_after: 1.0  # seconds unseen before a person is dropped

@@ -19,6 +19,10 @@ Subscribes (relative names):
   is the row of the frame's amodal mask),
 - ``seeknet/track_labels`` (sensor_msgs/Image mono16, confirmed track id per visible pixel),
 - ``seeknet/amodal_masks`` (sensor_msgs/Image mono8, height ``N * H``, detection order);
+- ``camera/camera_info`` (sensor_msgs/CameraInfo, optional): with the intrinsics the tracked
+  people are placed on the floor (``seeknet_core.policy.people``) for the controllers:
+  ShortestPath keeps its distance from them and the recovery dodges walkers; without them
+  the controllers know no people;
 - ``map`` (nav_msgs/OccupancyGrid, optional; reliable, transient-local depth 1, in the
   odometry frame, any origin pose): the known map. With it the policy's goal input is the
   subgoal 2.5 m down the shortest path on it, as in training, and ``shortest_path`` plans on
@@ -40,7 +44,8 @@ zero and a logged error. Malformed messages are logged and dropped; the node kee
 
 Parameters: the fields of ``PolicyNodeConfig`` (``checkpoint``, ``controller`` = policy /
 passive / random / shortest_path, ``confidence_threshold`` (lambda), ``rate``, ``range_max``,
-``deterministic``, ``seed``, ``safety.*``, ``autostart``); see config/policy.yaml.
+``deterministic``, ``seed``, ``safety.*``, ``recovery.*``, ``people.*``, ``autostart``); see
+config/policy.yaml.
 """
 
 from __future__ import annotations
@@ -58,7 +63,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
     qos_profile_sensor_data,
 )
-from sensor_msgs.msg import Image, LaserScan, PointCloud2
+from sensor_msgs.msg import CameraInfo, Image, LaserScan, PointCloud2
 
 from seeknet_core.config import ConfigError
 from seeknet_core.errors import UserError
@@ -67,6 +72,7 @@ from seeknet_core.policy.safety import SafetyVerdict
 from seeknet_core.records import TRACK_DTYPE
 from seeknet_ros.conversions import (
     action_to_twist,
+    camera_info_to_K,
     image_to_labels,
     image_to_masks,
     occupancy_to_grid,
@@ -131,6 +137,7 @@ class PolicyNode(LifecycleNode):
             self.create_subscription(Image, "seeknet/track_labels", self._on_labels, sensor),
             self.create_subscription(Image, "seeknet/amodal_masks", self._on_masks, sensor),
             self.create_subscription(OccupancyGrid, "map", self._on_map, latched),
+            self.create_subscription(CameraInfo, "camera/camera_info", self._on_camera_info, 10),
         ]
         self._timer = self.create_timer(1.0 / self.runtime.config.rate, self._on_watchdog)
         return TransitionCallbackReturn.SUCCESS
@@ -208,6 +215,16 @@ class PolicyNode(LifecycleNode):
         self.get_logger().info(
             f"map {cols} x {rows} cells at {grid.resolution:g} m: planning the subgoal on it"
         )
+
+    def _on_camera_info(self, msg: CameraInfo) -> None:
+        first = self.runtime.K is None
+        try:
+            self.runtime.on_camera_info(camera_info_to_K(msg), self._now())
+        except (ValueError, UserError) as exc:
+            self._drop("camera_info", exc)
+            return
+        if first:
+            self.get_logger().info("camera_info received: placing tracked people on the floor")
 
     def _on_tracks(self, msg: PointCloud2) -> None:
         try:

@@ -397,7 +397,7 @@ class RecoveryConfig:
         True,
         "also hand a step to ShortestPath's local planner when a walker would come within its"
         " clearance along the controller's command (needs people's velocities: the"
-        " simulator's; the node has none, so there it never acts)",
+        " simulator's, or the node's estimates from the tracks with camera_info)",
     )
 
     def __post_init__(self) -> None:

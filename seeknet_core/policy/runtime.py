@@ -7,6 +7,11 @@
   map (optional): with it, the policy's goal input is the subgoal down the shortest path on it
   (``planning.policy_state``, as in training) and ShortestPath plans on it; without it, the
   subgoal lies on the straight line to the goal (``has_map`` says which);
+- ``on_camera_info(K, now)`` the camera intrinsics (optional): with them each frame's tracks
+  are also placed on the floor (``people.PeopleEstimator``: positions and velocities in the
+  odometry frame), and the controllers get those people as the simulator hands them theirs
+  (ShortestPath keeps its distance, the recovery dodges walkers); without them the
+  controllers know no people;
 - ``on_frame(tracks, track_labels, amodal_masks, now)`` takes one camera frame's tracks
   (``TRACK_DTYPE``), the track-id label image and the detections' amodal masks: it picks the
   target (a confirmed, currently matched track with score below lambda: the one with the
@@ -41,6 +46,7 @@ from seeknet_core.policy.baselines import (
 )
 from seeknet_core.policy.network import load_policy
 from seeknet_core.policy.observation import ObservationHistory
+from seeknet_core.policy.people import PeopleConfig, PeopleEstimator
 from seeknet_core.policy.planning import PathField, PlannerConfig, policy_state
 from seeknet_core.policy.safety import SafetyConfig, SafetyVerdict, safe_command
 from seeknet_core.policy.targets import candidate_targets
@@ -80,6 +86,10 @@ class PolicyNodeConfig:
         RecoveryConfig(),
         "progress checker of the learned policy: stuck -> ShortestPath drives for a while"
         " (needs the map; recovery.window 0 turns it off)",
+    )
+    people: PeopleConfig = help_field(
+        PeopleConfig(),
+        "how tracked people are placed on the floor for the controllers (needs camera_info)",
     )
     autostart: bool = help_field(
         True, "configure and activate at start-up (there is no lifecycle manager here)"
@@ -129,6 +139,8 @@ class PolicyRuntime:
         self.grid: GridMap | None = None  # the known map, in its own frame
         self.map_origin = np.zeros(3)  # (x, y, yaw) of the map's frame in the odometry frame
         self._field: PathField | None = None  # shortest paths to the current goal on the map
+        self.K: np.ndarray | None = None  # camera intrinsics, once camera_info has arrived
+        self.people = PeopleEstimator(config.people)
 
     # ------------------------------------------------------------------ inputs
 
@@ -167,6 +179,18 @@ class PolicyRuntime:
         self.map_origin = origin
         self._field = None
         self.received["map"] = now
+
+    def on_camera_info(self, K: np.ndarray, now: float) -> None:
+        """The camera's ``(3, 3)`` intrinsics.
+
+        Raises:
+            UserError: not a finite 3 x 3 matrix with positive focal lengths.
+        """
+        K = np.asarray(K, dtype=np.float64)
+        if K.shape != (3, 3) or not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
+            raise UserError(f"camera intrinsics must be a finite 3x3 with fx, fy > 0, got {K}")
+        self.K = K
+        self.received["camera_info"] = now
 
     @property
     def has_map(self) -> bool:
@@ -229,6 +253,8 @@ class PolicyRuntime:
                 f"{amodal_masks.shape[0]} amodal masks"
             )
         self.target = self.select_target(tracks)
+        if self.K is not None:
+            self.people.update(tracks, self.K, track_labels.shape, self.pose, now, self.scan)
         visible, amodal = {}, {}
         if self.target >= 0:
             row = tracks[tracks["track_id"] == self.target][0]
@@ -243,20 +269,26 @@ class PolicyRuntime:
         """Seconds since each required input arrived (``inf`` = never)."""
         return {name: now - self.received.get(name, -math.inf) for name in self.required}
 
-    def context(self) -> ControlContext:
-        """What the baselines may know here: the pose, the goal and the known map (in its
-        frame), or without one a local map from the scan (in the odometry frame)."""
+    def context(self, now: float) -> ControlContext:
+        """What the baselines may know here: the pose, the goal, the tracked people (with
+        camera_info) and the known map (all in its frame), or without one a local map from
+        the scan (in the odometry frame)."""
         ranges, angle_min, increment = self.scan
         pose, goal, grid = self.to_map(self.pose), self.to_map(self.goal), self.grid
         field = self.field()
         if grid is None:
             angles = angle_min + increment * np.arange(ranges.size)
             grid = GridMap.from_scan(ranges, angles, self.pose)
+        people_xy, velocity = self.people.people(now)
+        yaw0 = self.map_origin[2]
+        c, s = math.cos(yaw0), math.sin(yaw0)
+        people_xy = np.array([self.to_map(xy) for xy in people_xy]).reshape(-1, 2)
+        velocity = velocity @ np.array([[c, -s], [s, c]])  # odometry frame -> map frame
         return ControlContext(
             poses=pose[None], goals=goal[None], grid=grid,
-            targets_xy=np.full((1, 1, 2), np.nan), people_xy=np.zeros((0, 2)),
+            targets_xy=np.full((1, 1, 2), np.nan), people_xy=people_xy,
             dt=1.0 / self.config.rate, scans=ranges[None].astype(np.float64),
-            angle_min=angle_min, angle_increment=increment,
+            angle_min=angle_min, angle_increment=increment, people_velocity=velocity,
             path_fields=None if field is None else [field],
         )  # fmt: skip
 
@@ -286,5 +318,5 @@ class PolicyRuntime:
             return safe_command(0.0, 0.0, ages, ranges, angle_min, increment, self.config.safety)
         obs = self.history.observation(0, np.array([self.target]), self.state())
         batch = {key: value[None] for key, value in obs.items()}
-        v, w = (float(x) for x in self.controller.act(batch, self.context())[0])
+        v, w = (float(x) for x in self.controller.act(batch, self.context(now))[0])
         return safe_command(v, w, ages, ranges, angle_min, increment, self.config.safety)

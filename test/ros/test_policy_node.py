@@ -13,7 +13,7 @@ from nav_msgs.msg import Odometry
 from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from sensor_msgs.msg import Image, LaserScan, PointCloud2
+from sensor_msgs.msg import CameraInfo, Image, LaserScan, PointCloud2
 
 from seeknet_core.policy.network import PolicyConfig, build_policy, save_policy
 from seeknet_core.records import TRACK_CONFIRMED, TRACK_DTYPE
@@ -70,6 +70,8 @@ class Probe:
         tracks["pursuit"] = [0.1, 0.8]
         tracks["state"] = TRACK_CONFIRMED
         tracks["detection_index"] = [0, 1]
+        tracks["x_min"], tracks["x_max"] = [4, 28], [14, 38]  # amodal boxes, pixels
+        tracks["y_min"], tracks["y_max"] = [8, 10], [32, 44]
         labels = np.zeros((H, W), np.uint16)
         labels[10:30, 5:12] = 3
         labels[12:40, 30:36] = 7
@@ -301,3 +303,38 @@ def test_map_turns_the_goal_input_into_the_subgoal_around_a_wall(ros_context, ex
     assert not plain.runtime.has_map
     np.testing.assert_allclose(plain.runtime.state()[2:5], [0.25, 0.0, 0.4], atol=1e-6)
     plain.destroy_node()
+
+
+def test_camera_info_places_the_tracked_people_for_the_controllers(ros_context, executor, spin,
+                                                                   checkpoint):  # fmt: skip
+    node = make_node(ros_context, checkpoint)
+    probe = Probe(ros_context)
+    infos = probe.node.create_publisher(CameraInfo, "camera/camera_info", 10)
+    executor.add_node(node)
+    executor.add_node(probe.node)
+    assert spin(executor, lambda: infos.get_subscription_count() > 0)
+    probe.send_goal()
+    assert spin_fresh(executor, spin, probe, lambda: "tracks" in node.runtime.received)
+    assert len(node.runtime.context(node._now()).people_xy) == 0  # no intrinsics: nobody
+    header = conversions.make_header(1.0, "robot_0/camera_optical")
+    uncalibrated = CameraInfo(header=header, width=W, height=H)  # K all zero
+    infos.publish(uncalibrated)
+    assert spin(executor, lambda: node.counts["malformed"] > 0)
+    assert node.runtime.K is None
+    K = np.array([[45.7, 0.0, W / 2], [0.0, 45.7, H / 2], [0.0, 0.0, 1.0]])
+    infos.publish(conversions.camera_info_from_K(K, W, H, header))
+    assert spin(executor, lambda: node.runtime.K is not None)
+    stamps = iter(np.arange(2.0, 100.0, 0.1))
+
+    def new_frame() -> bool:  # (a frame of a stamp already used is dropped)
+        probe.send_state()
+        probe.send_frame(stamp=float(next(stamps)))
+        for _ in range(8):
+            executor.spin_once(timeout_sec=0.01)
+        return len(node.runtime.context(node._now()).people_xy) == 2
+
+    assert spin(executor, new_frame, 10.0)
+    people = node.runtime.context(node._now()).people_xy
+    # Box heights 24 and 34 px: depths 45.7 * 1.72 / h = 3.3 m and 2.3 m, ahead of the robot
+    # at the origin (the scan's 5 m returns disagree, so the box heights place them).
+    np.testing.assert_allclose(np.sort(people[:, 0]), [2.31, 3.28], atol=0.05)
