@@ -4,7 +4,7 @@
 /**/seeknet_policy:  # any namespace, e.g. robot_0/
   ros__parameters:
     checkpoint: ""  # empty = seeknet_core/checkpoints/policy_default.pt
-    controller: policy  # policy | passive | random | shortest_path (local map from the scan)
+    controller: policy  # policy | passive | random | shortest_path | greedy (no map: local map from the scan; greedy needs camera_info)
     confidence_threshold: 0.5  # lambda: tracks detected below this are pursued
     rate: 10.0  # Hz, watchdog: commands follow each camera frame; trained with 0.1 s steps
     range_max: 6.0  # metres; the simulator LiDAR's range (scan normalisation)

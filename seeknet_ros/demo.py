@@ -544,7 +544,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--controller",
         default="policy",
-        choices=("policy", "shortest_path", "passive", "random"),
+        choices=("policy", "shortest_path", "greedy", "passive", "random"),
         help="what the policy node runs: the learned policy (default) or a baseline",
     )
     parser.add_argument(

@@ -43,9 +43,9 @@ motion; velocities clamped to ``safety.v_limits`` / ``safety.w_limits``; a NaN a
 zero and a logged error. Malformed messages are logged and dropped; the node keeps running.
 
 Parameters: the fields of ``PolicyNodeConfig`` (``checkpoint``, ``controller`` = policy /
-passive / random / shortest_path, ``confidence_threshold`` (lambda), ``rate``, ``range_max``,
-``deterministic``, ``seed``, ``safety.*``, ``recovery.*``, ``people.*``, ``autostart``); see
-config/policy.yaml.
+passive / random / shortest_path / greedy, ``confidence_threshold`` (lambda), ``rate``,
+``range_max``, ``deterministic``, ``seed``, ``safety.*``, ``recovery.*``, ``people.*``,
+``autostart``); see config/policy.yaml.
 """
 
 from __future__ import annotations

@@ -179,14 +179,16 @@ class PeopleEstimator:
         ]:
             del self._people[track_id]
 
-    def people(self, now: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(P, 2)`` positions predicted to ``now`` and ``(P, 2)`` velocities, odometry frame."""
+    def people(self, now: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(P,)`` track ids, ``(P, 2)`` positions predicted to ``now`` and ``(P, 2)``
+        velocities, odometry frame."""
         if not self._people:
-            return np.zeros((0, 2)), np.zeros((0, 2))
+            return np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros((0, 2))
+        ids = np.fromiter(self._people.keys(), np.int64, len(self._people))
         people = list(self._people.values())
         velocity = np.array([p.velocity for p in people])
         velocity[np.hypot(*velocity.T) < self.config.walking_speed] = 0.0
         xy = np.array([p.xy for p in people]) + velocity * np.array(
             [[max(0.0, now - p.seen)] for p in people]
         )
-        return xy, velocity
+        return ids, xy, velocity

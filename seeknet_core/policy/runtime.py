@@ -36,6 +36,7 @@ from seeknet_core.config import ConfigError, help_field
 from seeknet_core.errors import UserError
 from seeknet_core.policy.baselines import (
     ControlContext,
+    GreedyView,
     GridMap,
     LearnedPolicy,
     Passive,
@@ -50,7 +51,7 @@ from seeknet_core.policy.people import PeopleConfig, PeopleEstimator
 from seeknet_core.policy.planning import PathField, PlannerConfig, policy_state
 from seeknet_core.policy.safety import SafetyConfig, SafetyVerdict, safe_command
 from seeknet_core.policy.targets import candidate_targets
-from seeknet_core.policy.train import DEFAULT_POLICY
+from seeknet_core.policy.train import DEFAULT_POLICY, load_surrogate
 from seeknet_core.records import TRACK_CONFIRMED
 
 
@@ -59,10 +60,11 @@ class PolicyNodeConfig:
     """Parameters of the ``seeknet_policy`` node."""
 
     checkpoint: str = help_field("", "policy checkpoint (.pt with its .json card); '' = default")
-    controller: Literal["policy", "passive", "random", "shortest_path"] = help_field(
+    controller: Literal["policy", "passive", "random", "shortest_path", "greedy"] = help_field(
         "policy",
-        "what drives: the learned policy or a baseline (shortest_path plans on a local map"
-        " built from the current scan)",
+        "what drives: the learned policy or a baseline (shortest_path and greedy plan on the"
+        " map, or on a local map built from the current scan; greedy looks at the target"
+        " placed from its track, so it needs camera_info)",
     )
     confidence_threshold: float = help_field(
         0.5, "lambda: tracks with a detection confidence below this are pursued, [0, 1]"
@@ -123,12 +125,13 @@ class PolicyRuntime:
             "passive": Passive,
             "random": lambda: RandomPath(self.policy_config),
             "shortest_path": ShortestPath,
+            "greedy": lambda: GreedyView(self.policy_config, load_surrogate("")),
         }
         self.controller = controllers[config.controller]()
         self.controller.reset(1, config.seed)
         self.history = ObservationHistory(self.policy_config, 1, config.range_max)
-        self.required = ("scan", "odom", "tracks") if config.controller == "policy" else (
-            "scan", "odom")  # fmt: skip
+        needs_tracks = config.controller in ("policy", "greedy")
+        self.required = ("scan", "odom", "tracks") if needs_tracks else ("scan", "odom")
         self.received: dict[str, float] = {}
         self.scan: tuple[np.ndarray, float, float] | None = None
         self.pose = np.zeros(3)
@@ -166,6 +169,7 @@ class PolicyRuntime:
             raise UserError(f"goal must be finite, got {goal.tolist()}")
         if self.goal is None or not np.array_equal(goal, self.goal):
             self._field = None
+            self.controller.reset(1, self.config.seed)  # a new goal: a new episode
         self.goal = goal
         self.received["goal"] = now
 
@@ -279,14 +283,16 @@ class PolicyRuntime:
         if grid is None:
             angles = angle_min + increment * np.arange(ranges.size)
             grid = GridMap.from_scan(ranges, angles, self.pose)
-        people_xy, velocity = self.people.people(now)
+        ids, people_xy, velocity = self.people.people(now)
         yaw0 = self.map_origin[2]
         c, s = math.cos(yaw0), math.sin(yaw0)
         people_xy = np.array([self.to_map(xy) for xy in people_xy]).reshape(-1, 2)
         velocity = velocity @ np.array([[c, -s], [s, c]])  # odometry frame -> map frame
+        targets_xy = np.full((1, self.policy_config.targets_per_robot, 2), np.nan)
+        targets_xy[0, 0] = people_xy[ids == self.target][0] if self.target in ids else np.nan
         return ControlContext(
             poses=pose[None], goals=goal[None], grid=grid,
-            targets_xy=np.full((1, 1, 2), np.nan), people_xy=people_xy,
+            targets_xy=targets_xy, people_xy=people_xy,
             dt=1.0 / self.config.rate, scans=ranges[None].astype(np.float64),
             angle_min=angle_min, angle_increment=increment, people_velocity=velocity,
             path_fields=None if field is None else [field],

@@ -79,7 +79,8 @@ def test_a_walker_is_placed_and_its_velocity_found_while_the_robot_drives_and_tu
         c, s = math.cos(pose[2]), math.sin(pose[2])
         forward, left = c * dx + s * dy, -s * dx + c * dy
         estimator.update(tracks((7, box_of(forward, left), TRACK_CONFIRMED)), K, SIZE, pose, now)
-    xy, estimated = estimator.people(2.9)
+    ids, xy, estimated = estimator.people(2.9)
+    assert ids.tolist() == [7]
     np.testing.assert_allclose(xy, [walker + velocity * 2.9], atol=1e-6)
     np.testing.assert_allclose(estimated, [velocity], atol=1e-6)
 
@@ -90,14 +91,14 @@ def test_only_confirmed_matched_tracks_count_and_slow_or_old_estimates_go():
     unmatched["detection_index"] = -1
     estimator.update(tracks((1, box_of(3.0, 0.0), TRACK_TENTATIVE)), K, SIZE, np.zeros(3), 0.0)
     estimator.update(unmatched, K, SIZE, np.zeros(3), 0.0)
-    assert len(estimator.people(0.0)[0]) == 0
+    assert len(estimator.people(0.0)[1]) == 0
     for step in range(5):  # 0.2 m/s: below walking_speed, reported standing
         box = box_of(3.0, 0.02 * step)
         estimator.update(tracks((3, box, TRACK_CONFIRMED)), K, SIZE, np.zeros(3), 0.1 * step)
-    xy, velocity = estimator.people(0.4)
+    _, xy, velocity = estimator.people(0.4)
     assert len(xy) == 1 and not velocity.any()
     estimator.update(tracks(), K, SIZE, np.zeros(3), 1.5)  # 1.1 s unseen: forgotten
-    assert len(estimator.people(1.5)[0]) == 0
+    assert len(estimator.people(1.5)[1]) == 0
 
 
 def test_people_config_is_validated():
@@ -134,3 +135,31 @@ def test_the_node_runtime_hands_the_controllers_people_in_the_map_frame(tmp_path
     context = runtime.context(0.9)
     np.testing.assert_allclose(context.people_xy, [[-1.5, -3.45]], atol=1e-6)
     np.testing.assert_allclose(context.people_velocity, [[0.0, -0.5]], atol=1e-6)
+
+
+def test_greedy_runs_in_the_node_runtime_looking_at_the_placed_target(tmp_path):
+    from seeknet_core.policy.baselines import GreedyView
+    from seeknet_core.policy.network import PolicyConfig, build_policy, save_policy
+    from seeknet_core.policy.runtime import PolicyNodeConfig, PolicyRuntime
+
+    config = PolicyConfig(mask_size=16, human_channels=(4, 4, 4, 4), scan_beams=32)
+    path = tmp_path / "tiny.pt"
+    save_policy(build_policy(config), config, path, {"note": "untrained, for tests"})
+    runtime = PolicyRuntime(PolicyNodeConfig(checkpoint=str(path), controller="greedy"))
+    assert isinstance(runtime.controller, GreedyView)
+    assert "tracks" in runtime.required
+    runtime.on_goal(np.array([5.0, 0.0]), 0.0)
+    runtime.on_camera_info(K, 0.0)
+    labels, masks = np.zeros(SIZE, np.uint16), np.zeros((1, *SIZE), bool)
+    weak = tracks((4, box_of(3.0, 1.0), TRACK_CONFIRMED))
+    weak["score"], weak["pursuit"] = 0.3, 0.9  # below lambda: the target
+    for step in range(3):
+        now = 0.1 * step
+        runtime.on_odom(np.zeros(3), np.zeros(2), now)
+        runtime.on_scan(np.full(181, 6.0), -math.pi / 2, math.pi / 180, now)
+        runtime.on_frame(weak, labels, masks, now)
+        verdict = runtime.step(now)
+    assert runtime.target == 4
+    np.testing.assert_allclose(runtime.context(0.2).targets_xy[0, 0], [3.0, 1.0], atol=1e-6)
+    assert np.isfinite([verdict.v, verdict.w]).all()
+    assert runtime.controller.looked[0] > 0.0  # it spent its look budget on the target
