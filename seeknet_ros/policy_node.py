@@ -31,7 +31,7 @@ Subscribes (relative names):
 
 The three per-frame inputs are matched by header stamp (exact, as the tracker does); a frame is
 used once all three have arrived; older unmatched parts, and parts of frames older than the last
-one used, are dropped.
+one used, are dropped. A frame's age (for ``safety.stale_after``) counts from its stamp.
 
 Publishes ``cmd_vel`` (geometry_msgs/Twist: linear.x = v, angular.z = w) as soon as a frame is
 complete (one command per camera frame, no wait for a timer tick). A watchdog timer at ``rate``
@@ -254,16 +254,18 @@ class PolicyNode(LifecycleNode):
                 self.counts["dropped_frames"] += 1
             del self._frames[key]
             self._last_frame = key
-            self._use_frame(frame)
+            self._use_frame(frame, key)
         while len(self._frames) > FRAME_BUFFER:
             self._frames.popitem(last=False)
             self.counts["dropped_frames"] += 1
 
-    def _use_frame(self, frame: dict) -> None:
+    def _use_frame(self, frame: dict, stamp: float) -> None:
         labels = frame["labels"]
         try:
             masks = image_to_masks(frame["masks"], labels.shape[0])
-            self.runtime.on_frame(frame["tracks"], labels, masks, self._now())
+            # The frame's age counts from its camera stamp, not from when this node got to it:
+            # a node running late must not see old tracks as fresh (a future stamp: now).
+            self.runtime.on_frame(frame["tracks"], labels, masks, min(stamp, self._now()))
         except (ValueError, UserError) as exc:
             self._drop("tracked frame", exc)
             return

@@ -338,3 +338,27 @@ def test_camera_info_places_the_tracked_people_for_the_controllers(ros_context, 
     # Box heights 24 and 34 px: depths 45.7 * 1.72 / h = 3.3 m and 2.3 m, ahead of the robot
     # at the origin (the scan's 5 m returns disagree, so the box heights place them).
     np.testing.assert_allclose(np.sort(people[:, 0]), [2.31, 3.28], atol=0.05)
+
+
+def test_a_frame_is_as_old_as_its_stamp(ros_context, executor, spin, checkpoint):
+    # A node that gets to a frame late must not take its tracks for fresh: their age counts
+    # from the camera stamp (here the node's clock is the wall clock).
+    node = make_node(ros_context, checkpoint)
+    probe = Probe(ros_context)
+    executor.add_node(node)
+    executor.add_node(probe.node)
+    assert spin(executor, lambda: probe.goal.get_subscription_count() > 0)
+    probe.send_goal()
+
+    def frame_at(age: float):
+        stamp = node._now() - age
+        probe.send_state(stamp=stamp)
+        probe.send_frame(stamp=stamp)
+        for _ in range(8):
+            executor.spin_once(timeout_sec=0.01)
+        return node.last_reason
+
+    assert spin(executor, lambda: frame_at(1.0) == "stale:tracks", 10.0)
+    assert "tracks" in node.runtime.received  # used, but 1 s old on arrival
+    assert node.runtime.ages(node._now())["tracks"] >= 1.0
+    assert spin(executor, lambda: frame_at(0.0) not in ("", "no goal", "stale:tracks"), 10.0)
