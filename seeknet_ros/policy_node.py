@@ -219,7 +219,7 @@ class PolicyNode(LifecycleNode):
     def _on_camera_info(self, msg: CameraInfo) -> None:
         first = self.runtime.K is None
         try:
-            self.runtime.on_camera_info(camera_info_to_K(msg), self._now())
+            self.runtime.on_camera_info(camera_info_to_K(msg))
         except (ValueError, UserError) as exc:
             self._drop("camera_info", exc)
             return

@@ -7,7 +7,7 @@
   map (optional): with it, the policy's goal input is the subgoal down the shortest path on it
   (``planning.policy_state``, as in training) and ShortestPath plans on it; without it, the
   subgoal lies on the straight line to the goal (``has_map`` says which);
-- ``on_camera_info(K, now)`` the camera intrinsics (optional): with them each frame's tracks
+- ``on_camera_info(K)`` the camera intrinsics (optional): with them each frame's tracks
   are also placed on the floor (``people.PeopleEstimator``: positions and velocities in the
   odometry frame), and the controllers get those people as the simulator hands them theirs
   (ShortestPath keeps its distance, the recovery dodges walkers); without them the
@@ -184,7 +184,7 @@ class PolicyRuntime:
         self._field = None
         self.received["map"] = now
 
-    def on_camera_info(self, K: np.ndarray, now: float) -> None:
+    def on_camera_info(self, K: np.ndarray) -> None:
         """The camera's ``(3, 3)`` intrinsics.
 
         Raises:
@@ -194,7 +194,6 @@ class PolicyRuntime:
         if K.shape != (3, 3) or not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
             raise UserError(f"camera intrinsics must be a finite 3x3 with fx, fy > 0, got {K}")
         self.K = K
-        self.received["camera_info"] = now
 
     @property
     def has_map(self) -> bool:

@@ -128,8 +128,8 @@ def test_the_node_runtime_hands_the_controllers_people_in_the_map_frame(tmp_path
         runtime.on_scan(np.full(32, 6.0), -math.pi / 2, math.pi / 31, now)
         if step == 1:
             with pytest.raises(UserError):
-                runtime.on_camera_info(np.zeros((3, 3)), now)  # uncalibrated: refused
-            runtime.on_camera_info(K, now)
+                runtime.on_camera_info(np.zeros((3, 3)))  # uncalibrated: refused
+            runtime.on_camera_info(K)
         box = box_of(4.0 + 0.5 * now, 0.5)
         runtime.on_frame(tracks((5, box, TRACK_CONFIRMED)), labels, masks, now)
     context = runtime.context(0.9)
@@ -149,7 +149,7 @@ def test_greedy_runs_in_the_node_runtime_looking_at_the_placed_target(tmp_path):
     assert isinstance(runtime.controller, GreedyView)
     assert "tracks" in runtime.required
     runtime.on_goal(np.array([5.0, 0.0]), 0.0)
-    runtime.on_camera_info(K, 0.0)
+    runtime.on_camera_info(K)
     labels, masks = np.zeros(SIZE, np.uint16), np.zeros((1, *SIZE), bool)
     weak = tracks((4, box_of(3.0, 1.0), TRACK_CONFIRMED))
     weak["score"], weak["pursuit"] = 0.3, 0.9  # below lambda: the target
