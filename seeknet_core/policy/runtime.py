@@ -240,6 +240,10 @@ class PolicyRuntime:
                  now: float) -> None:  # fmt: skip
         """One camera frame's tracks, ``(H, W)`` uint16 track-id labels, ``(N, H, W)`` masks.
 
+        ``now`` is the frame's time, seconds: the node passes its camera stamp, so the tracks'
+        age (``safety.stale_after``) and the people's velocities count from when the image was
+        taken, not from when the node got to it.
+
         Raises:
             UserError: a track's ``detection_index`` points past the mask stack, or the label
                 image and the masks differ in size.
