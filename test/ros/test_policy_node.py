@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +48,8 @@ class Probe:
         self.twists: list[Twist] = []
         self.node.create_subscription(Twist, "cmd_vel", self.twists.append, 10)
 
-    def send_state(self, range_ahead: float = 5.0, stamp: float = 1.0) -> None:
+    def send_state(self, range_ahead: float = 5.0, stamp: float | None = None) -> None:
+        stamp = time.time() if stamp is None else stamp  # the node's clock: fresh data
         header = conversions.make_header(stamp, "robot_0/laser")
         ranges = np.full(BEAMS, 5.0, np.float32)
         ranges[85:96] = range_ahead
@@ -62,7 +64,8 @@ class Probe:
         msg.pose = conversions.array_to_pose([x, y, 0.0])
         self.goal.publish(msg)
 
-    def send_frame(self, stamp: float = 1.0, labels_encoding: str = "mono16") -> None:
+    def send_frame(self, stamp: float | None = None, labels_encoding: str = "mono16") -> None:
+        stamp = time.time() if stamp is None else stamp
         header = conversions.make_header(stamp, "robot_0/camera_optical")
         tracks = np.zeros(2, TRACK_DTYPE)
         tracks["track_id"] = [3, 7]
@@ -121,6 +124,7 @@ def test_scan_and_masks_in_twist_out(ros_context, executor, spin, checkpoint):
     probe.twists.clear()
     assert spin_fresh(executor, spin, probe, lambda: len(probe.twists) >= 3)
     twist = probe.twists[-1]
+    assert node.last_reason in ("ok", "clamped", "obstacle")  # the policy's own command
     assert math.isfinite(twist.linear.x) and 0.0 <= twist.linear.x <= 1.0
     assert -1.0 <= twist.angular.z <= 1.0
     assert node.runtime.target == 7  # the weakly detected track with the highest pursuit
@@ -143,12 +147,13 @@ def test_each_complete_frame_is_commanded_at_once(ros_context, executor, spin, c
     assert spin(executor, lambda: probe.goal.get_subscription_count() > 0)
     probe.send_goal()
     assert spin(executor, lambda: node.runtime.goal is not None)
-    for k, stamp in enumerate([1.0, 1.1, 1.2]):
+    base = time.time()
+    for k, stamp in enumerate([base, base + 0.1, base + 0.2]):
         probe.send_state(stamp=stamp)
         assert spin(executor, lambda: "odom" in node.runtime.received)
         probe.send_frame(stamp=stamp)
         assert spin(executor, lambda k=k: len(probe.twists) == k + 1)
-    probe.send_frame(stamp=1.1)  # a late copy of a frame already used: no command
+    probe.send_frame(stamp=base + 0.1)  # a late copy of a frame already used: no command
     assert not spin(executor, lambda: len(probe.twists) > 3, timeout=0.5)
     assert node.counts["watchdog_commands"] == 0
     assert node.counts["commands"] == 3
@@ -324,11 +329,10 @@ def test_camera_info_places_the_tracked_people_for_the_controllers(ros_context, 
     K = np.array([[45.7, 0.0, W / 2], [0.0, 45.7, H / 2], [0.0, 0.0, 1.0]])
     infos.publish(conversions.camera_info_from_K(K, W, H, header))
     assert spin(executor, lambda: node.runtime.K is not None)
-    stamps = iter(np.arange(2.0, 100.0, 0.1))
 
-    def new_frame() -> bool:  # (a frame of a stamp already used is dropped)
+    def new_frame() -> bool:  # each call a new, current stamp
         probe.send_state()
-        probe.send_frame(stamp=float(next(stamps)))
+        probe.send_frame()
         for _ in range(8):
             executor.spin_once(timeout_sec=0.01)
         return len(node.runtime.context(node._now()).people_xy) == 2
