@@ -19,7 +19,8 @@ train:
   curriculum: [0.0, 0.15, 0.3, 0.5]  # progress at which families 1, 2, 3, 4 join
   checkpoint_every: 20000
   seed: 0
-  threads: 1
+  threads: 2  # torch threads of the PPO update (rollouts: 1, the env worker has the other core)
+  env_processes: 2  # this process + 1 worker step the worlds (results as with 1, only faster)
   pretrain_samples: 8000  # teacher-labelled transitions added per warm-start round
   pretrain_rounds: 4  # DAgger: round 0 the teacher drives, then the student (teacher 0.5**round)
   pretrain_expert: ShortestPath  # reached the goal more often as a teacher than Greedy (docs)

@@ -156,12 +156,17 @@ class PolicyConfig:
 
 
 def _conv_block(in_channels: int, out_channels: int) -> nn.Sequential:
-    """5x5 Conv (same padding) - BatchNorm - ReLU - 2x2 MaxPool (paper's f_human block)."""
+    """5x5 Conv (same padding) - BatchNorm - ReLU - 2x2 MaxPool (paper's f_human block).
+
+    The pooling runs before the ReLU: the two commute exactly (ReLU is monotone), and pooling
+    first leaves the ReLU a quarter of the pixels. Neither has parameters, so the state dict
+    is that of the paper's order.
+    """
     return nn.Sequential(
         nn.Conv2d(in_channels, out_channels, kernel_size=5, padding=2, bias=False),
         nn.BatchNorm2d(out_channels),
-        nn.ReLU(inplace=True),
         nn.MaxPool2d(2),
+        nn.ReLU(inplace=True),
     )
 
 
@@ -181,7 +186,9 @@ class HumanEncoder(nn.Module):
         )
 
     def forward(self, masks: torch.Tensor) -> torch.Tensor:
-        return self.project(self.blocks(masks))
+        # Channels-last: PyTorch's CPU convolutions and pooling with these few channels run
+        # about 1.5x faster per PPO minibatch in that layout (bench/policy_train_speed.py).
+        return self.project(self.blocks(masks.contiguous(memory_format=torch.channels_last)))
 
 
 class LidarEncoder(nn.Module):

@@ -1,7 +1,8 @@
 """PPO training of the SeekNet policy (stable-baselines3), CrowdMove style.
 
-Every robot of every world is one slot of a single-process ``VecEnv``
-(:class:`RecognitionVecEnv`), so all robots share the policy's parameters, as in CrowdMove.
+Every robot of every world is one slot of a ``VecEnv`` (``vec_env.RecognitionVecEnv``, split
+over ``env_processes`` processes by ``vec_env.ProcessVecEnv`` during PPO), so all robots share
+the policy's parameters, as in CrowdMove.
 A curriculum widens the scenario families as training progresses (family 1 first, then 1-2,
 1-3, 1-4). Progress shows with tqdm; SB3's logger writes ``progress.csv`` and this module
 writes ``episodes.csv`` (one row per finished robot episode); checkpoints (SB3 zip, for
@@ -22,7 +23,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 import torch
@@ -37,6 +38,7 @@ from seeknet_core.errors import UserError
 from seeknet_core.policy.env import EmbodiedRecognitionEnv, EnvConfig, GroundTruthView
 from seeknet_core.policy.network import PolicyConfig, SeekNetPolicy, policy_kwargs, save_policy
 from seeknet_core.policy.surrogate import ConfidenceSurrogate, provisional_surrogate
+from seeknet_core.policy.vec_env import ProcessVecEnv, RecognitionVecEnv
 from seeknet_core.rewards import RewardConfig
 
 CHECKPOINT_DIR = Path(__file__).resolve().parents[1] / "checkpoints"
@@ -80,7 +82,15 @@ class TrainConfig:
         "", "surrogate JSON; empty = the packaged fit if present, else the provisional one"
     )
     seed: int = help_field(0, "seed of PPO and of the worlds")
-    threads: int = help_field(1, "torch CPU threads")
+    threads: int = help_field(
+        1, "torch CPU threads (the PPO update; rollouts use 1 while env workers run)"
+    )
+    env_processes: int = help_field(
+        1,
+        "processes stepping the worlds during PPO rollouts: this one plus env_processes - 1"
+        " spawned workers, each with its share of the n_worlds worlds (the warm start steps"
+        " them in this process)",
+    )
     time_budget_s: float = help_field(
         0.0, "stop after this many wall-clock seconds this session (0 = no limit); resumable"
     )
@@ -124,6 +134,8 @@ class TrainConfig:
             raise ConfigError("curriculum: increasing fractions starting at 0.0")
         if self.pretrain_look_budget < 0.0:
             raise ConfigError("pretrain_look_budget must be >= 0 seconds")
+        if self.env_processes < 1:
+            raise ConfigError(f"env_processes must be >= 1, got {self.env_processes}")
         if self.pretrain_rounds < 1:
             raise ConfigError("pretrain_rounds must be >= 1 (1 = behaviour cloning only)")
         if self.pretrain_expert not in ("ShortestPath", "Greedy"):
@@ -150,103 +162,6 @@ def load_surrogate(path: str) -> ConfidenceSurrogate:
     return provisional_surrogate()
 
 
-class RecognitionVecEnv(VecEnv):
-    """Many :class:`EmbodiedRecognitionEnv` worlds as one SB3 ``VecEnv`` of robot slots.
-
-    Slot ``k`` is robot ``k % n_robots`` of world ``k // n_robots``. When a world's episode
-    ends every slot of it is done (``TimeLimit.truncated`` for robots that did not terminate)
-    and the world resets; ``infos[k]['episode']`` carries the return and length (SB3's
-    Monitor convention) plus ``arrived``, ``collided`` and ``family``.
-    """
-
-    def __init__(self, worlds: list[EmbodiedRecognitionEnv]) -> None:
-        self.worlds = worlds
-        self.n_robots = worlds[0].config.n_robots
-        policy = worlds[0].config.policy
-        super().__init__(
-            len(worlds) * self.n_robots, policy.observation_space(), policy.action_space()
-        )
-        self.policy_config = policy
-        self._returns = np.zeros(self.num_envs)
-        self._lengths = np.zeros(self.num_envs, dtype=np.int64)
-        self._actions: np.ndarray | None = None
-
-    def set_families(self, families: tuple[int, ...]) -> None:
-        """Families drawn at the next world resets."""
-        for world in self.worlds:
-            world.families = tuple(families)
-
-    def _stack(self, per_world: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
-        return {k: np.concatenate([o[k] for o in per_world]) for k in per_world[0]}
-
-    def reset(self):
-        self._returns[:] = 0.0
-        self._lengths[:] = 0
-        return self._stack([world.reset() for world in self.worlds])
-
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = actions
-
-    def step_wait(self):
-        velocities = self.policy_config.action_to_velocity(self._actions)
-        r = self.n_robots
-        observations, rewards, dones, infos = [], [], [], []
-        for index, world in enumerate(self.worlds):
-            obs, reward, _, truncated, world_infos = world.step(
-                velocities[index * r : (index + 1) * r]
-            )
-            slots = slice(index * r, (index + 1) * r)
-            self._returns[slots] += reward
-            self._lengths[slots] += 1
-            done = world.done
-            if done:
-                for i, info in enumerate(world_infos):
-                    slot = index * r + i
-                    info["terminal_observation"] = {k: v[i] for k, v in obs.items()}
-                    info["TimeLimit.truncated"] = bool(truncated[i])
-                    info["episode"] = {
-                        "r": float(self._returns[slot]),
-                        "l": int(self._lengths[slot]),
-                        "arrived": info["arrived"],
-                        "collided": info["collided"],
-                        "family": world.family,
-                    }
-                self._returns[slots] = 0.0
-                self._lengths[slots] = 0
-                obs = world.reset()
-            observations.append(obs)
-            rewards.append(reward)
-            dones.append(np.full(r, done))
-            infos.extend(world_infos)
-        return self._stack(observations), np.concatenate(rewards), np.concatenate(dones), infos
-
-    def close(self) -> None:
-        return None
-
-    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        return [
-            getattr(self.worlds[i // self.n_robots], attr_name) for i in self._get_indices(indices)
-        ]
-
-    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        for i in self._get_indices(indices):
-            setattr(self.worlds[i // self.n_robots], attr_name, value)
-
-    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
-        return [
-            getattr(self.worlds[i // self.n_robots], method_name)(*method_args, **method_kwargs)
-            for i in self._get_indices(indices)
-        ]
-
-    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]
-
-    def seed(self, seed: int | None = None):
-        for offset, world in enumerate(self.worlds):
-            world.rng = np.random.default_rng(None if seed is None else seed + offset)
-        return [seed] * self.num_envs
-
-
 def make_vec_env(config: TrainConfig, surrogate: ConfidenceSurrogate, make_spec=None):
     """The training ``VecEnv``: ``n_worlds`` worlds seeded ``seed * 1000 + k``."""
     view = GroundTruthView(surrogate)
@@ -255,6 +170,27 @@ def make_vec_env(config: TrainConfig, surrogate: ConfidenceSurrogate, make_spec=
         for k in range(config.n_worlds)
     ]
     return RecognitionVecEnv(worlds)
+
+
+class UpdateThreads(BaseCallback):
+    """``threads`` torch threads for the PPO update, one during rollouts.
+
+    During a rollout the env workers (``env_processes > 1``) need the other cores; the
+    update runs while they wait.
+    """
+
+    def __init__(self, threads: int) -> None:
+        super().__init__()
+        self.threads = threads
+
+    def _on_rollout_start(self) -> None:
+        torch.set_num_threads(1)
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        torch.set_num_threads(self.threads)
 
 
 class TrainingCallback(BaseCallback):
@@ -551,11 +487,19 @@ def train(
         if config.pretrain_samples > 0:
             pretrain(model, config, env, out)
             env.reset()
+    if config.env_processes > 1:
+        env = ProcessVecEnv(env, config.env_processes)
+        model.set_env(env)
     start = int(model.num_timesteps)
     remaining = max(0, config.total_steps - start)
-    callback = TrainingCallback(config, out, config.total_steps, start)
+    callback = [TrainingCallback(config, out, config.total_steps, start)]
+    if config.env_processes > 1:
+        callback.append(UpdateThreads(config.threads))
     t0 = time.monotonic()
-    model.learn(remaining, callback=callback, reset_num_timesteps=not resume)
+    try:
+        model.learn(remaining, callback=callback, reset_num_timesteps=not resume)
+    finally:
+        env.close()
     wall = time.monotonic() - t0
     model.save(checkpoint)
     sessions_path = out / "sessions.json"

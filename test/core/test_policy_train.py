@@ -1,4 +1,5 @@
-"""A 2,000-step PPO smoke run on a tiny world improves the return; the VecEnv contract holds."""
+"""A 2,000-step PPO smoke run on a tiny world improves the return; the VecEnv contract holds,
+split over processes too."""
 
 import dataclasses
 
@@ -7,6 +8,7 @@ import pytest
 import torch
 
 from seeknet_core.config import ConfigError
+from seeknet_core.errors import UserError
 from seeknet_core.policy.env import EmbodiedRecognitionEnv, EnvConfig, GroundTruthView
 from seeknet_core.policy.network import PolicyConfig
 from seeknet_core.policy.surrogate import provisional_surrogate
@@ -17,6 +19,7 @@ from seeknet_core.policy.train import (
     plot_learning_curve,
     train,
 )
+from seeknet_core.policy.vec_env import ProcessVecEnv
 from sim_bridge.entities import Obstacle, Person, Robot, Wall, WorldSpec
 
 TINY_POLICY = PolicyConfig(
@@ -215,3 +218,65 @@ def test_the_default_teacher_is_greedy():
     assert type(shortest) is ShortestPath
     with pytest.raises(ConfigError, match="pretrain_expert"):
         small_config(pretrain_expert="Oracle")
+
+
+def test_the_process_split_env_steps_exactly_like_the_serial_one():
+    config = small_config(env=dataclasses.replace(small_config().env, max_steps=20))
+    serial = make_vec_env(config, provisional_surrogate(), tiny_world)
+    split = ProcessVecEnv(make_vec_env(config, provisional_surrogate(), tiny_world), 3)
+    try:
+        serial.seed(7)
+        split.seed(7)
+        first = serial.reset(), split.reset()
+        assert all(np.array_equal(first[0][k], first[1][k]) for k in first[0])
+        rng = np.random.default_rng(0)
+        episodes = 0
+        for _ in range(50):  # 2 resets per world at max_steps 20
+            actions = rng.integers(serial.action_space.n, size=serial.num_envs)
+            (obs_a, rew_a, done_a, info_a), (obs_b, rew_b, done_b, info_b) = (
+                serial.step(actions),
+                split.step(actions),
+            )
+            assert all(np.array_equal(obs_a[k], obs_b[k]) for k in obs_a)
+            assert np.array_equal(rew_a, rew_b) and np.array_equal(done_a, done_b)
+            assert [i.get("episode") for i in info_a] == [i.get("episode") for i in info_b]
+            episodes += int(done_a.sum())
+        assert episodes >= 8
+    finally:
+        split.close()
+
+
+def test_the_process_split_env_routes_attributes_by_slot():
+    config = small_config()
+    split = ProcessVecEnv(make_vec_env(config, provisional_surrogate(), tiny_world), 2)
+    try:
+        assert len(split.worker_pids) == 1
+        split.reset()
+        split.set_attr("steps", 5, indices=[3])
+        split.set_attr("steps", 2, indices=[0])
+        assert split.get_attr("steps", indices=[3, 0, 1]) == [5, 2, 0]
+        assert split.env_method("goal_distance", indices=[2])[0].shape == (1,)
+        with pytest.raises(RuntimeError, match="AttributeError"):  # raised in the worker
+            split.env_method("no_such_method", indices=[3])
+        split.set_families((1,))
+        assert split.get_attr("families") == [(1,)] * 4
+    finally:
+        split.close()
+    with pytest.raises(UserError, match="processes"):
+        ProcessVecEnv(make_vec_env(config, provisional_surrogate(), tiny_world), 0)
+
+
+def test_training_with_env_processes_gives_the_serial_policy(tmp_path):
+    config = small_config(total_steps=512, checkpoint_every=10**6)
+    models = []
+    for processes in (1, 2):
+        torch.manual_seed(0)
+        out = tmp_path / f"p{processes}"
+        model, summary = train(
+            dataclasses.replace(config, env_processes=processes), out, make_spec=tiny_world
+        )
+        assert summary["steps"] == 512
+        models.append(model.policy.state_dict())
+    assert all(torch.equal(models[0][k], models[1][k]) for k in models[0])
+    with pytest.raises(ConfigError, match="env_processes"):
+        small_config(env_processes=0)
