@@ -116,9 +116,8 @@ def test_ppo_smoke_run_improves_the_return(tmp_path):
 def test_resume_continues_to_the_new_total(tmp_path):
     config = small_config(total_steps=256, checkpoint_every=10**6)
     train(config, tmp_path, make_spec=tiny_world)
-    model, summary = train(
-        dataclasses.replace(config, total_steps=512), tmp_path, resume=True, make_spec=tiny_world
-    )
+    more = dataclasses.replace(config, total_steps=512, env_processes=2)  # resumes split too
+    model, summary = train(more, tmp_path, resume=True, make_spec=tiny_world)
     assert model.num_timesteps == 512
     assert [s["end_step"] for s in summary["sessions"]] == [256, 512]
 
