@@ -48,10 +48,10 @@ from seeknet_core.errors import UserError  # noqa: E402
 from seeknet_core.policy.env import EmbodiedRecognitionEnv, NetworkView  # noqa: E402
 from seeknet_core.policy.train import (  # noqa: E402
     TrainConfig,
-    UpdateThreads,
     build_model,
     load_surrogate,
     make_vec_env,
+    split_rollouts,
 )
 from seeknet_core.policy.vec_env import ProcessVecEnv, RecognitionVecEnv  # noqa: E402
 
@@ -73,14 +73,12 @@ def ppo_rate(model, steps: int, config: TrainConfig) -> tuple[float, float]:
     With ``config.env_processes > 1`` the model's env is split over that many processes
     first; ``config.threads`` torch threads run the update (as ``seeknet train-policy``).
     """
-    env, pids, callback = model.get_env(), [], None
-    if config.env_processes > 1:
-        env = ProcessVecEnv(env, config.env_processes)
-        model.set_env(env)
-        pids, callback = env.worker_pids, UpdateThreads(config.threads)
+    callbacks = split_rollouts(model, config)
+    env = model.get_env()
+    pids = env.worker_pids if isinstance(env, ProcessVecEnv) else []
     torch.set_num_threads(config.threads)
     wall, cpu = time.perf_counter(), cpu_seconds(pids)
-    model.learn(steps, callback=callback)
+    model.learn(steps, callback=callbacks)
     rates = (
         model.num_timesteps / (time.perf_counter() - wall),
         model.num_timesteps / (cpu_seconds(pids) - cpu),

@@ -193,6 +193,18 @@ class UpdateThreads(BaseCallback):
         torch.set_num_threads(self.threads)
 
 
+def split_rollouts(model: PPO, config: TrainConfig) -> list[BaseCallback]:
+    """Step ``model``'s env over ``config.env_processes`` processes from now on (1: as is).
+
+    Returns the callbacks ``model.learn`` needs with it (:class:`UpdateThreads`); close
+    ``model.get_env()`` after learning to stop the workers.
+    """
+    if config.env_processes <= 1:
+        return []
+    model.set_env(ProcessVecEnv(model.get_env(), config.env_processes))
+    return [UpdateThreads(config.threads)]
+
+
 class TrainingCallback(BaseCallback):
     """Curriculum, tqdm progress, per-episode CSV and periodic resumable checkpoints."""
 
@@ -487,19 +499,15 @@ def train(
         if config.pretrain_samples > 0:
             pretrain(model, config, env, out)
             env.reset()
-    if config.env_processes > 1:
-        env = ProcessVecEnv(env, config.env_processes)
-        model.set_env(env)
     start = int(model.num_timesteps)
     remaining = max(0, config.total_steps - start)
-    callback = [TrainingCallback(config, out, config.total_steps, start)]
-    if config.env_processes > 1:
-        callback.append(UpdateThreads(config.threads))
+    callbacks = [TrainingCallback(config, out, config.total_steps, start)]
+    callbacks += split_rollouts(model, config)
     t0 = time.monotonic()
     try:
-        model.learn(remaining, callback=callback, reset_num_timesteps=not resume)
+        model.learn(remaining, callback=callbacks, reset_num_timesteps=not resume)
     finally:
-        env.close()
+        model.get_env().close()
     wall = time.monotonic() - t0
     model.save(checkpoint)
     sessions_path = out / "sessions.json"
