@@ -83,7 +83,7 @@ def association_ms(frames: list, repeats: int) -> float:
         last.image, last.labels, last.detections["index"] + 1
     )
     cues = _Cues(boxes, None, histograms, pixels >= tracker.config.appearance_min_pixels)
-    view = tracker._view(np.array([t.mean for t in tracker._tracks]))
+    view = tracker._view()
     every_track = np.arange(len(tracker._tracks))
     rows = np.arange(len(boxes))
     best = float("inf")

@@ -4,8 +4,16 @@ The state of one track is ``(cx, cy, w, h, vcx, vcy, vw, vh)``: box centre, widt
 pixels and their rates in pixels per frame. The measurement is ``(cx, cy, w, h)``. The process
 and measurement noise scale with the box size, as in DeepSORT (Wojke et al. 2017), so that
 near (large) and far (small) people get the same relative uncertainty.
-Every function takes a batch: means ``(N, 8)`` and covariances ``(N, 8, 8)``, so one call
-predicts or corrects all tracks of a frame.
+
+The motion model moves each coordinate by its own rate only, the measurement observes each
+coordinate alone, and the noise is diagonal. Starting from DeepSORT's diagonal covariance, the
+8x8 covariance therefore stays block-diagonal for ever: four independent 2x2 blocks, one per
+coordinate, ``[[var(x), cov(x, v)], [cov(x, v), var(v)]]``. The filter keeps only those
+three numbers per coordinate, as a ``(N, 3, 4)`` array (rows: position variance, position-rate
+covariance, rate variance; columns: cx, cy, w, h), and runs the textbook Kalman equations on
+them elementwise: the same posterior as the 8x8 matrix form (``full_covariance`` expands it),
+without batched matrix products and solves. Every function takes a batch: means ``(N, 8)`` and
+covariances ``(N, 3, 4)``, so one call predicts or corrects all tracks of a frame.
 """
 
 from __future__ import annotations
@@ -33,11 +41,15 @@ def cxcywh_to_xyxy(boxes: np.ndarray) -> np.ndarray:
     return np.concatenate([boxes[:, :2] - half, boxes[:, :2] + half], axis=1)
 
 
-def _motion_matrix(dt: float) -> np.ndarray:
-    """The ``(8, 8)`` constant-velocity transition over ``dt`` frames."""
-    motion = np.eye(STATE_DIM)
-    motion[np.arange(4), np.arange(4, 8)] = dt
-    return motion
+def full_covariance(cov: np.ndarray) -> np.ndarray:
+    """The ``(N, 8, 8)`` state covariances of ``(N, 3, 4)`` per-coordinate blocks."""
+    cov = np.asarray(cov, dtype=np.float64).reshape(-1, 3, MEASUREMENT_DIM)
+    out = np.zeros((len(cov), STATE_DIM, STATE_DIM))
+    position, rate = np.arange(MEASUREMENT_DIM), np.arange(MEASUREMENT_DIM, STATE_DIM)
+    out[:, position, position] = cov[:, 0]
+    out[:, position, rate] = out[:, rate, position] = cov[:, 1]
+    out[:, rate, rate] = cov[:, 2]
+    return out
 
 
 @dataclass(frozen=True)
@@ -66,59 +78,62 @@ class ConstantVelocityKalman:
         """Start tracks at boxes ``(N, 4)`` ``(cx, cy, w, h)`` with zero velocity.
 
         Returns:
-            ``(mean (N, 8), covariance (N, 8, 8))``.
+            ``(mean (N, 8), covariance (N, 3, 4))``.
         """
         z = np.asarray(measurements, dtype=np.float64).reshape(-1, 4)
         mean = np.concatenate([z, np.zeros_like(z)], axis=1)
         size = self._sizes(z[:, 2:])
         # Velocity starts unknown: ten times its per-frame noise, as in DeepSORT.
-        std = np.concatenate(
-            [2.0 * self.std_weight_position * size, 10.0 * self.std_weight_velocity * size],
-            axis=1,
-        )
-        cov = np.zeros((len(z), STATE_DIM, STATE_DIM))
-        idx = np.arange(STATE_DIM)
-        cov[:, idx, idx] = std**2
+        cov = np.zeros((len(z), 3, MEASUREMENT_DIM))
+        cov[:, 0] = (2.0 * self.std_weight_position * size) ** 2
+        cov[:, 2] = (10.0 * self.std_weight_velocity * size) ** 2
         return mean, cov
 
     def predict(
         self, mean: np.ndarray, cov: np.ndarray, dt: float = 1.0
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Propagate ``(N, 8)`` means and ``(N, 8, 8)`` covariances by ``dt`` frames."""
+        """Propagate ``(N, 8)`` means and ``(N, 3, 4)`` covariances by ``dt`` frames.
+
+        Per coordinate, ``F = [[1, dt], [0, 1]]`` and ``Q = dt * diag(q_x, q_v)``:
+        ``P' = F P F^T + Q``.
+        """
         if len(mean) == 0:
             return mean.copy(), cov.copy()
-        motion = _motion_matrix(dt)
         size = self._sizes(mean[:, 2:4])
-        std = np.concatenate(
-            [self.std_weight_position * size, self.std_weight_velocity * size], axis=1
-        )
-        new_mean = mean @ motion.T
-        new_cov = motion @ cov @ motion.T
-        idx = np.arange(STATE_DIM)
-        new_cov[:, idx, idx] += dt * std**2
+        position_noise = (self.std_weight_position * size) ** 2
+        rate_noise = (self.std_weight_velocity * size) ** 2
+        new_mean = mean.copy()
+        new_mean[:, :4] += dt * mean[:, 4:]
+        var_x, cov_xv, var_v = cov[:, 0], cov[:, 1], cov[:, 2]
+        new_cov = np.empty_like(cov)
+        new_cov[:, 0] = var_x + dt * (2.0 * cov_xv + dt * var_v) + dt * position_noise
+        new_cov[:, 1] = cov_xv + dt * var_v
+        new_cov[:, 2] = var_v + dt * rate_noise
         return new_mean, new_cov
 
     def update(
         self, mean: np.ndarray, cov: np.ndarray, measurements: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Correct ``(N, 8)`` means and ``(N, 8, 8)`` covariances with ``(N, 4)`` boxes.
+        """Correct ``(N, 8)`` means and ``(N, 3, 4)`` covariances with ``(N, 4)`` boxes.
+
+        Per coordinate, ``H = [1, 0]``: innovation variance ``s = var(x) + r``, gain
+        ``K = (var(x), cov(x, v)) / s``, ``P' = P - K s K^T``.
 
         Returns:
-            The posterior ``(mean (N, 8), covariance (N, 8, 8))``.
+            The posterior ``(mean (N, 8), covariance (N, 3, 4))``.
         """
         if len(mean) == 0:
             return mean.copy(), cov.copy()
         z = np.asarray(measurements, dtype=np.float64).reshape(-1, 4)
         size = self._sizes(mean[:, 2:4])
-        measurement_var = (self.std_weight_position * size) ** 2
-        # H = [I 0]: the projected mean is the first four states, S = P[:4, :4] + R.
-        innovation_cov = cov[:, :4, :4].copy()
-        idx = np.arange(MEASUREMENT_DIM)
-        innovation_cov[:, idx, idx] += measurement_var
-        cross = cov[:, :, :4]  # P H^T, (N, 8, 4)
-        # K = P H^T S^-1, solved as S K^T = (P H^T)^T since S is symmetric.
-        gain = np.linalg.solve(innovation_cov, cross.transpose(0, 2, 1)).transpose(0, 2, 1)
+        var_x, cov_xv, var_v = cov[:, 0], cov[:, 1], cov[:, 2]
+        innovation = var_x + (self.std_weight_position * size) ** 2
+        gain_x, gain_v = var_x / innovation, cov_xv / innovation
         residual = z - mean[:, :4]
-        new_mean = mean + np.einsum("nij,nj->ni", gain, residual)
-        new_cov = cov - gain @ innovation_cov @ gain.transpose(0, 2, 1)
-        return new_mean, 0.5 * (new_cov + new_cov.transpose(0, 2, 1))
+        new_mean = np.concatenate([mean[:, :4] + gain_x * residual,
+                                   mean[:, 4:] + gain_v * residual], axis=1)  # fmt: skip
+        new_cov = np.empty_like(cov)
+        new_cov[:, 0] = var_x - gain_x * var_x
+        new_cov[:, 1] = cov_xv - gain_x * cov_xv
+        new_cov[:, 2] = var_v - gain_v * cov_xv
+        return new_mean, new_cov

@@ -21,7 +21,6 @@ image, the visible pixels re-labelled with track ids.
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 from typing import Literal, NamedTuple
 
@@ -209,28 +208,72 @@ class TrackerOutput(NamedTuple):
     labels: np.ndarray | None
 
 
-@dataclass
-class _Track:
-    track_id: int
-    mean: np.ndarray  # (8,) Kalman state
-    cov: np.ndarray  # (8, 8)
-    scores: deque
-    state: int = TRACK_TENTATIVE
-    hits: int = 1
-    age: int = 1
-    frames_since_seen: int = 0
-    score: float = 0.0
-    visible_fraction: float = 0.0
-    detection_index: int = -1
-    appearance: np.ndarray | None = None
-    masks: FrameMasks | None = None  # the frame of the last mask, and its row there
-    mask_row: int = -1
-    mask_centre: tuple[float, float] = (0.0, 0.0)
-    tracked_last_frame: bool = True
+class _Tracks:
+    """Every kept track as arrays (struct of arrays), row k = the k-th oldest track.
+
+    One frame's predict, correct and bookkeeping then run as a few array operations over all
+    tracks instead of a Python loop over track objects.
+
+    Args:
+        appearance_size: length of a colour histogram.
+        history: detection confidences kept per track.
+    """
+
+    # The per-track array fields; ``masks`` (the ``FrameMasks`` of a track's last mask, or
+    # None) is a list beside them.
+    ARRAYS = ("track_id", "mean", "cov", "state", "hits", "age", "frames_since_seen", "score",
+              "visible_fraction", "detection_index", "scores", "score_count", "appearance",
+              "has_appearance", "mask_row", "mask_centre")  # fmt: skip
+
+    def __init__(self, appearance_size: int, history: int) -> None:
+        self.track_id = np.zeros(0, dtype=np.int64)
+        self.mean = np.zeros((0, 8))  # Kalman means
+        self.cov = np.zeros((0, 3, 4))  # Kalman covariances (kalman.py's per-coordinate form)
+        self.state = np.zeros(0, dtype=np.int64)  # TRACK_* or TRACK_REMOVED
+        self.hits = np.zeros(0, dtype=np.int64)  # frames matched
+        self.age = np.zeros(0, dtype=np.int64)  # frames since the track started
+        self.frames_since_seen = np.zeros(0, dtype=np.int64)
+        self.score = np.zeros(0)  # confidence of the last matched detection
+        self.visible_fraction = np.zeros(0)
+        self.detection_index = np.zeros(0, dtype=np.int64)  # row matched this frame, or -1
+        # The last ``history`` confidences, newest in the last column; the first
+        # ``history - score_count`` columns are 0.
+        self.scores = np.zeros((0, history))
+        self.score_count = np.zeros(0, dtype=np.int64)
+        self.appearance = np.zeros((0, appearance_size))  # zeros where has_appearance is False
+        self.has_appearance = np.zeros(0, dtype=bool)
+        self.mask_row = np.zeros(0, dtype=np.int64)  # the track's row in its masks' frame
+        self.mask_centre = np.zeros((0, 2))  # the track's centre when that mask was taken
+        self.masks: list[FrameMasks | None] = []
+
+    def __len__(self) -> int:
+        return len(self.track_id)
+
+    def keep(self, rows: np.ndarray) -> None:
+        """Keep only ``rows`` (a boolean mask or indices), in their order."""
+        for name in self.ARRAYS:
+            setattr(self, name, getattr(self, name)[rows])
+        self.masks = [self.masks[k] for k in np.arange(len(self.masks))[rows].tolist()]
+
+    def extend(self, masks: list[FrameMasks | None], **columns: np.ndarray) -> None:
+        """Append tracks: one array per field of ``ARRAYS``, of the same length."""
+        for name in self.ARRAYS:
+            setattr(self, name, np.concatenate([getattr(self, name), columns[name]]))
+        self.masks.extend(masks)
+
+    def push_scores(self, rows: np.ndarray, scores: np.ndarray) -> None:
+        """Add one confidence to the history of each of ``rows`` (distinct track rows)."""
+        self.scores[rows, :-1] = self.scores[rows, 1:]
+        self.scores[rows, -1] = scores
+        self.score_count[rows] = np.minimum(self.score_count[rows] + 1, self.scores.shape[1])
+
+    def score_history(self, row: int) -> np.ndarray:
+        """Track ``row``'s kept confidences, oldest first."""
+        return self.scores[row, self.scores.shape[1] - self.score_count[row] :]
 
 
 class _View(NamedTuple):
-    """The predicted tracks of one frame as arrays, row k = ``Tracker._tracks[k]``."""
+    """The predicted tracks of one frame as arrays, row k = track row k of ``_Tracks``."""
 
     unclipped: np.ndarray  # (T, 4) predicted boxes, pixels
     boxes: np.ndarray  # (T, 4) the same clipped to the image
@@ -249,19 +292,17 @@ class _Cues(NamedTuple):
     valid_hist: np.ndarray  # (D,) bool: the histogram may be used
 
 
-def _pairs(track_rows: np.ndarray, rows: np.ndarray, matches: np.ndarray) -> list[list[int]]:
-    """``[track index, detection row]`` of each ``assign`` match of a stage's sub-problem."""
-    return np.stack([track_rows[matches[:, 0]], rows[matches[:, 1]]], axis=1).tolist()
+def _pairs(track_rows: np.ndarray, rows: np.ndarray, matches: np.ndarray) -> np.ndarray:
+    """``(M, 2)`` ``[track row, detection row]`` of the ``assign`` matches of a sub-problem."""
+    return np.stack([track_rows[matches[:, 0]], rows[matches[:, 1]]], axis=1)
 
 
-def _track_boxes(tracks: list, shape: tuple[int, int] | None = None) -> np.ndarray:
-    """``(T, 4)`` boxes ``(x_min, y_min, x_max, y_max)`` of tracks' Kalman means.
+def _track_boxes(means: np.ndarray, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """``(T, 4)`` boxes ``(x_min, y_min, x_max, y_max)`` of ``(T, 8)`` Kalman means.
 
     With ``shape = (H, W)`` the boxes are clipped to the image, like the detections.
     """
-    if not tracks:
-        return np.zeros((0, 4))
-    boxes = cxcywh_to_xyxy(np.array([t.mean[:4] for t in tracks]))
+    boxes = cxcywh_to_xyxy(means[:, :4])
     if shape is not None:
         boxes = np.minimum(np.maximum(boxes, 0.0), [shape[1], shape[0], shape[1], shape[0]])
     return boxes
@@ -286,15 +327,17 @@ def censor_at_border(
         ``(boxes (N, 4), cut (N, 4) bool)``: the measurement to use and which edges
         (left, top, right, bottom) the border cut.
     """
-    out = np.asarray(measured, dtype=np.float64).copy()
+    measured = np.asarray(measured, dtype=np.float64).reshape(-1, 4)
     height, width = shape
-    cut = np.stack(
-        [out[:, 0] <= margin, out[:, 1] <= margin, out[:, 2] >= width - margin,
-         out[:, 3] >= height - margin], axis=1,
+    # Left and top edges are cut at 0, right and bottom ones at the far border.
+    cut = np.concatenate(
+        [measured[:, :2] <= margin, measured[:, 2:] >= [width - margin, height - margin]], axis=1
+    )
+    outward = np.concatenate(
+        [np.minimum(measured[:, :2], predicted[:, :2]),
+         np.maximum(measured[:, 2:], predicted[:, 2:])], axis=1,
     )  # fmt: skip
-    for k, outward in enumerate((np.minimum, np.minimum, np.maximum, np.maximum)):
-        out[cut[:, k], k] = outward(out[cut[:, k], k], predicted[cut[:, k], k])
-    return out, cut
+    return np.where(cut, outward, measured), cut
 
 
 def _check_detections(detections: np.ndarray) -> np.ndarray:
@@ -381,7 +424,7 @@ class Tracker:
 
     def reset(self) -> None:
         """Forget every track; ids start again at 1."""
-        self._tracks: list[_Track] = []
+        self._tracks = _Tracks(self._histograms.size, self.config.confidence_history)
         self._next_id = 1
         self._previous_odometry: tuple[float, float, float] | None = None
         self._shape = (self.config.image_height, self.config.image_width)
@@ -393,10 +436,10 @@ class Tracker:
         Raises:
             KeyError: if no live track has that id.
         """
-        for track in self._tracks:
-            if track.track_id == track_id:
-                return np.asarray(track.scores, dtype=np.float32)
-        raise KeyError(track_id)
+        (rows,) = np.nonzero(self._tracks.track_id == track_id)
+        if not len(rows):
+            raise KeyError(track_id)
+        return self._tracks.score_history(int(rows[0])).astype(np.float32)
 
     def update(
         self,
@@ -433,7 +476,7 @@ class Tracker:
         self._shape = shape
         self.frame_count += 1
 
-        predicted = self._predict(odometry, shape)
+        self._predict(odometry, shape)
 
         masks: FrameMasks | None = None
         if config.mask_weight > 0.0:
@@ -451,13 +494,13 @@ class Tracker:
 
         high = np.flatnonzero(scores >= config.high_score)
         low = np.flatnonzero((scores >= config.low_score) & (scores < config.high_score))
-        view = self._view(predicted)
+        view = self._view()
         cues = _Cues(boxes, masks, histograms, valid_hist)
 
         # Stage 1a: confident detections to the tracks seen in the previous frame, all cues.
         tracked = np.flatnonzero(view.states == TRACK_CONFIRMED)
         matches, left_tracked, left_high = assign(self._fused_cost(view, tracked, high, cues))
-        matched = _pairs(tracked, high, matches)
+        matched = [_pairs(tracked, high, matches)]
         high = high[left_high]
 
         # Stage 1b: the rest to lost tracks, with re-identification by appearance. Seen tracks
@@ -465,7 +508,7 @@ class Tracker:
         # from a person tracked a frame ago.
         lost = np.flatnonzero(view.states == TRACK_LOST)
         matches, _, left_high = assign(self._fused_cost(view, lost, high, cues, allow_reid=True))
-        matched += _pairs(lost, high, matches)
+        matched.append(_pairs(lost, high, matches))
         high = high[left_high]
 
         # Stage 2: weak detections to seen tracks still unmatched, box IoU only (ByteTrack).
@@ -473,23 +516,22 @@ class Tracker:
         if len(remaining) and len(low):
             iou = iou_matrix(view.boxes[remaining], boxes[low])
             matches, _, _ = assign(np.where(iou >= config.low_iou_gate, 1.0 - iou, INFEASIBLE))
-            matched += _pairs(remaining, low, matches)
+            matched.append(_pairs(remaining, low, matches))
 
         # Stage 3: the rest of the confident detections to tentative tracks.
         tentative = np.flatnonzero(view.states == TRACK_TENTATIVE)
         matches, _, new_rows = assign(self._fused_cost(view, tentative, high, cues))
-        matched += _pairs(tentative, high, matches)
+        matched.append(_pairs(tentative, high, matches))
 
-        self._correct(matched, detections, cues, view)
-        matched_ids = {id(self._tracks[a]) for a, _ in matched}
-        for track in self._tracks:
-            if id(track) not in matched_ids:
-                self._miss(track)
+        track_rows, detection_rows = np.concatenate(matched, axis=0).T
+        missed = np.ones(len(self._tracks), dtype=bool)
+        missed[track_rows] = False
+        self._correct(track_rows, detection_rows, detections, cues, view)
+        self._miss(np.flatnonzero(missed))
         self._merge_duplicates()
-        for row in high[new_rows]:
-            if scores[row] >= config.new_track_score:
-                self._start(row, detections, cues)
-        self._tracks = [t for t in self._tracks if t.state != TRACK_REMOVED]
+        new_rows = high[new_rows]
+        self._start(new_rows[scores[new_rows] >= config.new_track_score], detections, cues)
+        self._tracks.keep(self._tracks.state != TRACK_REMOVED)
         return TrackerOutput(self._table(), self._relabel(labels, indices))
 
     # -- steps ------------------------------------------------------------------------------
@@ -523,16 +565,14 @@ class Tracker:
                 )
         return int(shape[0]), int(shape[1])
 
-    def _predict(
-        self, odometry: tuple[float, float, float] | None, shape: tuple[int, int]
-    ) -> np.ndarray:
-        """Move every track to this frame; returns their ``(T, 8)`` predicted Kalman means."""
+    def _predict(self, odometry: tuple[float, float, float] | None, shape: tuple[int, int]):
+        """Move every track to this frame (its Kalman prediction)."""
         config = self.config
-        if not self._tracks:
+        tracks = self._tracks
+        if not len(tracks):
             self._previous_odometry = odometry
-            return np.zeros((0, 8))
-        mean = np.array([t.mean for t in self._tracks])
-        cov = np.array([t.cov for t in self._tracks])
+            return
+        mean = tracks.mean.copy()
         if config.ego_motion and odometry is not None and self._previous_odometry is not None:
             delta = odometry_delta(self._previous_odometry, odometry)
             principal = (
@@ -546,13 +586,12 @@ class Tracker:
             mean[:, :4] = moved
             mean[:, 4:] *= scale[:, None]
         self._previous_odometry = odometry
-        lost = np.array([t.state == TRACK_LOST for t in self._tracks])
+        lost = tracks.state == TRACK_LOST
         mean[lost, 6:] = 0.0  # an unseen box keeps its size (ByteTrack zeroes its h rate too)
-        mean, cov = self._kalman.predict(mean, cov)
+        mean, tracks.cov = self._kalman.predict(mean, tracks.cov)
         mean[:, 2:4] = np.maximum(mean[:, 2:4], 1.0)  # a box never turns inside out
-        for track, m, c in zip(self._tracks, mean, cov, strict=True):
-            track.mean, track.cov = m, c
-            track.age += 1
+        tracks.mean = mean
+        tracks.age += 1
         # A lost track whose prediction ran away (far outside any view, or absurdly large,
         # as when the ego-motion model puts a person behind the camera) is dropped.
         height, width = shape
@@ -563,28 +602,20 @@ class Tracker:
             | (mean[:, 3] > 20.0 * height)
         )
         if runaway.any():
-            self._tracks = [t for t, gone in zip(self._tracks, runaway, strict=True) if not gone]
-            mean = mean[~runaway]
-        return mean
+            tracks.keep(~runaway)
 
-    def _view(self, mean: np.ndarray) -> _View:
-        """Arrays of the predicted tracks (``(T, 8)`` means) that every stage reads."""
+    def _view(self) -> _View:
+        """The predicted tracks' arrays that every stage reads."""
         tracks = self._tracks
-        appearance = np.zeros((len(tracks), self._histograms.size))
-        has_appearance = np.zeros(len(tracks), dtype=bool)
-        for k, track in enumerate(tracks):
-            if track.appearance is not None:
-                appearance[k] = track.appearance
-                has_appearance[k] = True
-        unclipped = cxcywh_to_xyxy(mean[:, :4])
+        unclipped = cxcywh_to_xyxy(tracks.mean[:, :4])
         height, width = self._shape
         return _View(
             unclipped=unclipped,
             boxes=np.minimum(np.maximum(unclipped, 0.0), [width, height, width, height]),
-            states=np.array([t.state for t in tracks], dtype=np.int64),
-            unseen=np.array([t.frames_since_seen > 0 for t in tracks], dtype=bool),
-            appearance=appearance,
-            has_appearance=has_appearance,
+            states=tracks.state.copy(),
+            unseen=tracks.frames_since_seen > 0,
+            appearance=tracks.appearance,
+            has_appearance=tracks.has_appearance,
         )
 
     def _fused_cost(
@@ -597,7 +628,7 @@ class Tracker:
     ) -> np.ndarray:
         """``(len(track_rows), len(rows))`` fused costs in [0, 1], ``INFEASIBLE`` outside gates.
 
-        ``track_rows`` index ``self._tracks`` (and ``view``), ``rows`` the detections.
+        ``track_rows`` index the tracks (and ``view``), ``rows`` the detections.
         """
         config = self.config
         if not len(track_rows) or not len(rows):
@@ -644,17 +675,20 @@ class Tracker:
         if cues.masks is not None:
             # A pair that is the only option of both its track and its detection is assigned
             # whatever its cost: the mask overlap, the dearest cue, is computed for the others.
+            tracks = self._tracks
             contested = (feasible.sum(axis=1) > 1)[:, None] | (feasible.sum(axis=0) > 1)[None, :]
             for a, b in zip(*np.nonzero(feasible & contested), strict=True):
-                track = self._tracks[track_rows[a]]
-                if track.masks is None or track.frames_since_seen > config.mask_max_age:
+                k = int(track_rows[a])
+                track_masks = tracks.masks[k]
+                if track_masks is None or tracks.frames_since_seen[k] > config.mask_max_age:
                     continue
-                before, now = track.masks.crop(track.mask_row), cues.masks.crop(int(rows[b]))
+                before = track_masks.crop(int(tracks.mask_row[k]))
+                now = cues.masks.crop(int(rows[b]))
                 if before is None or now is None:
                     continue
                 shift = (
-                    round(track.mean[0] - track.mask_centre[0]),
-                    round(track.mean[1] - track.mask_centre[1]),
+                    round(tracks.mean[k, 0] - tracks.mask_centre[k, 0]),
+                    round(tracks.mean[k, 1] - tracks.mask_centre[k, 1]),
                 )
                 overlap = shifted_mask_iou(before, shift, now)
                 total[a, b] += config.mask_weight * (1.0 - overlap)
@@ -662,52 +696,52 @@ class Tracker:
         return np.where(feasible, total / weights, INFEASIBLE)
 
     def _correct(
-        self, matched: list[list[int]], detections: np.ndarray, cues: _Cues, view: _View
+        self,
+        track_rows: np.ndarray,
+        detection_rows: np.ndarray,
+        detections: np.ndarray,
+        cues: _Cues,
+        view: _View,
     ) -> None:
-        """Kalman-correct each matched ``[track index, detection row]`` and update its record."""
-        if not matched:
+        """Kalman-correct each matched track with its detection and update its record."""
+        if not len(track_rows):
             return
         config = self.config
-        indices, rows = np.array(matched).T
-        tracks = [self._tracks[a] for a in indices.tolist()]
-        measured, cut = censor_at_border(cues.boxes[rows], view.unclipped[indices], self._shape)
+        tracks, rows = self._tracks, detection_rows
+        measured, cut = censor_at_border(cues.boxes[rows], view.unclipped[track_rows], self._shape)
         mean, cov = self._kalman.update(
-            np.array([t.mean for t in tracks]),
-            np.array([t.cov for t in tracks]),
-            xyxy_to_cxcywh(measured),
+            tracks.mean[track_rows], tracks.cov[track_rows], xyxy_to_cxcywh(measured)
         )
         # A size cut on both sides is not observed: stop it growing or shrinking.
         mean[cut[:, 0] & cut[:, 2], 6] = 0.0
         mean[cut[:, 1] & cut[:, 3], 7] = 0.0
-        scores = detections["score"][rows].tolist()
-        fractions = detections["visible_fraction"][rows].tolist()
-        centres = mean[:, :2].tolist()
+        tracks.mean[track_rows], tracks.cov[track_rows] = mean, cov
+        tracks.hits[track_rows] += 1
+        tracks.frames_since_seen[track_rows] = 0
+        tracks.score[track_rows] = detections["score"][rows]
+        tracks.push_scores(track_rows, detections["score"][rows])
+        tracks.visible_fraction[track_rows] = detections["visible_fraction"][rows]
+        tracks.detection_index[track_rows] = rows
+        state = tracks.state[track_rows]
+        confirmed = (state == TRACK_LOST) | (
+            (state == TRACK_TENTATIVE) & (tracks.hits[track_rows] >= config.min_hits)
+        )
+        tracks.state[track_rows[confirmed]] = TRACK_CONFIRMED
+        if cues.masks is not None:
+            for k in track_rows.tolist():
+                tracks.masks[k] = cues.masks
+            tracks.mask_row[track_rows] = rows
+            tracks.mask_centre[track_rows] = mean[:, :2]
         # Appearance models move toward confident, visible enough detections (moving average).
-        learn = (cues.valid_hist[rows] & (detections["score"][rows] >= config.high_score)).tolist()
+        learn = cues.valid_hist[rows] & (detections["score"][rows] >= config.high_score)
+        learning, histograms = track_rows[learn], cues.histograms[rows[learn]]
         momentum = config.appearance_momentum
-        for k, (track, row) in enumerate(zip(tracks, rows.tolist(), strict=True)):
-            track.mean, track.cov = mean[k], cov[k]
-            track.hits += 1
-            track.frames_since_seen = 0
-            track.tracked_last_frame = True
-            track.score = scores[k]
-            track.scores.append(track.score)
-            track.visible_fraction = fractions[k]
-            track.detection_index = row
-            if track.state == TRACK_LOST or (
-                track.state == TRACK_TENTATIVE and track.hits >= config.min_hits
-            ):
-                track.state = TRACK_CONFIRMED
-            if cues.masks is not None:
-                track.masks, track.mask_row = cues.masks, row
-                track.mask_centre = (centres[k][0], centres[k][1])
-            if learn[k]:
-                histogram = cues.histograms[row]
-                track.appearance = (
-                    histogram.copy()
-                    if track.appearance is None
-                    else momentum * track.appearance + (1.0 - momentum) * histogram
-                )
+        tracks.appearance[learning] = np.where(
+            tracks.has_appearance[learning][:, None],
+            momentum * tracks.appearance[learning] + (1.0 - momentum) * histograms,
+            histograms,
+        )
+        tracks.has_appearance[learning] = True
 
     def _merge_duplicates(self) -> None:
         """Merge each lost track into a matched one that covers the same person.
@@ -718,68 +752,89 @@ class Tracker:
         the current match.
         """
         config = self.config
-        states = [t.state for t in self._tracks]
-        if TRACK_LOST not in states:
+        tracks = self._tracks
+        lost_rows = np.flatnonzero(tracks.state == TRACK_LOST)
+        seen_rows = np.flatnonzero(tracks.frames_since_seen == 0)
+        if not len(lost_rows) or not len(seen_rows):
             return
-        lost_rows = [k for k, state in enumerate(states) if state == TRACK_LOST]
-        seen_rows = [k for k, t in enumerate(self._tracks) if t.frames_since_seen == 0]
-        if not seen_rows:
-            return
-        boxes = _track_boxes(self._tracks, self._shape)
+        boxes = _track_boxes(tracks.mean, self._shape)
         iou = iou_matrix(boxes[seen_rows], boxes[lost_rows])
-        matched = [self._tracks[k] for k in seen_rows]
-        lost = [self._tracks[k] for k in lost_rows]
         for a, b in zip(*np.nonzero(iou >= config.duplicate_iou), strict=True):
-            current, old = matched[a], lost[b]
-            if TRACK_REMOVED in (current.state, old.state):
+            current, old = int(seen_rows[a]), int(lost_rows[b])
+            if TRACK_REMOVED in (tracks.state[current], tracks.state[old]):
                 continue
-            if current.appearance is None or old.appearance is None:
+            if not (tracks.has_appearance[current] and tracks.has_appearance[old]):
                 continue
-            distance = bhattacharyya_matrix(current.appearance[None], old.appearance[None])
+            distance = bhattacharyya_matrix(
+                tracks.appearance[current][None], tracks.appearance[old][None]
+            )
             if distance[0, 0] > config.reid_appearance_gate:
                 continue
-            keep, drop = (old, current) if old.age > current.age else (current, old)
-            if keep is old:
+            if tracks.age[old] > tracks.age[current]:  # the older id survives
+                history = np.concatenate(
+                    [tracks.score_history(old), tracks.score_history(current)]
+                )[-tracks.scores.shape[1] :]
                 for name in ("mean", "cov", "score", "visible_fraction", "detection_index",
-                             "masks", "mask_row", "mask_centre", "appearance"):  # fmt: skip
-                    setattr(old, name, getattr(current, name))
-                old.scores.extend(current.scores)
-                old.frames_since_seen, old.tracked_last_frame = 0, True
-                old.state = TRACK_CONFIRMED
-            drop.state = TRACK_REMOVED
+                             "mask_row", "mask_centre", "appearance"):  # fmt: skip
+                    getattr(tracks, name)[old] = getattr(tracks, name)[current]
+                tracks.masks[old] = tracks.masks[current]
+                tracks.scores[old] = 0.0
+                tracks.scores[old, tracks.scores.shape[1] - len(history) :] = history
+                tracks.score_count[old] = len(history)
+                tracks.frames_since_seen[old] = 0
+                tracks.state[old] = TRACK_CONFIRMED
+                tracks.state[current] = TRACK_REMOVED
+            else:
+                tracks.state[old] = TRACK_REMOVED
 
-    def _miss(self, track: _Track) -> None:
-        track.frames_since_seen += 1
-        track.tracked_last_frame = False
-        track.detection_index = -1
-        if track.frames_since_seen > self.config.mask_max_age:
-            track.masks = None  # too old to compare; let go of that frame's label image
-        if track.state == TRACK_TENTATIVE:
-            track.state = TRACK_REMOVED
-        elif track.frames_since_seen > self.config.max_lost_frames:
-            track.state = TRACK_REMOVED
-        else:
-            track.state = TRACK_LOST
-
-    def _start(self, row: int, detections: np.ndarray, cues: _Cues) -> None:
-        mean, cov = self._kalman.initiate(xyxy_to_cxcywh(cues.boxes[row]))
-        score = float(detections["score"][row])
-        track = _Track(
-            track_id=self._next_id,
-            mean=mean[0],
-            cov=cov[0],
-            scores=deque([score], maxlen=self.config.confidence_history),
-            state=TRACK_CONFIRMED if self.config.min_hits <= 1 else TRACK_TENTATIVE,
-            score=score,
-            visible_fraction=float(detections["visible_fraction"][row]),
-            detection_index=int(row),
-            appearance=cues.histograms[row].copy() if cues.valid_hist[row] else None,
-            masks=cues.masks,
-            mask_row=int(row),
-            mask_centre=(float(mean[0, 0]), float(mean[0, 1])),
+    def _miss(self, rows: np.ndarray) -> None:
+        """The bookkeeping of the tracks ``rows`` that no detection matched this frame."""
+        tracks = self._tracks
+        tracks.frames_since_seen[rows] += 1
+        tracks.detection_index[rows] = -1
+        unseen = tracks.frames_since_seen[rows]
+        for k in rows[unseen > self.config.mask_max_age].tolist():
+            tracks.masks[k] = None  # too old to compare; let go of that frame's label image
+        tracks.state[rows] = np.where(
+            (tracks.state[rows] == TRACK_TENTATIVE) | (unseen > self.config.max_lost_frames),
+            TRACK_REMOVED,
+            TRACK_LOST,
         )
-        self._next_id += 1
-        self._tracks.append(track)
+
+    def _start(self, rows: np.ndarray, detections: np.ndarray, cues: _Cues) -> None:
+        """New tracks on the detections ``rows``, ids in that order."""
+        if not len(rows):
+            return
+        config = self.config
+        count = len(rows)
+        mean, cov = self._kalman.initiate(xyxy_to_cxcywh(cues.boxes[rows]))
+        score = detections["score"][rows].astype(np.float64)
+        scores = np.zeros((count, config.confidence_history))
+        scores[:, -1] = score
+        valid = cues.valid_hist[rows]
+        ones = np.ones(count, dtype=np.int64)
+        self._tracks.extend(
+            [cues.masks] * count,
+            track_id=np.arange(self._next_id, self._next_id + count),
+            mean=mean,
+            cov=cov,
+            state=np.full(
+                count, TRACK_CONFIRMED if config.min_hits <= 1 else TRACK_TENTATIVE, np.int64
+            ),
+            hits=ones,
+            age=ones,
+            frames_since_seen=np.zeros(count, dtype=np.int64),
+            score=score,
+            visible_fraction=detections["visible_fraction"][rows].astype(np.float64),
+            detection_index=rows,
+            scores=scores,
+            score_count=ones,
+            appearance=np.where(valid[:, None], cues.histograms[rows], 0.0),
+            has_appearance=valid,
+            mask_row=rows,
+            mask_centre=mean[:, :2],
+        )
+        self._next_id += count
 
     def _table(self) -> np.ndarray:
         """``TRACK_DTYPE`` rows of the live tracks, with their pursuit scores.
@@ -790,35 +845,29 @@ class Tracker:
         """
         tracks = self._tracks
         table = np.zeros(len(tracks), dtype=TRACK_DTYPE)
-        if not tracks:
+        if not len(tracks):
             return table
         config = self.config
-        boxes = _track_boxes(tracks)
+        boxes = _track_boxes(tracks.mean)
         for k, name in enumerate(("x_min", "y_min", "x_max", "y_max")):
             table[name] = boxes[:, k]
-        table["track_id"] = [t.track_id for t in tracks]
-        table["score"] = [t.score for t in tracks]
-        table["visible_fraction"] = [t.visible_fraction for t in tracks]
-        table["state"] = states = [t.state for t in tracks]
-        table["age"] = [t.age for t in tracks]
-        table["frames_since_seen"] = unseen = [t.frames_since_seen for t in tracks]
-        table["detection_index"] = [t.detection_index for t in tracks]
-        confidence = np.array([sum(t.scores) / len(t.scores) for t in tracks])
+        for name in ("track_id", "score", "visible_fraction", "state", "age",
+                     "frames_since_seen", "detection_index"):  # fmt: skip
+            table[name] = getattr(tracks, name)
+        confidence = tracks.scores.sum(axis=1) / tracks.score_count
         lam = config.pursuit_lambda
         deficit = np.minimum(np.maximum((lam - confidence) / lam, 0.0), 1.0)
-        recency = np.exp(-np.array(unseen) * (config.frame_period / config.pursuit_memory))
-        table["pursuit"] = np.where(np.array(states) == TRACK_TENTATIVE, 0.0, deficit * recency)
+        recency = np.exp(-tracks.frames_since_seen * (config.frame_period / config.pursuit_memory))
+        table["pursuit"] = np.where(tracks.state == TRACK_TENTATIVE, 0.0, deficit * recency)
         return table
 
     def _relabel(self, labels: np.ndarray | None, indices: np.ndarray) -> np.ndarray | None:
         if labels is None:
             return None
-        pairs = [
-            (t.track_id, t.detection_index)
-            for t in self._tracks
-            if t.state == TRACK_CONFIRMED and t.detection_index >= 0
-        ]
-        return relabel(labels, indices, pairs)
+        tracks = self._tracks
+        drawn = (tracks.state == TRACK_CONFIRMED) & (tracks.detection_index >= 0)
+        pairs = np.stack([tracks.track_id[drawn], tracks.detection_index[drawn]], axis=1)
+        return relabel(labels, indices, pairs.tolist())
 
 
 def relabel(labels: np.ndarray, indices: np.ndarray, pairs: list[tuple[int, int]]) -> np.ndarray:
@@ -898,7 +947,7 @@ class SortTracker:
             for track, m, c in zip(self._tracks, mean, cov, strict=True):
                 track.mean, track.cov = m, c
                 track.age += 1
-        predicted = _track_boxes(self._tracks)
+        predicted = _track_boxes(np.array([t.mean for t in self._tracks]).reshape(-1, 8))
         iou = iou_matrix(predicted, boxes[keep])
         matches, _, new_rows = assign(np.where(iou >= config.iou_threshold, 1.0 - iou, INFEASIBLE))
         matched = {a: keep[b] for a, b in matches}
@@ -939,7 +988,7 @@ class SortTracker:
         self._tracks = [t for t in self._tracks if t.frames_since_seen <= config.max_age]
         table = np.zeros(len(self._tracks), dtype=TRACK_DTYPE)
         if self._tracks:
-            box_out = _track_boxes(self._tracks)
+            box_out = _track_boxes(np.array([t.mean for t in self._tracks]))
             for k, name in enumerate(("x_min", "y_min", "x_max", "y_max")):
                 table[name] = box_out[:, k]
             table["track_id"] = [t.track_id for t in self._tracks]

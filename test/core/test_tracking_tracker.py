@@ -1,6 +1,5 @@
 """Association on constructed cases: crossing, occlusion, false positives, ego-motion, pursuit."""
 
-import copy
 import math
 
 import cv2
@@ -314,20 +313,21 @@ def test_a_lost_duplicate_is_merged_into_the_older_id_only_when_alike():
         for _ in range(5):
             frame = render_people([person_box(100, 60)], np.array([RED]), np.ones(1))
             tracker.update(frame.detections, frame.labels, None, frame.image)
-        (old,) = tracker._tracks
+        tracks = tracker._tracks
+        assert len(tracks) == 1
         # A younger track on the same box, seen this frame (as when a cut-off box drifted
-        # and a new track formed), while the old one is lost.
-        new = copy.deepcopy(old)
-        new.track_id, new.age = 2, 2
+        # and a new track formed), while the old one (row 0) is lost.
         frame = render_people([person_box(100, 60)], np.array([colour]), np.ones(1))
-        new.appearance = colour_histogram(frame)
-        tracker._tracks.append(new)
-        old.state, old.frames_since_seen = TRACK_LOST, 1
+        columns = {name: getattr(tracks, name)[[0]].copy() for name in tracks.ARRAYS}
+        columns.update(track_id=np.array([2]), age=np.array([2]))
+        columns["appearance"] = colour_histogram(frame)[None]
+        tracks.extend(tracks.masks[:1], **columns)
+        tracks.state[0], tracks.frames_since_seen[0] = TRACK_LOST, 1
         tracker._merge_duplicates()
-        live = sorted(t.track_id for t in tracker._tracks if t.state != TRACK_REMOVED)
+        live = sorted(tracks.track_id[tracks.state != TRACK_REMOVED].tolist())
         if merged:
             assert live == [1]
-            assert old.state == TRACK_CONFIRMED and old.frames_since_seen == 0
+            assert tracks.state[0] == TRACK_CONFIRMED and tracks.frames_since_seen[0] == 0
         else:
             assert live == [1, 2]
 
@@ -343,7 +343,7 @@ def test_occluded_detections_neither_use_nor_update_appearance():
     for f in range(4):
         frame = render_people([person_box(100 + 2 * f, 60)], np.array([RED]), np.ones(1))
         tracker.update(frame.detections, frame.labels, None, frame.image)
-    before = tracker._tracks[0].appearance.copy()
+    before = tracker._tracks.appearance[0].copy()
     # Now mostly hidden and showing another colour: the match holds, the model is unchanged.
     frame = render_people(
         [person_box(108, 60)], np.array([BLUE]), np.ones(1), occluders=[[60, 60, 160, 160]]
@@ -351,7 +351,7 @@ def test_occluded_detections_neither_use_nor_update_appearance():
     assert frame.detections["visible_fraction"][0] < 0.5
     out = tracker.update(frame.detections, frame.labels, None, frame.image)
     assert out.tracks["track_id"][0] == 1 and out.tracks["frames_since_seen"][0] == 0
-    np.testing.assert_array_equal(tracker._tracks[0].appearance, before)
+    np.testing.assert_array_equal(tracker._tracks.appearance[0], before)
 
 
 def test_a_lost_track_that_ran_away_is_dropped():
@@ -363,12 +363,12 @@ def test_a_lost_track_that_ran_away_is_dropped():
         tracker.update(frame.detections, frame.labels, None, frame.image)
     empty = render_people(np.zeros((0, 4)), np.zeros((0, 3), np.uint8), np.zeros(0))
     tracker.update(empty.detections, empty.labels, None, empty.image)
-    first, second = tracker._tracks
-    assert first.state == second.state == TRACK_LOST
+    tracks = tracker._tracks
+    assert list(tracks.state) == [TRACK_LOST, TRACK_LOST]
     # In the simulator an inconsistent lost box, turned by the ego-motion model, once grew to
     # 1e38 pixels. A prediction 30 image widths away is dropped; 2 widths away is kept (the
     # robot may turn back to that person).
-    first.mean[0] = 160.0 + 30 * 320.0
-    second.mean[0] = 160.0 + 2 * 320.0
+    tracks.mean[0, 0] = 160.0 + 30 * 320.0
+    tracks.mean[1, 0] = 160.0 + 2 * 320.0
     out = tracker.update(empty.detections, empty.labels, None, empty.image)
     assert list(out.tracks["track_id"]) == [2]
