@@ -19,7 +19,8 @@ default (0) keeps the network for the whole episode. Means over episodes with St
 intervals (``seeknet_core.evaluation.stats.mean_ci``) go to a table and to
 ``results/policy_eval.json`` (one key per method with ``success_rate``, ``collision_rate``,
 ``acc_1s``, ``acc_3s``, each with ``_lo``/``_hi`` bounds and ``_n`` episodes, and ``meta``: the
-command, the checkpoints and every episode's row).
+command, the checkpoints, every episode's row and ``paired_with_seeknet``: SeekNet minus each
+other method, episode by episode, with the same keys).
 """
 
 from __future__ import annotations
@@ -150,6 +151,35 @@ def summarise(rows: list[dict]) -> dict:
     return out
 
 
+def paired_differences(rows: dict[str, list[dict]], reference: str = "SeekNet") -> dict:
+    """``reference`` minus each other method, episode by episode.
+
+    Every method drives the same worlds (family, seed), so the per-episode differences remove
+    most of the worlds' variance from the comparison. Per quantity: the mean difference over
+    the episodes that both methods ran and where both define it, with its Student-t 95%
+    interval (``_lo``/``_hi``, not clipped: a difference of fractions lies in [-1, 1]) and
+    ``_n`` episodes. Empty without the reference method.
+    """
+    if reference not in rows:
+        return {}
+    ours = {(r["family"], r["seed"]): r for r in rows[reference]}
+    out = {}
+    for method, method_rows in rows.items():
+        if method == reference:
+            continue
+        theirs = {(r["family"], r["seed"]): r for r in method_rows}
+        common = [key for key in ours if key in theirs]
+        summary = {}
+        for key in ("success_rate", "collision_rate", *HORIZONS):
+            column = {"success_rate": "success", "collision_rate": "collision"}.get(key, key)
+            differences = [ours[k][column] - theirs[k][column] for k in common]
+            estimate = mean_ci(np.array(differences, dtype=float))
+            summary.update({key: estimate.mean, key + "_lo": estimate.lo,
+                            key + "_hi": estimate.hi, key + "_n": estimate.n})  # fmt: skip
+        out[method] = summary
+    return out
+
+
 def format_table(results: dict) -> str:
     """A fixed-width table of the summaries (percent, 95% CI)."""
     header = f"{'method':<18}" + "".join(
@@ -267,10 +297,15 @@ def write_results(out: Path, rows: dict[str, list[dict]], settings: dict, comman
     episode counts, every episode's row)."""
     results = {m: summarise(r) for m, r in rows.items()}
     print(format_table(results))
+    differences = paired_differences(rows)
+    if differences:
+        print("\nSeekNet minus each method, paired over the same episodes:")
+        print(format_table(differences))
     meta = {
         "commands": commands,
         **settings,
         "episodes_per_method": {m: episode_counts(r) for m, r in rows.items()},
+        "paired_with_seeknet": differences,
         "wall_s": wall,
         "episodes": rows,
     }

@@ -46,6 +46,7 @@ def test_eval_policy_writes_every_method_with_intervals(checkpoints, tmp_path):
         assert row["success_rate_n"] == 1
     assert data["meta"]["episodes_per_method"]["Passive"] == {"5": 1}
     assert len(data["meta"]["episodes"]["Passive"]) == 1
+    assert set(data["meta"]["paired_with_seeknet"]) == set(evaluate.METHODS) - {"SeekNet"}
     # --append: a rerun seed replaces its row, a new seed joins; other methods are kept.
     more = argparse.Namespace(**{**vars(args), "methods": ["Passive"], "episodes": 2,
                                  "append": True})  # fmt: skip
@@ -84,3 +85,28 @@ def test_weak_targets_and_detected_fraction():
     assert evaluate.detected_fraction(later, np.array([4]), 0.5) == 1.0
     assert evaluate.detected_fraction(matches, np.array([4]), 0.5) == 0.0
     assert np.isnan(evaluate.detected_fraction(matches, np.array([], int), 0.5))
+
+
+def test_paired_differences_match_episodes_by_world():
+    def row(family, seed, success, acc):
+        return {"family": family, "seed": seed, "success": success, "collision": 0.0,
+                "acc_1s": acc, "acc_3s": acc}  # fmt: skip
+
+    rows = {
+        "SeekNet": [row(5, 0, 1.0, 0.5), row(5, 1, 1.0, 1.0), row(6, 0, 0.0, np.nan),
+                    row(6, 1, 1.0, 0.0)],
+        # In another order, one world missing (6, 1): pairs follow (family, seed).
+        "Greedy": [row(6, 0, 1.0, 0.5), row(5, 1, 0.0, 0.5), row(5, 0, 1.0, 0.0)],
+    }  # fmt: skip
+    (versus,) = evaluate.paired_differences(rows).items()
+    method, d = versus
+    assert method == "Greedy"
+    # success: (5,0) 0, (5,1) +1, (6,0) -1 -> mean 0 over 3; accuracy: (5,0) +0.5, (5,1)
+    # +0.5, (6,0) undefined -> mean 0.5, zero spread.
+    assert d["success_rate"] == pytest.approx(0.0) and d["success_rate_n"] == 3
+    half = 4.302653 * 1.0 / np.sqrt(3)  # t_{0.975, 2} * s / sqrt(n), s = 1
+    assert d["success_rate_hi"] == pytest.approx(half, rel=1e-5)
+    assert d["success_rate_lo"] == pytest.approx(-half, rel=1e-5)
+    assert d["acc_1s"] == pytest.approx(0.5) and d["acc_1s_n"] == 2
+    assert d["acc_1s_lo"] == pytest.approx(0.5) and d["acc_1s_hi"] == pytest.approx(0.5)
+    assert evaluate.paired_differences({"Greedy": rows["Greedy"]}) == {}
