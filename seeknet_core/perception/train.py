@@ -11,7 +11,8 @@ with Adam. Progress shows in tqdm and a JSON-lines log; every ``checkpoint_every
 full training state (network, uncertainties, optimiser, step, generator) goes to
 ``<out>.train.pt`` and the inference checkpoint ``<out>`` + card is refreshed, so an
 interrupted run resumes with ``--resume`` and a usable model always exists. SIGINT or SIGTERM
-stops the run after the current step with a final checkpoint.
+stops the run after the current step with a final checkpoint. ``--init`` fine-tunes an
+existing checkpoint (its weights, priors and task uncertainties; a fresh optimiser).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from seeknet_core.config import from_dict, help_field, load_yaml, to_dict
 from seeknet_core.errors import UserError
 from seeknet_core.perception.datasets.common import Sample, build_targets
 from seeknet_core.perception.datasets.synthetic import SyntheticDataset
-from seeknet_core.perception.inference import git_revision, save_checkpoint
+from seeknet_core.perception.inference import git_revision, load_network, save_checkpoint
 from seeknet_core.perception.losses import (
     UncertaintyWeighting,
     box_loss,
@@ -72,6 +73,12 @@ class TrainConfig:
     jta_annotations: str = help_field("", "optional JTA seq_<n>.json to mix in (boxes only)")
     jta_frames: str = help_field("", "frame folder (<frame>.jpg) of jta_annotations")
     priors: str = help_field("", "priors JSON (seeknet compute-priors); empty = compute here")
+    init: str = help_field(
+        "",
+        "fine-tune: start from this segmenter checkpoint's weights, priors and task"
+        " uncertainties (its network and input size must be this config's); the optimiser and"
+        " the learning-rate schedule start afresh at step 0",
+    )
     batch_size: int = help_field(16, "images per step")
     learning_rate: float = help_field(0.003, "Adam initial learning rate")
     lr_decay: float = help_field(
@@ -242,10 +249,13 @@ class Trainer:
         self.rng = np.random.default_rng(config.seed)
         self.samples, self.template, self.aspect = load_training_samples(config)
         self.data_meta = SyntheticDataset(config.data).describe() if config.data else {}
+        initial, self.initial_card = self._check_init() if config.init else (None, None)
         self.priors = self._priors()
         self.net = Box2PixNet(config.network, self.priors)
-        self._set_data_statistics()
         self.weighting = UncertaintyWeighting()
+        if initial is not None:
+            self._load_init(initial)
+        self._set_data_statistics()
         params = list(self.net.parameters()) + list(self.weighting.parameters())
         self.optimizer = torch.optim.Adam(params, lr=config.learning_rate, betas=(0.9, 0.999))
         self.anchors = anchor_boxes(
@@ -260,14 +270,48 @@ class Trainer:
             self.net.amodal_template.copy_(torch.from_numpy(self.template))
             self.net.amodal_aspect.fill_(self.aspect)
 
+    def _check_init(self) -> tuple[Box2PixNet, dict]:
+        """The network and card of the ``init`` checkpoint, checked against this run's
+        settings."""
+        c = self.config
+        if c.priors:
+            raise UserError("give --init or --priors, not both: a fine-tune keeps its priors")
+        net, card = load_network(c.init)
+        if card["network"] != to_dict(c.network):
+            raise UserError(
+                f"{c.init}: network {card['network']} differs from the config's "
+                f"{to_dict(c.network)}"
+            )
+        if list(card.get("input_size", [])) != [c.input_width, c.input_height]:
+            raise UserError(
+                f"{c.init}: trained at input {card.get('input_size')}, the config says "
+                f"{[c.input_width, c.input_height]}"
+            )
+        return net, card
+
+    def _load_init(self, net: Box2PixNet) -> None:
+        """Weights and task uncertainties of the ``init`` checkpoint (the data statistics, the
+        amodal shape prior and aspect, are recomputed from this run's data afterwards)."""
+        self.net.load_state_dict(net.state_dict())
+        sigma = self.initial_card.get("training", {}).get("task_log_sigma", {})
+        with torch.no_grad():
+            for i, task in enumerate(self.weighting.tasks):
+                if task in sigma:
+                    self.weighting.log_sigma[i] = float(sigma[task])
+
     def _priors(self) -> np.ndarray:
         k = self.config.network.num_priors
+        computed = self.out.with_suffix(".priors.json")
+        if self.initial_card is not None:
+            priors = np.asarray(self.initial_card["priors"], np.float32)
+            # Kept beside the run as well, so that a --resume without --init finds them.
+            save_priors(computed, priors, {"init": self.config.init})
+            return priors
         if self.config.priors:
             priors = load_priors(self.config.priors)
             if len(priors) != k:
                 raise UserError(f"{self.config.priors}: {len(priors)} priors, config wants {k}")
             return priors
-        computed = self.out.with_suffix(".priors.json")
         if self.resuming and computed.is_file():
             return load_priors(computed)
         sizes = []
@@ -352,8 +396,21 @@ class Trainer:
                         strict=True,
                     )
                 ),
+                **({"init": self._init_record()} if self.initial_card is not None else {}),
             },
             "metrics": {},
+        }
+
+    def _init_record(self) -> dict:
+        """Where a fine-tune started: the checkpoint and how it was trained (``steps`` of
+        this card count this run only)."""
+        earlier = self.initial_card.get("training", {})
+        return {
+            "checkpoint": self.config.init,
+            "steps": earlier.get("steps"),
+            "wall_time_s": earlier.get("wall_time_s"),
+            "command": earlier.get("command"),
+            "git_revision": earlier.get("git_revision"),
         }
 
     def learning_rate(self) -> float:
@@ -417,6 +474,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data", default=None, help="synthetic dataset folder")
     parser.add_argument("--out", required=True, help="checkpoint .pt to write (card beside it)")
     parser.add_argument("--priors", default=None, help="priors JSON from seeknet compute-priors")
+    parser.add_argument(
+        "--init", default=None, help="fine-tune from this segmenter checkpoint (.pt + card)"
+    )
     parser.add_argument("--max-steps", type=int, default=None)
     parser.add_argument("--time-budget", type=float, default=None, help="seconds of training")
     parser.add_argument("--seed", type=int, default=None)
@@ -428,7 +488,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     data = load_yaml(args.config) if args.config else {}
     overrides = {
-        "data": args.data, "priors": args.priors, "max_steps": args.max_steps,
+        "data": args.data, "priors": args.priors, "init": args.init, "max_steps": args.max_steps,
         "time_budget_s": args.time_budget, "seed": args.seed, "threads": args.threads,
     }  # fmt: skip
     data.update({k: v for k, v in overrides.items() if v is not None})

@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from seeknet_core.config import from_dict
+from seeknet_core.errors import UserError
 from seeknet_core.perception import train as train_module
 from seeknet_core.perception.datasets.synthetic import SyntheticConfig, generate
 from seeknet_core.perception.inference import Segmenter, load_network
@@ -87,9 +88,44 @@ def test_cli_reads_a_config_file(dataset, tmp_path):
     )
     args = argparse.Namespace(
         config=str(config_file), data=str(dataset), out=str(tmp_path / "c.pt"), priors=None,
-        max_steps=2, time_budget=None, seed=3, threads=1, resume=False, log="",
+        init=None, max_steps=2, time_budget=None, seed=3, threads=1, resume=False, log="",
     )  # fmt: skip
     assert train_module.run(args) == 0
     card = json.loads((tmp_path / "c.json").read_text())
     assert card["training"]["config"]["batch_size"] == 2 and card["training"]["seed"] == 3
     assert (tmp_path / "c.log.jsonl").read_text().count("\n") >= 1
+
+
+def test_fine_tuning_starts_from_a_checkpoint(dataset, tmp_path):
+    first = Trainer(_config(dataset, max_steps=3), tmp_path / "a.pt", "test")
+    first.fit(progress=False)
+    tuned = Trainer(
+        _config(dataset, max_steps=2, init=str(tmp_path / "a.pt")), tmp_path / "b.pt", "test"
+    )
+    # Before a step: the first run's weights, priors and task uncertainties.
+    for name, tensor in first.net.state_dict().items():
+        assert torch.equal(tensor, tuned.net.state_dict()[name]), name
+    np.testing.assert_allclose(tuned.priors, first.priors, atol=0.006)  # card rounds to 0.01
+    torch.testing.assert_close(tuned.weighting.log_sigma, first.weighting.log_sigma)
+    assert tuned.step == 0 and tuned.learning_rate() == tuned.config.learning_rate
+    tuned.fit(progress=False)
+    _, card = load_network(tmp_path / "b.pt")
+    assert card["training"]["steps"] == 2
+    assert card["training"]["init"]["checkpoint"] == str(tmp_path / "a.pt")
+    assert card["training"]["init"]["steps"] == 3
+    # A fine-tune resumes without --init: its priors were kept beside it.
+    resumed = Trainer(_config(dataset, max_steps=3), tmp_path / "b.pt", "test", resume=True)
+    resumed.resume()
+    np.testing.assert_array_equal(resumed.priors, tuned.priors)
+    assert resumed.step == 2
+    # A checkpoint of another network or input size, or with --priors as well, is refused.
+    for change, message in (
+        ({"network": {"width_multiplier": 0.5, "decoder_channels": 8}}, "network"),
+        ({"input_width": 160}, "input"),
+        ({"priors": str(tmp_path / "a.priors.json")}, "not both"),
+    ):
+        config = _config(dataset, init=str(tmp_path / "a.pt"), **change)
+        with pytest.raises(UserError, match=message):
+            Trainer(config, tmp_path / "c.pt", "test")
+    with pytest.raises(UserError, match="no such checkpoint"):
+        Trainer(_config(dataset, init=str(tmp_path / "missing.pt")), tmp_path / "c.pt", "test")
