@@ -20,6 +20,11 @@ from seeknet_core.errors import UserError
 from seeknet_core.policy.env import EmbodiedRecognitionEnv
 
 
+def _concatenate(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Dict observations of consecutive slot groups as one, key by key."""
+    return {k: np.concatenate([part[k] for part in parts]) for k in parts[0]}
+
+
 class RecognitionVecEnv(VecEnv):
     """Many :class:`EmbodiedRecognitionEnv` worlds as one SB3 ``VecEnv`` of robot slots.
 
@@ -48,13 +53,10 @@ class RecognitionVecEnv(VecEnv):
         for world in self.worlds:
             world.families = tuple(families)
 
-    def _stack(self, per_world: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
-        return {k: np.concatenate([o[k] for o in per_world]) for k in per_world[0]}
-
     def reset(self):
         self._returns[:] = 0.0
         self._lengths[:] = 0
-        return self._stack([world.reset() for world in self.worlds])
+        return _concatenate([world.reset() for world in self.worlds])
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
@@ -90,7 +92,7 @@ class RecognitionVecEnv(VecEnv):
             rewards.append(reward)
             dones.append(np.full(r, done))
             infos.extend(world_infos)
-        return self._stack(observations), np.concatenate(rewards), np.concatenate(dones), infos
+        return _concatenate(observations), np.concatenate(rewards), np.concatenate(dones), infos
 
     def close(self) -> None:
         return None
@@ -199,8 +201,7 @@ class ProcessVecEnv(VecEnv):
         self._everywhere("set_families", tuple(families))
 
     def reset(self):
-        parts = self._everywhere("reset")
-        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        return _concatenate(self._everywhere("reset"))
 
     def step_async(self, actions: np.ndarray) -> None:
         actions = np.asarray(actions)
@@ -211,7 +212,7 @@ class ProcessVecEnv(VecEnv):
     def step_wait(self):
         parts = [self.local.step(self._actions)]
         parts += [self._reply(w) for w in range(len(self._workers))]
-        observations = {k: np.concatenate([p[0][k] for p in parts]) for k in parts[0][0]}
+        observations = _concatenate([p[0] for p in parts])
         rewards = np.concatenate([p[1] for p in parts])
         dones = np.concatenate([p[2] for p in parts])
         infos = [info for p in parts for info in p[3]]

@@ -572,7 +572,7 @@ class Tracker:
         if not len(tracks):
             self._previous_odometry = odometry
             return
-        mean = tracks.mean.copy()
+        mean = tracks.mean  # replaced by the prediction below
         if config.ego_motion and odometry is not None and self._previous_odometry is not None:
             delta = odometry_delta(self._previous_odometry, odometry)
             principal = (
@@ -718,8 +718,9 @@ class Tracker:
         tracks.mean[track_rows], tracks.cov[track_rows] = mean, cov
         tracks.hits[track_rows] += 1
         tracks.frames_since_seen[track_rows] = 0
-        tracks.score[track_rows] = detections["score"][rows]
-        tracks.push_scores(track_rows, detections["score"][rows])
+        scores = detections["score"][rows]
+        tracks.score[track_rows] = scores
+        tracks.push_scores(track_rows, scores)
         tracks.visible_fraction[track_rows] = detections["visible_fraction"][rows]
         tracks.detection_index[track_rows] = rows
         state = tracks.state[track_rows]
@@ -733,7 +734,7 @@ class Tracker:
             tracks.mask_row[track_rows] = rows
             tracks.mask_centre[track_rows] = mean[:, :2]
         # Appearance models move toward confident, visible enough detections (moving average).
-        learn = cues.valid_hist[rows] & (detections["score"][rows] >= config.high_score)
+        learn = cues.valid_hist[rows] & (scores >= config.high_score)
         learning, histograms = track_rows[learn], cues.histograms[rows[learn]]
         momentum = config.appearance_momentum
         tracks.appearance[learning] = np.where(
