@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
+import numba
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
@@ -31,16 +31,25 @@ def iou_matrix(boxes_a: np.ndarray, boxes_b: np.ndarray) -> np.ndarray:
     """
     a = np.asarray(boxes_a, dtype=np.float64).reshape(-1, 4)
     b = np.asarray(boxes_b, dtype=np.float64).reshape(-1, 4)
-    x0 = np.maximum(a[:, None, 0], b[None, :, 0])
-    y0 = np.maximum(a[:, None, 1], b[None, :, 1])
-    x1 = np.minimum(a[:, None, 2], b[None, :, 2])
-    y1 = np.minimum(a[:, None, 3], b[None, :, 3])
-    # np.maximum rather than np.clip: the same values, without np.clip's Python overhead.
-    inter = np.maximum(x1 - x0, 0.0) * np.maximum(y1 - y0, 0.0)
-    area_a = np.maximum(a[:, 2] - a[:, 0], 0.0) * np.maximum(a[:, 3] - a[:, 1], 0.0)
-    area_b = np.maximum(b[:, 2] - b[:, 0], 0.0) * np.maximum(b[:, 3] - b[:, 1], 0.0)
-    union = area_a[:, None] + area_b[None, :] - inter
-    return np.divide(inter, union, out=np.zeros_like(inter), where=union > 0.0)
+    return _iou_kernel(a, b)
+
+
+# The tracker calls this a few times a frame on a few dozen boxes, where a dozen numpy calls
+# cost far more than the arithmetic: one compiled loop instead.
+@numba.njit(cache=True, nogil=True)
+def _iou_kernel(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = np.zeros((a.shape[0], b.shape[0]))
+    for j in range(b.shape[0]):
+        area_b = max(b[j, 2] - b[j, 0], 0.0) * max(b[j, 3] - b[j, 1], 0.0)
+        for i in range(a.shape[0]):
+            area_a = max(a[i, 2] - a[i, 0], 0.0) * max(a[i, 3] - a[i, 1], 0.0)
+            width = min(a[i, 2], b[j, 2]) - max(a[i, 0], b[j, 0])
+            height = min(a[i, 3], b[j, 3]) - max(a[i, 1], b[j, 1])
+            inter = max(width, 0.0) * max(height, 0.0)
+            union = area_a + area_b - inter
+            if union > 0.0:
+                out[i, j] = inter / union
+    return out
 
 
 @dataclass(frozen=True)
@@ -159,13 +168,78 @@ def soft_binning(fine: int, coarse: int, circular: bool) -> np.ndarray:
     return weights
 
 
+# OpenCV's 8-bit RGB -> HSV conversion (imgproc color_hsv: fixed point with 12 fraction bits,
+# hue in [0, 180)), so that the fused histogram kernel counts exactly the bins that
+# cv2.cvtColor + cv2.calcHist would (the tests check every 8-bit colour).
+_HSV_SHIFT = 12
+_HSV_HALF = 1 << (_HSV_SHIFT - 1)
+_SATURATION_DIVISOR = np.concatenate(
+    [[0], np.rint((255 << _HSV_SHIFT) / np.arange(1.0, 256.0))]
+).astype(np.int32)
+_HUE_DIVISOR = np.concatenate(
+    [[0], np.rint((180 << _HSV_SHIFT) / (6.0 * np.arange(1.0, 256.0)))]
+).astype(np.int32)
+
+
+@numba.njit(cache=True, nogil=True)
+def _hue_saturation(r: int, g: int, b: int, saturation_divisor, hue_divisor) -> tuple[int, int]:
+    value = max(r, g, b)
+    spread = value - min(r, g, b)
+    saturation = (spread * saturation_divisor[value] + _HSV_HALF) >> _HSV_SHIFT
+    if value == r:
+        hue = g - b
+    elif value == g:
+        hue = b - r + 2 * spread
+    else:
+        hue = r - g + 4 * spread
+    hue = (hue * hue_divisor[spread] + _HSV_HALF) >> _HSV_SHIFT
+    return (hue + 180 if hue < 0 else hue), saturation
+
+
+@numba.njit(cache=True, nogil=True)
+def _label_colour_counts(
+    rgb, labels, words, top, hue_bin, saturation_bin, saturation_divisor, hue_divisor
+) -> np.ndarray:
+    """``(top, hue bins, saturation bins)`` float32 pixel counts per label 1..top.
+
+    ``rgb`` is ``(P, 3)``, the image's pixels in order, and ``labels`` their labels, padded
+    with zeros to a multiple of 4; ``words`` is ``labels`` read four at a time as uint64, so
+    that the background (most of a frame) is skipped four pixels per test.
+    """
+    out = np.zeros((top, hue_bin.max() + 1, saturation_bin.max() + 1), np.float32)
+    for w in range(len(words)):
+        if words[w] == 0:
+            continue
+        for k in range(4 * w, 4 * w + 4):
+            label = np.int32(labels[k])
+            if label == 0 or label > top:
+                continue
+            hue, saturation = _hue_saturation(
+                np.int32(rgb[k, 0]), np.int32(rgb[k, 1]), np.int32(rgb[k, 2]),
+                saturation_divisor, hue_divisor,
+            )  # fmt: skip
+            out[label - 1, hue_bin[hue], saturation_bin[saturation]] += 1.0
+    return out
+
+
+def uniform_bins(count: int, low: float, high: float) -> np.ndarray:
+    """``(256,)`` bin of each 8-bit value in ``count`` equal bins over ``[low, high)``, as
+    ``cv2.calcHist`` bins an 8-bit plane (``floor((v - low) * count / (high - low))``);
+    -1 outside the range."""
+    scale = count / (high - low)
+    values = np.arange(256)
+    bins = np.minimum(np.floor(values * scale - low * scale), count - 1).astype(np.int32)
+    return np.where((values >= low) & (values < high), bins, -1).astype(np.int32)
+
+
 class ColourHistograms:
     """Soft-binned hue-saturation histograms of every detection's visible pixels in one pass.
 
-    One ``cv2.calcHist`` call counts the image's pixels by (hue, saturation, label) on a grid
-    ``FINE`` times finer than ``bins``; the fine counts are then spread linearly onto the coarse
-    bins (``soft_binning``). Hue and saturation ignore most of the brightness change between
-    views of a person; soft binning stops a colour that lies near a bin boundary (the hue of dark
+    One compiled pass over the image converts each labelled pixel to hue and saturation
+    (OpenCV's 8-bit HSV) and counts it by (label, hue, saturation) on a grid ``FINE`` times
+    finer than ``bins``; the fine counts are then spread linearly onto the coarse bins
+    (``soft_binning``). Hue and saturation ignore most of the brightness change between views
+    of a person; soft binning stops a colour that lies near a bin boundary (the hue of dark
     brown cloth, for one) from flipping between bins from frame to frame.
 
     Args:
@@ -182,6 +256,8 @@ class ColourHistograms:
             np.ascontiguousarray(self._hue, dtype=np.float32),
             np.ascontiguousarray(self._saturation, dtype=np.float32),
         )
+        self._hue_bin = uniform_bins(self.FINE * self.bins[0], 0.0, 180.0)
+        self._saturation_bin = uniform_bins(self.FINE * self.bins[1], 0.0, 256.0)
 
     @property
     def size(self) -> int:
@@ -213,28 +289,16 @@ class ColourHistograms:
                 f"{labels.shape}"
             )
         top = int(values.max())
-        # calcHist wants one depth for every plane: 8 bits unless a label needs more. The
-        # labelled pixels are the mask, and only their bounding rectangle is converted to HSV.
-        if int(labels.max(initial=0)) < 256:
-            label_plane = labels.astype(np.uint8)
-            mask = label_plane
-        else:
-            label_plane, mask = labels, (labels > 0).view(np.uint8)
-        x, y, w, h = cv2.boundingRect(mask)
-        if w == 0 or h == 0:
-            return np.zeros((len(values), self.size)), np.zeros(len(values), dtype=np.int64)
-        window = (slice(y, y + h), slice(x, x + w))
-        hsv = cv2.cvtColor(np.ascontiguousarray(rgb[window]), cv2.COLOR_RGB2HSV)
-        if label_plane.dtype != np.uint8:
-            hsv = hsv.astype(np.uint16)
-        planes, mask = [hsv, np.ascontiguousarray(label_plane[window])], mask[window]
-        fine = cv2.calcHist(
-            planes,
-            [3, 0, 1],
-            mask,
-            [top, self.FINE * self.bins[0], self.FINE * self.bins[1]],
-            [1, top + 1, 0, 180, 0, 256],
-        )  # (label - 1, fine hue, fine saturation); labels above ``top`` are left out
+        pixels = np.ascontiguousarray(rgb).reshape(-1, 3)
+        flat = np.ascontiguousarray(labels).reshape(-1)
+        if len(flat) % 4:  # background pixels to fill the last word (an odd image size)
+            flat = np.concatenate([flat, np.zeros(4 - len(flat) % 4, np.uint16)])
+        words = flat.view(np.uint64)
+        # (label - 1, fine hue, fine saturation); labels above ``top`` are left out
+        fine = _label_colour_counts(
+            pixels, flat, words, top, self._hue_bin, self._saturation_bin,
+            _SATURATION_DIVISOR, _HUE_DIVISOR,
+        )  # fmt: skip
         consecutive = len(values) == top and bool(np.all(values == np.arange(1, top + 1)))
         per_label = fine if consecutive else fine[values - 1]
         coarse = (self._hue @ (per_label @ self._saturation)).reshape(len(values), self.size)

@@ -1,15 +1,20 @@
 """Association cues on hand-built images: soft-binned colour histograms, masks, relabelling."""
 
 import cv2
+import numba
 import numpy as np
 import pytest
 
 from seeknet_core.tracking.association import (
+    _HUE_DIVISOR,
+    _SATURATION_DIVISOR,
     ColourHistograms,
     FrameMasks,
+    _hue_saturation,
     bhattacharyya_matrix,
     shifted_mask_iou,
     soft_binning,
+    uniform_bins,
 )
 from seeknet_core.tracking.tracker import relabel
 
@@ -97,17 +102,75 @@ def test_frame_masks_cut_each_mask_inside_its_box_on_first_use():
     assert shifted_mask_iou(first, (3, 4), second) == pytest.approx(12 / 16)
 
 
-def test_relabel_gives_the_same_image_on_both_look_up_paths():
+def test_relabel_sets_each_listed_detection_to_its_track_id_and_the_rest_to_zero():
     rng = np.random.default_rng(3)
     labels = rng.integers(0, 12, (30, 40)).astype(np.uint16)
+    labels[0, 0] = 300  # a label beyond every detection's, like 10 and 11: becomes 0
     indices = np.arange(9)  # labels 10 and 11 belong to no detection
     pairs = [(500, 0), (3, 4), (70000 % 65536, 8)]
-    out = relabel(labels, indices, pairs)  # every label < 256: the 8-bit table path
-    labels_wide = labels.copy()
-    labels_wide[0, 0] = 300  # forces np.take; an unknown label becomes 0 as well
-    wide = relabel(labels_wide, indices, pairs)
-    np.testing.assert_array_equal(out[1:], wide[1:])
-    assert wide[0, 0] == 0
-    expected = np.zeros(12, np.uint16)
+    out = relabel(labels, indices, pairs)
+    expected = np.zeros(301, np.uint16)
     expected[[1, 5, 9]] = [500, 3, 70000 % 65536]
     np.testing.assert_array_equal(out, expected[labels])
+    assert out.dtype == np.uint16
+
+
+@numba.njit
+def hue_saturation_image(rgb):
+    out = np.empty((rgb.shape[0], rgb.shape[1], 2), np.uint8)
+    for y in range(rgb.shape[0]):
+        for x in range(rgb.shape[1]):
+            r, g, b = rgb[y, x, 0], rgb[y, x, 1], rgb[y, x, 2]
+            hue, saturation = _hue_saturation(
+                np.int32(r), np.int32(g), np.int32(b), _SATURATION_DIVISOR, _HUE_DIVISOR
+            )
+            out[y, x, 0], out[y, x, 1] = hue, saturation
+    return out
+
+
+def test_hue_and_saturation_are_opencvs_for_every_8_bit_colour():
+    every = np.arange(1 << 24, dtype=np.uint32)
+    rgb = np.stack([every >> 16, (every >> 8) & 255, every & 255], axis=-1).astype(np.uint8)
+    rgb = rgb.reshape(4096, 4096, 3)
+    np.testing.assert_array_equal(
+        hue_saturation_image(rgb), cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)[..., :2]
+    )
+
+
+def test_uniform_bins_are_calchists():
+    ramp = np.arange(256, dtype=np.uint8)[None]
+    for count, (low, high) in ((64, (0, 180)), (32, (0, 256)), (7, (3, 250))):
+        bins = uniform_bins(count, low, high)
+        for value in range(256):
+            counted = cv2.calcHist([ramp[:, value : value + 1]], [0], None, [count], [low, high])
+            expected = int(np.argmax(counted)) if counted.sum() else -1
+            assert bins[value] == expected, (count, value)
+
+
+def test_histograms_are_those_of_opencvs_hsv_and_calchist():
+    # The compiled pass against the two OpenCV calls it replaces, on random images of odd
+    # sizes (pixels that do not fill a 4-pixel word), strided views and labels above 255.
+    rng = np.random.default_rng(5)
+    histograms = ColourHistograms((16, 8))
+    fine = (4 * 16, 4 * 8)
+    for trial in range(60):
+        height, width = rng.integers(1, 40, 2)
+        rgb = rng.integers(0, 256, (height, 2 * width, 3), dtype=np.uint8)[:, ::2]
+        labels = rng.integers(1, 6, (height, width)) * (rng.random((height, width)) < 0.4)
+        values = np.array([1, 3, 4, 5]) if trial % 2 else np.array([4, 1, 2])
+        if trial % 5 == 0:
+            labels[labels == 3] = 300
+            values = np.array([300, 1])
+        labels = labels.astype(np.uint16)
+        hsv = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV)
+        expected = np.stack([
+            cv2.calcHist([hsv], [0, 1], (labels == v).view(np.uint8), list(fine), [0, 180, 0, 256])
+            for v in values
+        ])  # fmt: skip
+        coarse = histograms._hue @ (expected @ histograms._saturation)
+        counts = coarse.reshape(len(values), -1).sum(axis=1)
+        got, pixels = histograms(rgb, labels, values)
+        np.testing.assert_array_equal(pixels, [np.count_nonzero(labels == v) for v in values])
+        np.testing.assert_allclose(
+            got, coarse.reshape(len(values), -1) / np.maximum(counts, 1.0)[:, None], atol=1e-7
+        )
