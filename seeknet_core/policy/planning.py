@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import cv2
+import numba
 import numpy as np
 from scipy import ndimage
 from scipy.sparse import coo_matrix
@@ -281,16 +282,10 @@ class PathField:
     def _bilinear(self, table: np.ndarray, xy: np.ndarray) -> np.ndarray:
         grid = self.grid
         xy = np.asarray(xy, dtype=np.float64)
-        u = (xy[..., 0] - grid.x0) / grid.resolution - 0.5
-        v = (xy[..., 1] - grid.y0) / grid.resolution - 0.5
-        rows, cols = table.shape
-        c0 = np.clip(np.floor(u).astype(np.int64), 0, cols - 2)
-        r0 = np.clip(np.floor(v).astype(np.int64), 0, rows - 2)
-        fu = np.clip(u - c0, 0.0, 1.0)
-        fv = np.clip(v - r0, 0.0, 1.0)
-        top = table[r0, c0] * (1 - fu) + table[r0, c0 + 1] * fu
-        bottom = table[r0 + 1, c0] * (1 - fu) + table[r0 + 1, c0 + 1] * fu
-        return top * (1 - fv) + bottom * fv
+        values = _bilinear_kernel(
+            table, np.ascontiguousarray(xy.reshape(-1, 2)), grid.x0, grid.y0, grid.resolution
+        )
+        return values.reshape(xy.shape[:-1])[()]  # a numpy scalar for one point
 
     def distance(self, xy: np.ndarray) -> np.ndarray:
         """``(...,)`` path length to the goal, metres (bilinear; inside an inflated zone: the
@@ -314,22 +309,56 @@ class PathField:
         (from inside an inflated zone: from the nearest free cell); the goal if it is nearer.
         """
         grid = self.grid
-        cost = self._cost_filled
-        rows, cols = cost.shape
-        r, c = (int(v) for v in grid.cell(xy))
-        travelled = 0.0
-        while travelled < metres:
-            r0, r1, c0, c1 = max(r - 1, 0), min(r + 2, rows), max(c - 1, 0), min(c + 2, cols)
-            window = cost[r0:r1, c0:c1]
-            flat = int(np.argmin(window))
-            nr, nc = r0 + flat // window.shape[1], c0 + flat % window.shape[1]
-            if cost[nr, nc] >= cost[r, c]:
-                break
-            travelled += math.hypot(nr - r, nc - c) * grid.resolution
-            r, c = nr, nc
+        x, y = float(xy[0]), float(xy[1])
+        r, c, travelled = _descend_kernel(
+            self._cost_filled, x, y, grid.x0, grid.y0, grid.resolution, metres
+        )
         if np.hypot(*(self.goal - np.asarray(xy)[:2])) <= travelled or self.cost[r, c] == 0.0:
             return self.goal.copy()
         return grid.centre(r, c)
+
+
+# Compiled: the environment asks for a subgoal and two path lengths every robot step, and in
+# numpy each costs dozens of calls on a handful of numbers.
+@numba.njit(cache=True, nogil=True)
+def _bilinear_kernel(table, xy, x0, y0, resolution):
+    """Bilinear look-up of ``table`` (cell centres) at the ``(N, 2)`` points ``xy``, metres."""
+    rows, cols = table.shape
+    out = np.empty(len(xy))
+    for k in range(len(xy)):
+        u = (xy[k, 0] - x0) / resolution - 0.5
+        v = (xy[k, 1] - y0) / resolution - 0.5
+        c0 = min(max(math.floor(u), 0), cols - 2)
+        r0 = min(max(math.floor(v), 0), rows - 2)
+        fu = min(max(u - c0, 0.0), 1.0)
+        fv = min(max(v - r0, 0.0), 1.0)
+        top = table[r0, c0] * (1 - fu) + table[r0, c0 + 1] * fu
+        bottom = table[r0 + 1, c0] * (1 - fu) + table[r0 + 1, c0 + 1] * fu
+        out[k] = top * (1 - fv) + bottom * fv
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _descend_kernel(cost, x, y, x0, y0, resolution, metres):
+    """Steepest 8-neighbour descent of ``cost`` from the cell of (x, y) (``GridMap.cell``) for
+    about ``metres``: the last cell and the length walked. Ties go to the first neighbour in
+    row-major order (``np.argmin`` of the 3x3 window)."""
+    rows, cols = cost.shape
+    r = min(max(math.floor((y - y0) / resolution), 0), rows - 1)
+    c = min(max(math.floor((x - x0) / resolution), 0), cols - 1)
+    travelled = 0.0
+    while travelled < metres:
+        nr, nc = r, c
+        best = np.inf
+        for rr in range(max(r - 1, 0), min(r + 2, rows)):
+            for cc in range(max(c - 1, 0), min(c + 2, cols)):
+                if cost[rr, cc] < best:
+                    best, nr, nc = cost[rr, cc], rr, cc
+        if best >= cost[r, c]:
+            break
+        travelled += math.hypot(nr - r, nc - c) * resolution
+        r, c = nr, nc
+    return r, c, travelled
 
 
 def subgoal_state(

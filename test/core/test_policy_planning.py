@@ -61,6 +61,49 @@ def test_subgoal_lies_down_the_path_toward_the_gap():
     np.testing.assert_allclose(near, [6.0, 4.0])  # the goal itself when it is nearer
 
 
+def test_path_lookups_interpolate_between_cell_centres_and_clamp_outside_the_grid():
+    grid = walled_grid()
+    field = PathField(grid, np.array([6.0, 4.0]), PlannerConfig())
+    table = field._length_filled
+    centre = grid.centre(20, 30)
+    assert field.distance(centre) == table[20, 30]
+    assert isinstance(field.distance(centre), np.float64)  # a scalar for one point
+    between = centre + np.array([0.05, 0.0])  # midway to the next column's centre
+    assert field.distance(between) == pytest.approx(0.5 * (table[20, 30] + table[20, 31]))
+    assert field.distance(np.array([-5.0, -5.0])) == table[0, 0]  # clamped to the corner
+    points = np.stack([np.linspace(0.5, 7.5, 12), np.full(12, 2.0)], 1).reshape(3, 4, 2)
+    values = field.distance(points)
+    assert values.shape == (3, 4)
+    np.testing.assert_array_equal(values[1], field.distance(points[1]))
+
+
+def test_descent_takes_the_first_lowest_neighbour_in_row_major_order():
+    # A reference walk with np.argmin over each 3x3 window (its first minimum) on random
+    # integer fields, which have many ties.
+    rng = np.random.default_rng(2)
+    grid = walled_grid()
+    field = PathField(grid, np.array([6.0, 4.0]), PlannerConfig())
+    rows, cols = field._cost_filled.shape
+    for _ in range(20):
+        field._cost_filled = rng.integers(0, 6, (rows, cols)).astype(np.float64)
+        start = rng.uniform([0.2, 0.2], [7.8, 4.8])
+        r, c = (int(v) for v in grid.cell(start))
+        travelled = 0.0
+        cost = field._cost_filled
+        while travelled < 1.5:
+            r0, c0 = max(r - 1, 0), max(c - 1, 0)
+            window = cost[r0 : r + 2, c0 : c + 2]
+            flat = int(np.argmin(window))
+            nr, nc = r0 + flat // window.shape[1], c0 + flat % window.shape[1]
+            if cost[nr, nc] >= cost[r, c]:
+                break
+            travelled += math.hypot(nr - r, nc - c) * grid.resolution
+            r, c = nr, nc
+        got = field.descend(start, 1.5)
+        if np.hypot(*(field.goal - start)) > travelled and field.cost[r, c] != 0.0:
+            np.testing.assert_array_equal(got, grid.centre(r, c))
+
+
 def test_subgoal_state_is_in_the_robot_frame():
     pose = np.array([1.0, 2.0, math.pi / 2])  # facing +y
     state = subgoal_state(np.array([0.5, -0.2]), pose, np.array([1.0, 4.0]), 7.0,
