@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 STATE_DIM, MEASUREMENT_DIM = 8, 4
@@ -99,17 +100,10 @@ class ConstantVelocityKalman:
         """
         if len(mean) == 0:
             return mean.copy(), cov.copy()
-        size = self._sizes(mean[:, 2:4])
-        position_noise = (self.std_weight_position * size) ** 2
-        rate_noise = (self.std_weight_velocity * size) ** 2
-        new_mean = mean.copy()
-        new_mean[:, :4] += dt * mean[:, 4:]
-        var_x, cov_xv, var_v = cov[:, 0], cov[:, 1], cov[:, 2]
-        new_cov = np.empty_like(cov)
-        new_cov[:, 0] = var_x + dt * (2.0 * cov_xv + dt * var_v) + dt * position_noise
-        new_cov[:, 1] = cov_xv + dt * var_v
-        new_cov[:, 2] = var_v + dt * rate_noise
-        return new_mean, new_cov
+        mean, cov = _contiguous(mean), _contiguous(cov)
+        return _predict_kernel(
+            mean, cov, dt, self.std_weight_position, self.std_weight_velocity, self.min_size
+        )
 
     def update(
         self, mean: np.ndarray, cov: np.ndarray, measurements: np.ndarray
@@ -124,16 +118,48 @@ class ConstantVelocityKalman:
         """
         if len(mean) == 0:
             return mean.copy(), cov.copy()
-        z = np.asarray(measurements, dtype=np.float64).reshape(-1, 4)
-        size = self._sizes(mean[:, 2:4])
-        var_x, cov_xv, var_v = cov[:, 0], cov[:, 1], cov[:, 2]
-        innovation = var_x + (self.std_weight_position * size) ** 2
-        gain_x, gain_v = var_x / innovation, cov_xv / innovation
-        residual = z - mean[:, :4]
-        new_mean = np.concatenate([mean[:, :4] + gain_x * residual,
-                                   mean[:, 4:] + gain_v * residual], axis=1)  # fmt: skip
-        new_cov = np.empty_like(cov)
-        new_cov[:, 0] = var_x - gain_x * var_x
-        new_cov[:, 1] = cov_xv - gain_x * cov_xv
-        new_cov[:, 2] = var_v - gain_v * cov_xv
-        return new_mean, new_cov
+        z = _contiguous(measurements).reshape(-1, 4)
+        mean, cov = _contiguous(mean), _contiguous(cov)
+        return _update_kernel(mean, cov, z, self.std_weight_position, self.min_size)
+
+
+def _contiguous(array: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(array, dtype=np.float64)
+
+
+# Compiled: the equations are a dozen operations per coordinate, and the tracker runs them
+# every frame on a few dozen tracks, where numpy's per-call cost would dominate.
+@numba.njit(cache=True, nogil=True)
+def _predict_kernel(mean, cov, dt, std_position, std_velocity, min_size):
+    new_mean = mean.copy()
+    new_cov = np.empty_like(cov)
+    for n in range(len(mean)):
+        for k in range(MEASUREMENT_DIM):
+            size = max(mean[n, 2 + k % 2], min_size)  # w, h, w, h
+            var_x, cov_xv, var_v = cov[n, 0, k], cov[n, 1, k], cov[n, 2, k]
+            new_mean[n, k] += dt * mean[n, 4 + k]
+            new_cov[n, 0, k] = (
+                var_x + dt * (2.0 * cov_xv + dt * var_v) + dt * ((std_position * size) ** 2)
+            )
+            new_cov[n, 1, k] = cov_xv + dt * var_v
+            new_cov[n, 2, k] = var_v + dt * ((std_velocity * size) ** 2)
+    return new_mean, new_cov
+
+
+@numba.njit(cache=True, nogil=True)
+def _update_kernel(mean, cov, z, std_position, min_size):
+    new_mean = np.empty_like(mean)
+    new_cov = np.empty_like(cov)
+    for n in range(len(mean)):
+        for k in range(MEASUREMENT_DIM):
+            size = max(mean[n, 2 + k % 2], min_size)
+            var_x, cov_xv, var_v = cov[n, 0, k], cov[n, 1, k], cov[n, 2, k]
+            innovation = var_x + (std_position * size) ** 2
+            gain_x, gain_v = var_x / innovation, cov_xv / innovation
+            residual = z[n, k] - mean[n, k]
+            new_mean[n, k] = mean[n, k] + gain_x * residual
+            new_mean[n, 4 + k] = mean[n, 4 + k] + gain_v * residual
+            new_cov[n, 0, k] = var_x - gain_x * var_x
+            new_cov[n, 1, k] = cov_xv - gain_x * cov_xv
+            new_cov[n, 2, k] = var_v - gain_v * cov_xv
+    return new_mean, new_cov

@@ -652,24 +652,12 @@ class Tracker:
         reid_ok = np.zeros(motion.shape, dtype=bool)
         if config.appearance_weight > 0.0 and track_hist_valid.any() and det_hist_valid.any():
             colour = bhattacharyya_matrix(view.appearance[track_rows], cues.histograms[rows])
-            both = track_hist_valid[:, None] & det_hist_valid[None, :]
-            total += np.where(both, config.appearance_weight * colour, 0.0)
-            weights += np.where(both, config.appearance_weight, 0.0)
-            appearance_ok = ~both | (colour <= config.appearance_veto)
-            if allow_reid:
-                centre_gap = np.hypot(
-                    0.5 * (predicted[:, None, 0] + predicted[:, None, 2])
-                    - 0.5 * (det_boxes[None, :, 0] + det_boxes[None, :, 2]),
-                    0.5 * (predicted[:, None, 1] + predicted[:, None, 3])
-                    - 0.5 * (det_boxes[None, :, 1] + det_boxes[None, :, 3]),
-                )
-                heights = np.maximum(predicted[:, 3] - predicted[:, 1], 1.0)[:, None]
-                reid_ok = (
-                    view.unseen[track_rows][:, None]
-                    & both
-                    & (colour <= config.reid_appearance_gate)
-                    & (centre_gap <= config.reid_distance_gate * heights)
-                )
+            _add_appearance(
+                total, weights, appearance_ok, reid_ok, colour, track_hist_valid, det_hist_valid,
+                view.unseen[track_rows] if allow_reid else np.zeros(len(track_rows), bool),
+                predicted, det_boxes, config.appearance_weight, config.appearance_veto,
+                config.reid_appearance_gate, config.reid_distance_gate,
+            )  # fmt: skip
         feasible = (motion_ok | reid_ok) & appearance_ok
 
         if cues.masks is not None:
@@ -869,6 +857,35 @@ class Tracker:
         drawn = (tracks.state == TRACK_CONFIRMED) & (tracks.detection_index >= 0)
         pairs = np.stack([tracks.track_id[drawn], tracks.detection_index[drawn]], axis=1)
         return relabel(labels, indices, pairs.tolist())
+
+
+@numba.njit(cache=True, nogil=True)
+def _add_appearance(
+    total, weights, appearance_ok, reid_ok, colour, track_valid, detection_valid, reid_tracks,
+    predicted, boxes, weight, veto, reid_gate, reid_distance,
+):  # fmt: skip
+    """The appearance cue of ``Tracker._fused_cost`` for the pairs where both sides have a
+    histogram: its weighted colour distance added to ``total`` and ``weights``, the veto into
+    ``appearance_ok``, and re-identification (a track of ``reid_tracks`` whose colour matches
+    within ``reid_gate`` and whose predicted centre lies within ``reid_distance`` predicted
+    heights of the detection's) into ``reid_ok``, all in place."""
+    for a in range(colour.shape[0]):
+        if not track_valid[a]:
+            continue
+        height = max(predicted[a, 3] - predicted[a, 1], 1.0)
+        for b in range(colour.shape[1]):
+            if not detection_valid[b]:
+                continue
+            distance = colour[a, b]
+            total[a, b] += weight * distance
+            weights[a, b] += weight
+            appearance_ok[a, b] = distance <= veto
+            if reid_tracks[a] and distance <= reid_gate:
+                gap = math.hypot(
+                    0.5 * (predicted[a, 0] + predicted[a, 2]) - 0.5 * (boxes[b, 0] + boxes[b, 2]),
+                    0.5 * (predicted[a, 1] + predicted[a, 3]) - 0.5 * (boxes[b, 1] + boxes[b, 3]),
+                )
+                reid_ok[a, b] = gap <= reid_distance * height
 
 
 def relabel(labels: np.ndarray, indices: np.ndarray, pairs: list[tuple[int, int]]) -> np.ndarray:
