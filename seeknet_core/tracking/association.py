@@ -222,6 +222,16 @@ def _label_colour_counts(
     return out
 
 
+def label_words(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A uint16 label image as ``(P,)`` labels in pixel order, padded with background (0) to
+    a multiple of 4, and the same memory read as uint64 words of four labels: a compiled pass
+    skips a word of background with one test."""
+    flat = np.ascontiguousarray(labels, dtype=np.uint16).reshape(-1)
+    if len(flat) % 4:  # an odd image size
+        flat = np.concatenate([flat, np.zeros(4 - len(flat) % 4, np.uint16)])
+    return flat, flat.view(np.uint64)
+
+
 def uniform_bins(count: int, low: float, high: float) -> np.ndarray:
     """``(256,)`` bin of each 8-bit value in ``count`` equal bins over ``[low, high)``, as
     ``cv2.calcHist`` bins an 8-bit plane (``floor((v - low) * count / (high - low))``);
@@ -290,10 +300,7 @@ class ColourHistograms:
             )
         top = int(values.max())
         pixels = np.ascontiguousarray(rgb).reshape(-1, 3)
-        flat = np.ascontiguousarray(labels).reshape(-1)
-        if len(flat) % 4:  # background pixels to fill the last word (an odd image size)
-            flat = np.concatenate([flat, np.zeros(4 - len(flat) % 4, np.uint16)])
-        words = flat.view(np.uint64)
+        flat, words = label_words(labels)
         # (label - 1, fine hue, fine saturation); labels above ``top`` are left out
         fine = _label_colour_counts(
             pixels, flat, words, top, self._hue_bin, self._saturation_bin,

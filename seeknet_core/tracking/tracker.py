@@ -44,6 +44,7 @@ from seeknet_core.tracking.association import (
     assign,
     bhattacharyya_matrix,
     iou_matrix,
+    label_words,
     shifted_mask_iou,
 )
 from seeknet_core.tracking.kalman import ConstantVelocityKalman, cxcywh_to_xyxy, xyxy_to_cxcywh
@@ -900,19 +901,25 @@ def relabel(labels: np.ndarray, indices: np.ndarray, pairs: list[tuple[int, int]
     lookup = np.zeros(int(np.max(indices, initial=0)) + 3, dtype=np.uint16)
     for track_id, row in pairs:
         lookup[int(indices[row]) + 1] = track_id
-    return _look_up(labels, lookup)
+    flat, words = label_words(labels)
+    out = np.empty_like(flat)
+    _look_up(flat, words, lookup, out)
+    return out[: labels.size].reshape(labels.shape)
 
 
 @numba.njit(cache=True, nogil=True)
-def _look_up(labels: np.ndarray, lookup: np.ndarray) -> np.ndarray:
-    """``lookup[labels]``, labels beyond the table taking its last entry (``np.take`` with
-    ``mode="clip"``) in one pass: a third of the time of numpy's take on a camera frame."""
-    out = np.empty_like(labels)
+def _look_up(labels: np.ndarray, words: np.ndarray, lookup: np.ndarray, out: np.ndarray) -> None:
+    """``out = lookup[labels]``, labels beyond the table taking its last entry (``np.take``
+    with ``mode="clip"``); ``words`` are the labels four at a time, and a word of background
+    (label 0, which the table maps to 0) is written at once."""
     last = len(lookup) - 1
-    for y in range(labels.shape[0]):
-        for x in range(labels.shape[1]):
-            out[y, x] = lookup[min(labels[y, x], last)]
-    return out
+    out_words = out.view(np.uint64)
+    for w in range(len(words)):
+        if words[w] == 0:
+            out_words[w] = 0
+            continue
+        for k in range(4 * w, 4 * w + 4):
+            out[k] = lookup[min(labels[k], last)]
 
 
 @dataclass
