@@ -309,10 +309,8 @@ class PathField:
         (from inside an inflated zone: from the nearest free cell); the goal if it is nearer.
         """
         grid = self.grid
-        x, y = float(xy[0]), float(xy[1])
-        r, c, travelled = _descend_kernel(
-            self._cost_filled, x, y, grid.x0, grid.y0, grid.resolution, metres
-        )
+        r, c = (int(v) for v in grid.cell(xy))
+        r, c, travelled = _descend_kernel(self._cost_filled, r, c, grid.resolution, metres)
         if np.hypot(*(self.goal - np.asarray(xy)[:2])) <= travelled or self.cost[r, c] == 0.0:
             return self.goal.copy()
         return grid.centre(r, c)
@@ -339,13 +337,11 @@ def _bilinear_kernel(table, xy, x0, y0, resolution):
 
 
 @numba.njit(cache=True, nogil=True)
-def _descend_kernel(cost, x, y, x0, y0, resolution, metres):
-    """Steepest 8-neighbour descent of ``cost`` from the cell of (x, y) (``GridMap.cell``) for
-    about ``metres``: the last cell and the length walked. Ties go to the first neighbour in
-    row-major order (``np.argmin`` of the 3x3 window)."""
+def _descend_kernel(cost, r, c, resolution, metres):
+    """Steepest 8-neighbour descent of ``cost`` from cell (r, c) for about ``metres``: the
+    last cell and the length walked. Ties go to the first neighbour in row-major order
+    (``np.argmin`` of the 3x3 window)."""
     rows, cols = cost.shape
-    r = min(max(math.floor((y - y0) / resolution), 0), rows - 1)
-    c = min(max(math.floor((x - x0) / resolution), 0), cols - 1)
     travelled = 0.0
     while travelled < metres:
         nr, nc = r, c
