@@ -31,13 +31,14 @@ def iou_matrix(boxes_a: np.ndarray, boxes_b: np.ndarray) -> np.ndarray:
     """
     a = np.asarray(boxes_a, dtype=np.float64).reshape(-1, 4)
     b = np.asarray(boxes_b, dtype=np.float64).reshape(-1, 4)
-    return _iou_kernel(a, b)
+    return pairwise_iou(a, b)
 
 
 # The tracker calls this a few times a frame on a few dozen boxes, where a dozen numpy calls
 # cost far more than the arithmetic: one compiled loop instead.
 @numba.njit(cache=True, nogil=True)
-def _iou_kernel(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def pairwise_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``iou_matrix`` of float64 ``(A, 4)`` and ``(B, 4)`` arrays, callable from compiled code."""
     out = np.zeros((a.shape[0], b.shape[0]))
     for j in range(b.shape[0]):
         area_b = max(b[j, 2] - b[j, 0], 0.0) * max(b[j, 3] - b[j, 1], 0.0)
@@ -339,10 +340,20 @@ def assign(cost: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if n_a == 0 or n_b == 0:
         return np.zeros((0, 2), dtype=int), np.arange(n_a), np.arange(n_b)
     rows, cols = linear_sum_assignment(cost)
-    keep = cost[rows, cols] < INFEASIBLE
-    matches = np.stack([rows[keep], cols[keep]], axis=1)
-    free_a = np.ones(n_a, dtype=bool)
-    free_b = np.ones(n_b, dtype=bool)
-    free_a[matches[:, 0]] = False
-    free_b[matches[:, 1]] = False
-    return matches, np.flatnonzero(free_a), np.flatnonzero(free_b)
+    return _feasible_matches(cost, rows, cols)
+
+
+@numba.njit(cache=True, nogil=True)
+def _feasible_matches(cost, rows, cols):
+    """``assign``'s result from the solver's ``rows[i] -> cols[i]``: the pairs below
+    ``INFEASIBLE``, and the rows and columns left unmatched, in increasing order."""
+    matches = np.empty((len(rows), 2), np.int64)
+    free_a = np.ones(cost.shape[0], np.bool_)
+    free_b = np.ones(cost.shape[1], np.bool_)
+    count = 0
+    for i in range(len(rows)):
+        if cost[rows[i], cols[i]] < INFEASIBLE:
+            matches[count, 0], matches[count, 1] = rows[i], cols[i]
+            free_a[rows[i]] = free_b[cols[i]] = False
+            count += 1
+    return matches[:count], np.flatnonzero(free_a), np.flatnonzero(free_b)

@@ -132,34 +132,50 @@ def _contiguous(array: np.ndarray) -> np.ndarray:
 @numba.njit(cache=True, nogil=True)
 def _predict_kernel(mean, cov, dt, std_position, std_velocity, min_size):
     new_mean = mean.copy()
-    new_cov = np.empty_like(cov)
+    new_cov = cov.copy()
     for n in range(len(mean)):
-        for k in range(MEASUREMENT_DIM):
-            size = max(mean[n, 2 + k % 2], min_size)  # w, h, w, h
-            var_x, cov_xv, var_v = cov[n, 0, k], cov[n, 1, k], cov[n, 2, k]
-            new_mean[n, k] += dt * mean[n, 4 + k]
-            new_cov[n, 0, k] = (
-                var_x + dt * (2.0 * cov_xv + dt * var_v) + dt * ((std_position * size) ** 2)
-            )
-            new_cov[n, 1, k] = cov_xv + dt * var_v
-            new_cov[n, 2, k] = var_v + dt * ((std_velocity * size) ** 2)
+        predict_row(new_mean[n], new_cov[n], dt, std_position, std_velocity, min_size)
     return new_mean, new_cov
 
 
 @numba.njit(cache=True, nogil=True)
+def predict_row(mean, cov, dt, std_position, std_velocity, min_size):
+    """``ConstantVelocityKalman.predict`` of one track in place: ``mean`` (8,), ``cov``
+    (3, 4); compiled code (the tracker's) calls it directly."""
+    for k in range(MEASUREMENT_DIM):
+        # The noise scales with the prior width or height (w, h, w, h): k = 2, 3 overwrite
+        # them only after reading them.
+        size = max(mean[2 + k % 2], min_size)
+        var_x, cov_xv, var_v = cov[0, k], cov[1, k], cov[2, k]
+        mean[k] += dt * mean[4 + k]
+        cov[0, k] = var_x + dt * (2.0 * cov_xv + dt * var_v) + dt * ((std_position * size) ** 2)
+        cov[1, k] = cov_xv + dt * var_v
+        cov[2, k] = var_v + dt * ((std_velocity * size) ** 2)
+
+
+@numba.njit(cache=True, nogil=True)
 def _update_kernel(mean, cov, z, std_position, min_size):
-    new_mean = np.empty_like(mean)
-    new_cov = np.empty_like(cov)
+    new_mean = mean.copy()
+    new_cov = cov.copy()
     for n in range(len(mean)):
-        for k in range(MEASUREMENT_DIM):
-            size = max(mean[n, 2 + k % 2], min_size)
-            var_x, cov_xv, var_v = cov[n, 0, k], cov[n, 1, k], cov[n, 2, k]
-            innovation = var_x + (std_position * size) ** 2
-            gain_x, gain_v = var_x / innovation, cov_xv / innovation
-            residual = z[n, k] - mean[n, k]
-            new_mean[n, k] = mean[n, k] + gain_x * residual
-            new_mean[n, 4 + k] = mean[n, 4 + k] + gain_v * residual
-            new_cov[n, 0, k] = var_x - gain_x * var_x
-            new_cov[n, 1, k] = cov_xv - gain_x * cov_xv
-            new_cov[n, 2, k] = var_v - gain_v * cov_xv
+        update_row(new_mean[n], new_cov[n], z[n], std_position, min_size)
     return new_mean, new_cov
+
+
+@numba.njit(cache=True, nogil=True)
+def update_row(mean, cov, z, std_position, min_size):
+    """``ConstantVelocityKalman.update`` of one track in place: ``mean`` (8,), ``cov`` (3, 4),
+    measurement ``z`` (4,); compiled code (the tracker's) calls it directly."""
+    for k in range(MEASUREMENT_DIM):
+        # The noise scales with the prior width or height (w, h, w, h): k = 2, 3 overwrite
+        # them only after reading them.
+        size = max(mean[2 + k % 2], min_size)
+        var_x, cov_xv, var_v = cov[0, k], cov[1, k], cov[2, k]
+        innovation = var_x + (std_position * size) ** 2
+        gain_x, gain_v = var_x / innovation, cov_xv / innovation
+        residual = z[k] - mean[k]
+        mean[k] += gain_x * residual
+        mean[4 + k] += gain_v * residual
+        cov[0, k] = var_x - gain_x * var_x
+        cov[1, k] = cov_xv - gain_x * cov_xv
+        cov[2, k] = var_v - gain_v * cov_xv

@@ -45,9 +45,16 @@ from seeknet_core.tracking.association import (
     bhattacharyya_matrix,
     iou_matrix,
     label_words,
+    pairwise_iou,
     shifted_mask_iou,
 )
-from seeknet_core.tracking.kalman import ConstantVelocityKalman, cxcywh_to_xyxy, xyxy_to_cxcywh
+from seeknet_core.tracking.kalman import (
+    ConstantVelocityKalman,
+    cxcywh_to_xyxy,
+    predict_row,
+    update_row,
+    xyxy_to_cxcywh,
+)
 
 # A track that is no longer kept (never published; records.py has only the live states).
 TRACK_REMOVED = 3
@@ -309,6 +316,7 @@ def _track_boxes(means: np.ndarray, shape: tuple[int, int] | None = None) -> np.
     return boxes
 
 
+@numba.njit(cache=True, nogil=True)
 def censor_at_border(
     measured: np.ndarray, predicted: np.ndarray, shape: tuple[int, int], margin: float = 0.5
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -319,8 +327,8 @@ def censor_at_border(
     a clipped box from shrinking the track's amodal extent.
 
     Args:
-        measured: ``(N, 4)`` detection boxes, pixels.
-        predicted: ``(N, 4)`` unclipped predicted boxes of the matched tracks, pixels.
+        measured: ``(N, 4)`` float64 detection boxes, pixels.
+        predicted: ``(N, 4)`` float64 unclipped predicted boxes of the matched tracks, pixels.
         shape: ``(H, W)`` of the image.
         margin: pixels from the border within which an edge counts as cut.
 
@@ -328,26 +336,51 @@ def censor_at_border(
         ``(boxes (N, 4), cut (N, 4) bool)``: the measurement to use and which edges
         (left, top, right, bottom) the border cut.
     """
-    measured = np.asarray(measured, dtype=np.float64).reshape(-1, 4)
     height, width = shape
-    # Left and top edges are cut at 0, right and bottom ones at the far border.
-    cut = np.concatenate(
-        [measured[:, :2] <= margin, measured[:, 2:] >= [width - margin, height - margin]], axis=1
-    )
-    outward = np.concatenate(
-        [np.minimum(measured[:, :2], predicted[:, :2]),
-         np.maximum(measured[:, 2:], predicted[:, 2:])], axis=1,
-    )  # fmt: skip
-    return np.where(cut, outward, measured), cut
+    out = measured.copy()
+    cut = np.zeros(measured.shape, np.bool_)
+    for n in range(len(measured)):
+        # Left and top edges are cut at 0, right and bottom ones at the far border.
+        cut[n, 0] = measured[n, 0] <= margin
+        cut[n, 1] = measured[n, 1] <= margin
+        cut[n, 2] = measured[n, 2] >= width - margin
+        cut[n, 3] = measured[n, 3] >= height - margin
+        for k in range(2):
+            if cut[n, k]:
+                out[n, k] = min(measured[n, k], predicted[n, k])
+            if cut[n, k + 2]:
+                out[n, k + 2] = max(measured[n, k + 2], predicted[n, k + 2])
+    return out, cut
 
 
 def _check_detections(detections: np.ndarray) -> np.ndarray:
-    if not isinstance(detections, np.ndarray) or detections.dtype != DETECTION_DTYPE:
-        raise UserError("detections must be a numpy array of seeknet_core.records.DETECTION_DTYPE")
-    boxes = np.stack([detections[k] for k in ("x_min", "y_min", "x_max", "y_max")], axis=1)
-    if len(detections) and not np.all(np.isfinite(boxes)):
+    if (
+        not isinstance(detections, np.ndarray)
+        or detections.dtype != DETECTION_DTYPE
+        or detections.ndim != 1
+    ):
+        raise UserError(
+            "detections must be a 1-D numpy array of seeknet_core.records.DETECTION_DTYPE"
+        )
+    boxes, finite = _detection_boxes(detections)
+    if not finite:
         raise UserError("detections contain a non-finite box coordinate")
-    return boxes.astype(np.float64).reshape(-1, 4)
+    return boxes
+
+
+@numba.njit(cache=True, nogil=True)
+def _detection_boxes(detections: np.ndarray) -> tuple[np.ndarray, bool]:
+    """``(D, 4)`` float64 boxes of ``DETECTION_DTYPE`` rows, and whether all are finite."""
+    boxes = np.empty((len(detections), 4))
+    for n in range(len(detections)):
+        row = detections[n]
+        boxes[n, 0], boxes[n, 1], boxes[n, 2], boxes[n, 3] = (
+            row.x_min,
+            row.y_min,
+            row.x_max,
+            row.y_max,
+        )
+    return boxes, bool(np.all(np.isfinite(boxes)))
 
 
 def ego_motion_transform(
@@ -532,7 +565,9 @@ class Tracker:
         self._merge_duplicates()
         new_rows = high[new_rows]
         self._start(new_rows[scores[new_rows] >= config.new_track_score], detections, cues)
-        self._tracks.keep(self._tracks.state != TRACK_REMOVED)
+        removed = self._tracks.state == TRACK_REMOVED
+        if removed.any():
+            self._tracks.keep(~removed)
         return TrackerOutput(self._table(), self._relabel(labels, indices))
 
     # -- steps ------------------------------------------------------------------------------
@@ -573,7 +608,7 @@ class Tracker:
         if not len(tracks):
             self._previous_odometry = odometry
             return
-        mean = tracks.mean  # replaced by the prediction below
+        mean = tracks.mean  # predicted in place below
         if config.ego_motion and odometry is not None and self._previous_odometry is not None:
             delta = odometry_delta(self._previous_odometry, odometry)
             principal = (
@@ -587,32 +622,21 @@ class Tracker:
             mean[:, :4] = moved
             mean[:, 4:] *= scale[:, None]
         self._previous_odometry = odometry
-        lost = tracks.state == TRACK_LOST
-        mean[lost, 6:] = 0.0  # an unseen box keeps its size (ByteTrack zeroes its h rate too)
-        mean, tracks.cov = self._kalman.predict(mean, tracks.cov)
-        mean[:, 2:4] = np.maximum(mean[:, 2:4], 1.0)  # a box never turns inside out
-        tracks.mean = mean
-        tracks.age += 1
-        # A lost track whose prediction ran away (far outside any view, or absurdly large,
-        # as when the ego-motion model puts a person behind the camera) is dropped.
-        height, width = shape
-        runaway = lost & (
-            ~np.all(np.isfinite(mean), axis=1)
-            | (np.abs(mean[:, 0] - 0.5 * width) > 20.0 * width)
-            | (np.abs(mean[:, 1] - 0.5 * height) > 20.0 * height)
-            | (mean[:, 3] > 20.0 * height)
-        )
+        kalman = self._kalman
+        runaway = _predict_tracks(
+            mean, tracks.cov, tracks.state, tracks.age, kalman.std_weight_position,
+            kalman.std_weight_velocity, kalman.min_size, shape,
+        )  # fmt: skip
         if runaway.any():
             tracks.keep(~runaway)
 
     def _view(self) -> _View:
         """The predicted tracks' arrays that every stage reads."""
         tracks = self._tracks
-        unclipped = cxcywh_to_xyxy(tracks.mean[:, :4])
-        height, width = self._shape
+        unclipped, boxes = _box_arrays(tracks.mean, self._shape)
         return _View(
             unclipped=unclipped,
-            boxes=np.minimum(np.maximum(unclipped, 0.0), [width, height, width, height]),
+            boxes=boxes,
             states=tracks.state.copy(),
             unseen=tracks.frames_since_seen > 0,
             appearance=tracks.appearance,
@@ -637,29 +661,21 @@ class Tracker:
         predicted = view.boxes[track_rows]
         det_boxes = cues.boxes[rows]
         if config.motion_cost == "iou":
-            iou = iou_matrix(predicted, det_boxes)
-            motion = 1.0 - iou
-            motion_ok = iou >= config.iou_gate
+            motion, gate = iou_matrix(predicted, det_boxes), config.iou_gate
         else:
-            distance = d_change(predicted, det_boxes)
-            motion = np.minimum(distance / config.d_change_gate, 1.0)
-            motion_ok = distance <= config.d_change_gate
-        total = config.motion_weight * motion
-        weights = np.full(motion.shape, config.motion_weight)
-
+            motion, gate = d_change(predicted, det_boxes), config.d_change_gate
         track_hist_valid = view.has_appearance[track_rows]
         det_hist_valid = cues.valid_hist[rows]
-        appearance_ok = np.ones(motion.shape, dtype=bool)
-        reid_ok = np.zeros(motion.shape, dtype=bool)
+        colour = np.zeros((0, 0))  # no appearance term
         if config.appearance_weight > 0.0 and track_hist_valid.any() and det_hist_valid.any():
             colour = bhattacharyya_matrix(view.appearance[track_rows], cues.histograms[rows])
-            _add_appearance(
-                total, weights, appearance_ok, reid_ok, colour, track_hist_valid, det_hist_valid,
-                view.unseen[track_rows] if allow_reid else np.zeros(len(track_rows), bool),
-                predicted, det_boxes, config.appearance_weight, config.appearance_veto,
-                config.reid_appearance_gate, config.reid_distance_gate,
-            )  # fmt: skip
-        feasible = (motion_ok | reid_ok) & appearance_ok
+        total, weights, feasible = _fuse(
+            motion, config.motion_cost == "iou", gate, config.motion_weight, colour,
+            track_hist_valid, det_hist_valid,
+            view.unseen[track_rows] if allow_reid else np.zeros(len(track_rows), bool),
+            predicted, det_boxes, config.appearance_weight, config.appearance_veto,
+            config.reid_appearance_gate, config.reid_distance_gate,
+        )  # fmt: skip
 
         if cues.masks is not None:
             # A pair that is the only option of both its track and its detection is assigned
@@ -697,41 +713,22 @@ class Tracker:
             return
         config = self.config
         tracks, rows = self._tracks, detection_rows
-        measured, cut = censor_at_border(cues.boxes[rows], view.unclipped[track_rows], self._shape)
-        mean, cov = self._kalman.update(
-            tracks.mean[track_rows], tracks.cov[track_rows], xyxy_to_cxcywh(measured)
-        )
-        # A size cut on both sides is not observed: stop it growing or shrinking.
-        mean[cut[:, 0] & cut[:, 2], 6] = 0.0
-        mean[cut[:, 1] & cut[:, 3], 7] = 0.0
-        tracks.mean[track_rows], tracks.cov[track_rows] = mean, cov
-        tracks.hits[track_rows] += 1
-        tracks.frames_since_seen[track_rows] = 0
-        scores = detections["score"][rows]
-        tracks.score[track_rows] = scores
-        tracks.push_scores(track_rows, scores)
-        tracks.visible_fraction[track_rows] = detections["visible_fraction"][rows]
-        tracks.detection_index[track_rows] = rows
-        state = tracks.state[track_rows]
-        confirmed = (state == TRACK_LOST) | (
-            (state == TRACK_TENTATIVE) & (tracks.hits[track_rows] >= config.min_hits)
-        )
-        tracks.state[track_rows[confirmed]] = TRACK_CONFIRMED
+        height, width = self._shape
+        _correct_kernel(
+            track_rows, rows, cues.boxes, view.unclipped, height, width,
+            tracks.mean, tracks.cov, self._kalman.std_weight_position, self._kalman.min_size,
+            tracks.hits, tracks.frames_since_seen, tracks.score, tracks.scores,
+            tracks.score_count, tracks.visible_fraction, tracks.detection_index, tracks.state,
+            detections["score"], detections["visible_fraction"], config.min_hits,
+            cues.valid_hist, cues.histograms, tracks.appearance, tracks.has_appearance,
+            # numpy compares the float32 scores with a Python float in float32 (NEP 50)
+            np.float32(config.high_score), config.appearance_momentum,
+        )  # fmt: skip
         if cues.masks is not None:
             for k in track_rows.tolist():
                 tracks.masks[k] = cues.masks
             tracks.mask_row[track_rows] = rows
-            tracks.mask_centre[track_rows] = mean[:, :2]
-        # Appearance models move toward confident, visible enough detections (moving average).
-        learn = cues.valid_hist[rows] & (scores >= config.high_score)
-        learning, histograms = track_rows[learn], cues.histograms[rows[learn]]
-        momentum = config.appearance_momentum
-        tracks.appearance[learning] = np.where(
-            tracks.has_appearance[learning][:, None],
-            momentum * tracks.appearance[learning] + (1.0 - momentum) * histograms,
-            histograms,
-        )
-        tracks.has_appearance[learning] = True
+            tracks.mask_centre[track_rows] = tracks.mean[track_rows, :2]
 
     def _merge_duplicates(self) -> None:
         """Merge each lost track into a matched one that covers the same person.
@@ -743,14 +740,10 @@ class Tracker:
         """
         config = self.config
         tracks = self._tracks
-        lost_rows = np.flatnonzero(tracks.state == TRACK_LOST)
-        seen_rows = np.flatnonzero(tracks.frames_since_seen == 0)
-        if not len(lost_rows) or not len(seen_rows):
-            return
-        boxes = _track_boxes(tracks.mean, self._shape)
-        iou = iou_matrix(boxes[seen_rows], boxes[lost_rows])
-        for a, b in zip(*np.nonzero(iou >= config.duplicate_iou), strict=True):
-            current, old = int(seen_rows[a]), int(lost_rows[b])
+        pairs = _duplicate_candidates(
+            tracks.mean, tracks.state, tracks.frames_since_seen, self._shape, config.duplicate_iou
+        )
+        for current, old in pairs.tolist():
             if TRACK_REMOVED in (tracks.state[current], tracks.state[old]):
                 continue
             if not (tracks.has_appearance[current] and tracks.has_appearance[old]):
@@ -780,16 +773,12 @@ class Tracker:
     def _miss(self, rows: np.ndarray) -> None:
         """The bookkeeping of the tracks ``rows`` that no detection matched this frame."""
         tracks = self._tracks
-        tracks.frames_since_seen[rows] += 1
-        tracks.detection_index[rows] = -1
-        unseen = tracks.frames_since_seen[rows]
-        for k in rows[unseen > self.config.mask_max_age].tolist():
+        stale_masks = _miss_kernel(
+            rows, tracks.frames_since_seen, tracks.detection_index, tracks.state,
+            self.config.mask_max_age, self.config.max_lost_frames,
+        )  # fmt: skip
+        for k in stale_masks.tolist():
             tracks.masks[k] = None  # too old to compare; let go of that frame's label image
-        tracks.state[rows] = np.where(
-            (tracks.state[rows] == TRACK_TENTATIVE) | (unseen > self.config.max_lost_frames),
-            TRACK_REMOVED,
-            TRACK_LOST,
-        )
 
     def _start(self, rows: np.ndarray, detections: np.ndarray, cues: _Cues) -> None:
         """New tracks on the detections ``rows``, ids in that order."""
@@ -838,17 +827,16 @@ class Tracker:
         if not len(tracks):
             return table
         config = self.config
-        boxes = _track_boxes(tracks.mean)
-        for k, name in enumerate(("x_min", "y_min", "x_max", "y_max")):
-            table[name] = boxes[:, k]
-        for name in ("track_id", "score", "visible_fraction", "state", "age",
-                     "frames_since_seen", "detection_index"):  # fmt: skip
-            table[name] = getattr(tracks, name)
         confidence = tracks.scores.sum(axis=1) / tracks.score_count
         lam = config.pursuit_lambda
         deficit = np.minimum(np.maximum((lam - confidence) / lam, 0.0), 1.0)
         recency = np.exp(-tracks.frames_since_seen * (config.frame_period / config.pursuit_memory))
-        table["pursuit"] = np.where(tracks.state == TRACK_TENTATIVE, 0.0, deficit * recency)
+        _fill_table(
+            table, _box_arrays(tracks.mean, self._shape)[0], tracks.track_id, tracks.score,
+            tracks.visible_fraction, tracks.state, tracks.age, tracks.frames_since_seen,
+            tracks.detection_index,
+            np.where(tracks.state == TRACK_TENTATIVE, 0.0, deficit * recency),
+        )  # fmt: skip
         return table
 
     def _relabel(self, labels: np.ndarray | None, indices: np.ndarray) -> np.ndarray | None:
@@ -861,15 +849,37 @@ class Tracker:
 
 
 @numba.njit(cache=True, nogil=True)
-def _add_appearance(
-    total, weights, appearance_ok, reid_ok, colour, track_valid, detection_valid, reid_tracks,
-    predicted, boxes, weight, veto, reid_gate, reid_distance,
+def _fuse(
+    motion, motion_is_iou, gate, motion_weight, colour, track_valid, detection_valid,
+    reid_tracks, predicted, boxes, appearance_weight, veto, reid_gate, reid_distance,
 ):  # fmt: skip
-    """The appearance cue of ``Tracker._fused_cost`` for the pairs where both sides have a
-    histogram: its weighted colour distance added to ``total`` and ``weights``, the veto into
-    ``appearance_ok``, and re-identification (a track of ``reid_tracks`` whose colour matches
-    within ``reid_gate`` and whose predicted centre lies within ``reid_distance`` predicted
-    heights of the detection's) into ``reid_ok``, all in place."""
+    """The box and appearance terms of ``Tracker._fused_cost``.
+
+    ``motion`` is the ``(A, B)`` IoU (``motion_is_iou``, cost ``1 - IoU``, admitted from
+    ``gate`` up) or the d_change distance (cost ``min(distance / gate, 1)``, admitted up to
+    ``gate``). ``colour`` holds the Bhattacharyya distances, or is empty when the appearance
+    cue is off: for a pair where both sides have a histogram its weighted distance is added,
+    a distance above ``veto`` forbids the pair, and a track of ``reid_tracks`` whose colour
+    matches within ``reid_gate`` and whose predicted centre lies within ``reid_distance``
+    predicted heights of the detection's is admitted whatever its motion (re-identification).
+
+    Returns:
+        ``(A, B)`` weighted cost sums, their weights, and which pairs are feasible.
+    """
+    rows, columns = motion.shape
+    total = np.empty((rows, columns))
+    weights = np.full((rows, columns), motion_weight)
+    feasible = np.empty((rows, columns), np.bool_)
+    for a in range(rows):
+        for b in range(columns):
+            value = motion[a, b]
+            if motion_is_iou:
+                total[a, b] = motion_weight * (1.0 - value)
+                feasible[a, b] = value >= gate
+            else:
+                scaled = value / gate
+                total[a, b] = motion_weight * (1.0 if scaled > 1.0 else scaled)  # NaN stays
+                feasible[a, b] = value <= gate
     for a in range(colour.shape[0]):
         if not track_valid[a]:
             continue
@@ -878,15 +888,176 @@ def _add_appearance(
             if not detection_valid[b]:
                 continue
             distance = colour[a, b]
-            total[a, b] += weight * distance
-            weights[a, b] += weight
-            appearance_ok[a, b] = distance <= veto
+            total[a, b] += appearance_weight * distance
+            weights[a, b] += appearance_weight
             if reid_tracks[a] and distance <= reid_gate:
                 gap = math.hypot(
                     0.5 * (predicted[a, 0] + predicted[a, 2]) - 0.5 * (boxes[b, 0] + boxes[b, 2]),
                     0.5 * (predicted[a, 1] + predicted[a, 3]) - 0.5 * (boxes[b, 1] + boxes[b, 3]),
                 )
-                reid_ok[a, b] = gap <= reid_distance * height
+                feasible[a, b] = feasible[a, b] or gap <= reid_distance * height
+            feasible[a, b] = feasible[a, b] and distance <= veto
+    return total, weights, feasible
+
+
+@numba.njit(cache=True, nogil=True)
+def _miss_kernel(rows, frames_since_seen, detection_index, state, mask_max_age, max_lost):
+    """``Tracker._miss`` on the track arrays, in place: a tentative track, or one unseen for
+    more than ``max_lost`` frames, is removed, the others become lost.
+
+    Returns:
+        The rows whose last mask is now older than ``mask_max_age`` frames.
+    """
+    stale = np.empty(len(rows), np.int64)
+    count = 0
+    for k in rows:
+        frames_since_seen[k] += 1
+        detection_index[k] = -1
+        unseen = frames_since_seen[k]
+        if unseen > mask_max_age:
+            stale[count] = k
+            count += 1
+        state[k] = (
+            TRACK_REMOVED if state[k] == TRACK_TENTATIVE or unseen > max_lost else TRACK_LOST
+        )
+    return stale[:count]
+
+
+@numba.njit(cache=True, nogil=True)
+def _box_arrays(mean, shape):
+    """``(T, 4)`` boxes ``(x_min, y_min, x_max, y_max)`` of ``(T, 8)`` Kalman means
+    (``cxcywh_to_xyxy``), and the same clipped to an image of ``shape = (H, W)``."""
+    height, width = shape
+    unclipped = np.empty((len(mean), 4))
+    clipped = np.empty((len(mean), 4))
+    for n in range(len(mean)):
+        for k in range(4):
+            half = 0.5 * mean[n, 2 + k % 2]
+            value = mean[n, k % 2] - half if k < 2 else mean[n, k % 2] + half
+            unclipped[n, k] = value
+            limit = width if k % 2 == 0 else height
+            if value < 0.0:  # NaN stays NaN, as with np.maximum / np.minimum
+                value = 0.0
+            if value > limit:
+                value = limit
+            clipped[n, k] = value
+    return unclipped, clipped
+
+
+@numba.njit(cache=True, nogil=True)
+def _duplicate_candidates(mean, state, frames_since_seen, shape, threshold):
+    """``(M, 2)`` track rows ``[seen this frame, lost]`` whose boxes (clipped to the image)
+    overlap by IoU >= ``threshold``, in the order of the seen rows, then the lost ones."""
+    boxes = _box_arrays(mean, shape)[1]
+    seen = np.flatnonzero(frames_since_seen == 0)
+    lost = np.flatnonzero(state == TRACK_LOST)
+    iou = pairwise_iou(boxes[seen], boxes[lost])
+    pairs = np.empty((iou.size, 2), np.int64)
+    count = 0
+    for a in range(len(seen)):
+        for b in range(len(lost)):
+            if iou[a, b] >= threshold:
+                pairs[count, 0], pairs[count, 1] = seen[a], lost[b]
+                count += 1
+    return pairs[:count]
+
+
+@numba.njit(cache=True, nogil=True)
+def _fill_table(
+    table, boxes, track_id, score, visible_fraction, state, age, frames_since_seen,
+    detection_index, pursuit,
+):  # fmt: skip
+    """The ``TRACK_DTYPE`` rows of ``Tracker._table``, one per track row, in place."""
+    for n in range(len(table)):
+        row = table[n]
+        row.x_min, row.y_min, row.x_max, row.y_max = (
+            boxes[n, 0],
+            boxes[n, 1],
+            boxes[n, 2],
+            boxes[n, 3],
+        )
+        row.track_id = track_id[n]
+        row.score = score[n]
+        row.visible_fraction = visible_fraction[n]
+        row.state = state[n]
+        row.age = age[n]
+        row.frames_since_seen = frames_since_seen[n]
+        row.detection_index = detection_index[n]
+        row.pursuit = pursuit[n]
+
+
+@numba.njit(cache=True, nogil=True)
+def _predict_tracks(mean, cov, state, age, std_position, std_velocity, min_size, shape):
+    """``Tracker._predict`` after the ego-motion correction, in place on the track arrays.
+
+    Returns:
+        ``(T,)`` bool: the lost tracks whose prediction ran away (far outside any view, or
+        absurdly large, as when the ego-motion model puts a person behind the camera), to drop.
+    """
+    height, width = shape
+    runaway = np.zeros(len(mean), np.bool_)
+    for n in range(len(mean)):
+        lost = state[n] == TRACK_LOST
+        if lost:
+            mean[n, 6:] = 0.0  # an unseen box keeps its size (ByteTrack zeroes its h rate too)
+        predict_row(mean[n], cov[n], 1.0, std_position, std_velocity, min_size)
+        for k in (2, 3):
+            if mean[n, k] < 1.0:  # a box never turns inside out (NaN stays NaN)
+                mean[n, k] = 1.0
+        age[n] += 1
+        runaway[n] = lost and (
+            not np.all(np.isfinite(mean[n]))
+            or abs(mean[n, 0] - 0.5 * width) > 20.0 * width
+            or abs(mean[n, 1] - 0.5 * height) > 20.0 * height
+            or mean[n, 3] > 20.0 * height
+        )
+    return runaway
+
+
+@numba.njit(cache=True, nogil=True)
+def _correct_kernel(
+    track_rows, rows, boxes, predicted, height, width, mean, cov, std_position, min_size,
+    hits, frames_since_seen, score, scores, score_count, visible_fraction, detection_index,
+    state, detection_score, detection_visible, min_hits, valid_hist, histograms, appearance,
+    has_appearance, high_score, momentum,
+):  # fmt: skip
+    """``Tracker._correct`` in place on the track arrays: track ``track_rows[m]`` takes
+    detection ``rows[m]``, measured through ``censor_at_border``; a size cut on both sides
+    stops changing; the appearance model moves toward confident detections'
+    histograms (an exponential moving average)."""
+    history = scores.shape[1]
+    measured, cut = censor_at_border(boxes[rows], predicted[track_rows], (height, width))
+    z = np.empty(4)
+    for m in range(len(track_rows)):
+        k, d = track_rows[m], rows[m]
+        x0, y0, x1, y1 = measured[m, 0], measured[m, 1], measured[m, 2], measured[m, 3]
+        z[2], z[3] = x1 - x0, y1 - y0
+        z[0], z[1] = x0 + 0.5 * z[2], y0 + 0.5 * z[3]
+        update_row(mean[k], cov[k], z, std_position, min_size)
+        if cut[m, 0] and cut[m, 2]:
+            mean[k, 6] = 0.0
+        if cut[m, 1] and cut[m, 3]:
+            mean[k, 7] = 0.0
+        hits[k] += 1
+        frames_since_seen[k] = 0
+        confidence = np.float64(detection_score[d])
+        score[k] = confidence
+        scores[k, :-1] = scores[k, 1:].copy()
+        scores[k, -1] = confidence
+        score_count[k] = min(score_count[k] + 1, history)
+        visible_fraction[k] = detection_visible[d]
+        detection_index[k] = d
+        if state[k] == TRACK_LOST or (state[k] == TRACK_TENTATIVE and hits[k] >= min_hits):
+            state[k] = TRACK_CONFIRMED
+        if valid_hist[d] and detection_score[d] >= high_score:
+            if has_appearance[k]:
+                for b in range(appearance.shape[1]):
+                    appearance[k, b] = (
+                        momentum * appearance[k, b] + (1.0 - momentum) * histograms[d, b]
+                    )
+            else:
+                appearance[k] = histograms[d]
+            has_appearance[k] = True
 
 
 def relabel(labels: np.ndarray, indices: np.ndarray, pairs: list[tuple[int, int]]) -> np.ndarray:
@@ -910,13 +1081,16 @@ def relabel(labels: np.ndarray, indices: np.ndarray, pairs: list[tuple[int, int]
 @numba.njit(cache=True, nogil=True)
 def _look_up(labels: np.ndarray, words: np.ndarray, lookup: np.ndarray, out: np.ndarray) -> None:
     """``out = lookup[labels]``, labels beyond the table taking its last entry (``np.take``
-    with ``mode="clip"``); ``words`` are the labels four at a time, and a word of background
-    (label 0, which the table maps to 0) is written at once."""
+    with ``mode="clip"``); ``words`` are the labels four at a time. A word of four equal
+    labels (background, or inside a person: most of them) is looked up and written at once."""
     last = len(lookup) - 1
     out_words = out.view(np.uint64)
+    lanes = np.uint64(0x0001000100010001)  # a 16-bit value times this repeats it 4 times
     for w in range(len(words)):
-        if words[w] == 0:
-            out_words[w] = 0
+        word = words[w]
+        first = np.int64(word & np.uint64(0xFFFF))
+        if word == np.uint64(first) * lanes:
+            out_words[w] = np.uint64(lookup[min(first, last)]) * lanes
             continue
         for k in range(4 * w, 4 * w + 4):
             out[k] = lookup[min(labels[k], last)]

@@ -17,6 +17,7 @@ from seeknet_core.tracking.association import (
 from seeknet_core.tracking.synthetic import render_people
 from seeknet_core.tracking.tracker import (
     TRACK_REMOVED,
+    _predict_tracks,
     ego_motion_transform,
     odometry_delta,
     relabel,
@@ -305,6 +306,39 @@ def test_relabel_maps_detections_to_tracks_and_unknown_labels_to_zero():
     out = relabel(labels, np.array([0, 1, 2]), [(7, 0), (8, 2)])
     np.testing.assert_array_equal(out, [[0, 7, 0, 8, 0, 0]])
     assert out.dtype == np.uint16
+
+
+def test_relabel_is_a_clipped_table_look_up_on_any_label_image():
+    # Labels in runs (whole 4-pixel words of one label, which the look-up writes at once),
+    # mixed words, odd sizes and labels beyond the table.
+    rng = np.random.default_rng(3)
+    for trial in range(100):
+        shape = tuple(rng.integers(1, 30, 2))
+        labels = rng.integers(0, 12, shape) * (rng.random(shape) < 0.6)
+        if trial % 2:
+            labels = np.repeat(labels, 4, axis=1)[:, : shape[1] + trial % 7]
+        labels[rng.random(labels.shape) < 0.05] = 40000
+        labels = labels.astype(np.uint16)
+        indices = rng.permutation(10)
+        pairs = [(int(t), row) for row, t in enumerate(rng.integers(1, 60000, 6))]
+        table = np.zeros(int(indices.max()) + 3, np.uint16)
+        for track_id, row in pairs:
+            table[indices[row] + 1] = track_id
+        np.testing.assert_array_equal(
+            relabel(labels, indices, pairs), np.take(table, labels, mode="clip")
+        )
+
+
+def test_only_lost_tracks_whose_prediction_runs_away_are_dropped():
+    mean = np.array([[160.0, 120.0, 40.0, 100.0, 0.0, 0.0, 0.0, 0.0]] * 4)
+    mean[1, 0] = mean[2, 0] = 320.0 * 30  # far outside the 320 x 240 view
+    mean[3, 1] = np.nan
+    cov = np.ones((4, 3, 4))
+    state = np.array([TRACK_LOST, TRACK_LOST, TRACK_CONFIRMED, TRACK_LOST])
+    age = np.zeros(4, np.int64)
+    runaway = _predict_tracks(mean, cov, state, age, 0.05, 0.00625, 2.0, (240, 320))
+    np.testing.assert_array_equal(runaway, [False, True, False, True])
+    np.testing.assert_array_equal(age, [1, 1, 1, 1])
 
 
 def test_a_lost_duplicate_is_merged_into_the_older_id_only_when_alike():
