@@ -30,9 +30,11 @@ field of ``seeknet_core.tracking.TrackerConfig`` under ``tracker.`` (see config/
 from __future__ import annotations
 
 import sys
+import time
 from collections import Counter, deque
 from dataclasses import dataclass
 
+import numpy as np
 import rclpy
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -44,11 +46,15 @@ from seeknet_core.config import ConfigError, help_field
 from seeknet_core.errors import UserError
 from seeknet_core.records import DETECTION_DTYPE
 from seeknet_core.tracking import Tracker, TrackerConfig
+from seeknet_core.tracking.synthetic import render_people
 from seeknet_ros.conversions import (
+    array_to_image,
     image_to_array,
     image_to_labels,
     image_to_masks,
     labels_to_image,
+    make_header,
+    masks_to_image,
     pose_to_array,
     records_to_table,
     stamp_to_seconds,
@@ -115,9 +121,42 @@ class TrackingNode(Node):
         if "image" in self._required:
             self.create_subscription(Image, "camera/image_raw", self._input("image"), sensor)
         self.create_subscription(Odometry, "odom", self._on_odom, reliable)
+        self._compile_tracker()
         self.get_logger().info(
             f"tracking {sorted(self._required)} by stamp; queue {self.config.queue_size}"
         )
+
+    def _compile_tracker(self) -> None:
+        """Run a throw-away tracker over a few synthetic frames, decoded from messages as live
+        ones are, so that its compiled kernels (numba) are built now and not at the first
+        camera frame: on a fresh install that takes seconds, which would stall tracking."""
+        started = time.monotonic()
+        header = make_header(0.0, "camera_optical")
+        tracker = Tracker(self.config.tracker)
+        colours = np.array([[200, 40, 40], [40, 60, 200], [50, 170, 60]], np.uint8)
+        for step in range(4):
+            people = 3 if step < 3 else 2  # the last person leaves: a lost track
+            boxes = np.array(
+                [
+                    [40.0 + 4 * step, 60.0, 80.0 + 4 * step, 170.0],
+                    [150.0, 50.0, 190.0, 180.0],
+                    [230.0, 70.0, 265.0, 160.0],
+                ]
+            )
+            frame = render_people(boxes[:people], colours[:people], np.arange(people) + 4.0,
+                                  scores=np.full(people, 0.9))  # fmt: skip
+            tracker.update(
+                table_to_records(records_to_table(frame.detections, header), DETECTION_DTYPE),
+                image_to_labels(labels_to_image(frame.labels, header)),
+                image_to_masks(masks_to_image(frame.amodal_masks, header), 240)
+                if "amodal_masks" in self._required
+                else None,
+                image_to_array(array_to_image(frame.image, header, "rgb8"))
+                if "image" in self._required
+                else None,
+                (0.1 * step, 0.0, 0.0),
+            )
+        self.get_logger().info(f"tracker compiled in {time.monotonic() - started:.1f} s")
 
     def _input(self, part: str):
         def callback(msg) -> None:

@@ -31,26 +31,32 @@ def iou_matrix(boxes_a: np.ndarray, boxes_b: np.ndarray) -> np.ndarray:
     """
     a = np.asarray(boxes_a, dtype=np.float64).reshape(-1, 4)
     b = np.asarray(boxes_b, dtype=np.float64).reshape(-1, 4)
-    return pairwise_iou(a, b)
+    return _iou_kernel(a, b)
 
 
 # The tracker calls this a few times a frame on a few dozen boxes, where a dozen numpy calls
 # cost far more than the arithmetic: one compiled loop instead.
 @numba.njit(cache=True, nogil=True)
-def pairwise_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``iou_matrix`` of float64 ``(A, 4)`` and ``(B, 4)`` arrays, callable from compiled code."""
-    out = np.zeros((a.shape[0], b.shape[0]))
-    for j in range(b.shape[0]):
-        area_b = max(b[j, 2] - b[j, 0], 0.0) * max(b[j, 3] - b[j, 1], 0.0)
-        for i in range(a.shape[0]):
-            area_a = max(a[i, 2] - a[i, 0], 0.0) * max(a[i, 3] - a[i, 1], 0.0)
-            width = min(a[i, 2], b[j, 2]) - max(a[i, 0], b[j, 0])
-            height = min(a[i, 3], b[j, 3]) - max(a[i, 1], b[j, 1])
-            inter = max(width, 0.0) * max(height, 0.0)
-            union = area_a + area_b - inter
-            if union > 0.0:
-                out[i, j] = inter / union
+def _iou_kernel(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``iou_matrix`` of float64 ``(A, 4)`` and ``(B, 4)`` arrays, one compiled loop."""
+    out = np.empty((a.shape[0], b.shape[0]))
+    for i in range(a.shape[0]):
+        for j in range(b.shape[0]):
+            out[i, j] = box_iou(a[i], b[j])
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def box_iou(a: np.ndarray, b: np.ndarray) -> float:
+    """IoU of two ``(4,)`` boxes ``(x_min, y_min, x_max, y_max)``, 0 if their union has no area;
+    compiled code (the tracker's) calls it directly."""
+    area_a = max(a[2] - a[0], 0.0) * max(a[3] - a[1], 0.0)
+    area_b = max(b[2] - b[0], 0.0) * max(b[3] - b[1], 0.0)
+    width = min(a[2], b[2]) - max(a[0], b[0])
+    height = min(a[3], b[3]) - max(a[1], b[1])
+    inter = max(width, 0.0) * max(height, 0.0)
+    union = area_a + area_b - inter
+    return inter / union if union > 0.0 else 0.0
 
 
 @dataclass(frozen=True)
@@ -348,12 +354,24 @@ def _feasible_matches(cost, rows, cols):
     """``assign``'s result from the solver's ``rows[i] -> cols[i]``: the pairs below
     ``INFEASIBLE``, and the rows and columns left unmatched, in increasing order."""
     matches = np.empty((len(rows), 2), np.int64)
-    free_a = np.ones(cost.shape[0], np.bool_)
-    free_b = np.ones(cost.shape[1], np.bool_)
+    matched_a = np.zeros(cost.shape[0], np.bool_)
+    matched_b = np.zeros(cost.shape[1], np.bool_)
     count = 0
     for i in range(len(rows)):
         if cost[rows[i], cols[i]] < INFEASIBLE:
             matches[count, 0], matches[count, 1] = rows[i], cols[i]
-            free_a[rows[i]] = free_b[cols[i]] = False
+            matched_a[rows[i]] = matched_b[cols[i]] = True
             count += 1
-    return matches[:count], np.flatnonzero(free_a), np.flatnonzero(free_b)
+    return matches[:count], _unset(matched_a), _unset(matched_b)
+
+
+@numba.njit(cache=True, nogil=True)
+def _unset(flags):
+    """Indices of the False entries of a bool array, in increasing order."""
+    out = np.empty(len(flags), np.int64)
+    count = 0
+    for i in range(len(flags)):
+        if not flags[i]:
+            out[count] = i
+            count += 1
+    return out[:count]

@@ -43,9 +43,9 @@ from seeknet_core.tracking.association import (
     FrameMasks,
     assign,
     bhattacharyya_matrix,
+    box_iou,
     iou_matrix,
     label_words,
-    pairwise_iou,
     shifted_mask_iou,
 )
 from seeknet_core.tracking.kalman import (
@@ -336,21 +336,28 @@ def censor_at_border(
         ``(boxes (N, 4), cut (N, 4) bool)``: the measurement to use and which edges
         (left, top, right, bottom) the border cut.
     """
-    height, width = shape
-    out = measured.copy()
-    cut = np.zeros(measured.shape, np.bool_)
+    out = np.empty(measured.shape)
+    cut = np.empty(measured.shape, np.bool_)
     for n in range(len(measured)):
-        # Left and top edges are cut at 0, right and bottom ones at the far border.
-        cut[n, 0] = measured[n, 0] <= margin
-        cut[n, 1] = measured[n, 1] <= margin
-        cut[n, 2] = measured[n, 2] >= width - margin
-        cut[n, 3] = measured[n, 3] >= height - margin
-        for k in range(2):
-            if cut[n, k]:
-                out[n, k] = min(measured[n, k], predicted[n, k])
-            if cut[n, k + 2]:
-                out[n, k + 2] = max(measured[n, k + 2], predicted[n, k + 2])
+        _censor_row(measured[n], predicted[n], shape[0], shape[1], margin, out[n], cut[n])
     return out, cut
+
+
+@numba.njit(cache=True, nogil=True)
+def _censor_row(measured, predicted, height, width, margin, out, cut):
+    """``censor_at_border`` of one ``(4,)`` box, into ``out`` and ``cut``."""
+    # Left and top edges are cut at 0, right and bottom ones at the far border.
+    cut[0] = measured[0] <= margin
+    cut[1] = measured[1] <= margin
+    cut[2] = measured[2] >= width - margin
+    cut[3] = measured[3] >= height - margin
+    for k in range(4):
+        out[k] = measured[k]
+    for k in range(2):
+        if cut[k]:
+            out[k] = min(measured[k], predicted[k])
+        if cut[k + 2]:
+            out[k + 2] = max(measured[k + 2], predicted[k + 2])
 
 
 def _check_detections(detections: np.ndarray) -> np.ndarray:
@@ -372,15 +379,14 @@ def _check_detections(detections: np.ndarray) -> np.ndarray:
 def _detection_boxes(detections: np.ndarray) -> tuple[np.ndarray, bool]:
     """``(D, 4)`` float64 boxes of ``DETECTION_DTYPE`` rows, and whether all are finite."""
     boxes = np.empty((len(detections), 4))
+    finite = True
     for n in range(len(detections)):
         row = detections[n]
-        boxes[n, 0], boxes[n, 1], boxes[n, 2], boxes[n, 3] = (
-            row.x_min,
-            row.y_min,
-            row.x_max,
-            row.y_max,
-        )
-    return boxes, bool(np.all(np.isfinite(boxes)))
+        boxes[n, 0], boxes[n, 1] = row.x_min, row.y_min
+        boxes[n, 2], boxes[n, 3] = row.x_max, row.y_max
+        for k in range(4):
+            finite = finite and math.isfinite(boxes[n, k])
+    return boxes, finite
 
 
 def ego_motion_transform(
@@ -868,10 +874,11 @@ def _fuse(
     """
     rows, columns = motion.shape
     total = np.empty((rows, columns))
-    weights = np.full((rows, columns), motion_weight)
+    weights = np.empty((rows, columns))
     feasible = np.empty((rows, columns), np.bool_)
     for a in range(rows):
         for b in range(columns):
+            weights[a, b] = motion_weight
             value = motion[a, b]
             if motion_is_iou:
                 total[a, b] = motion_weight * (1.0 - value)
@@ -949,15 +956,14 @@ def _duplicate_candidates(mean, state, frames_since_seen, shape, threshold):
     """``(M, 2)`` track rows ``[seen this frame, lost]`` whose boxes (clipped to the image)
     overlap by IoU >= ``threshold``, in the order of the seen rows, then the lost ones."""
     boxes = _box_arrays(mean, shape)[1]
-    seen = np.flatnonzero(frames_since_seen == 0)
-    lost = np.flatnonzero(state == TRACK_LOST)
-    iou = pairwise_iou(boxes[seen], boxes[lost])
-    pairs = np.empty((iou.size, 2), np.int64)
+    pairs = np.empty((len(mean) * len(mean), 2), np.int64)
     count = 0
-    for a in range(len(seen)):
-        for b in range(len(lost)):
-            if iou[a, b] >= threshold:
-                pairs[count, 0], pairs[count, 1] = seen[a], lost[b]
+    for a in range(len(mean)):
+        if frames_since_seen[a] != 0:
+            continue
+        for b in range(len(mean)):
+            if state[b] == TRACK_LOST and box_iou(boxes[a], boxes[b]) >= threshold:
+                pairs[count, 0], pairs[count, 1] = a, b
                 count += 1
     return pairs[:count]
 
@@ -998,15 +1004,18 @@ def _predict_tracks(mean, cov, state, age, std_position, std_velocity, min_size,
     runaway = np.zeros(len(mean), np.bool_)
     for n in range(len(mean)):
         lost = state[n] == TRACK_LOST
-        if lost:
-            mean[n, 6:] = 0.0  # an unseen box keeps its size (ByteTrack zeroes its h rate too)
+        if lost:  # an unseen box keeps its size (ByteTrack zeroes its h rate too)
+            mean[n, 6] = mean[n, 7] = 0.0
         predict_row(mean[n], cov[n], 1.0, std_position, std_velocity, min_size)
         for k in (2, 3):
             if mean[n, k] < 1.0:  # a box never turns inside out (NaN stays NaN)
                 mean[n, k] = 1.0
         age[n] += 1
+        finite = True
+        for k in range(8):
+            finite = finite and math.isfinite(mean[n, k])
         runaway[n] = lost and (
-            not np.all(np.isfinite(mean[n]))
+            not finite
             or abs(mean[n, 0] - 0.5 * width) > 20.0 * width
             or abs(mean[n, 1] - 0.5 * height) > 20.0 * height
             or mean[n, 3] > 20.0 * height
@@ -1026,37 +1035,38 @@ def _correct_kernel(
     stops changing; the appearance model moves toward confident detections'
     histograms (an exponential moving average)."""
     history = scores.shape[1]
-    measured, cut = censor_at_border(boxes[rows], predicted[track_rows], (height, width))
+    measured = np.empty(4)
+    cut = np.empty(4, np.bool_)
     z = np.empty(4)
     for m in range(len(track_rows)):
         k, d = track_rows[m], rows[m]
-        x0, y0, x1, y1 = measured[m, 0], measured[m, 1], measured[m, 2], measured[m, 3]
-        z[2], z[3] = x1 - x0, y1 - y0
-        z[0], z[1] = x0 + 0.5 * z[2], y0 + 0.5 * z[3]
+        _censor_row(boxes[d], predicted[k], height, width, 0.5, measured, cut)
+        z[2], z[3] = measured[2] - measured[0], measured[3] - measured[1]
+        z[0], z[1] = measured[0] + 0.5 * z[2], measured[1] + 0.5 * z[3]
         update_row(mean[k], cov[k], z, std_position, min_size)
-        if cut[m, 0] and cut[m, 2]:
+        if cut[0] and cut[2]:
             mean[k, 6] = 0.0
-        if cut[m, 1] and cut[m, 3]:
+        if cut[1] and cut[3]:
             mean[k, 7] = 0.0
         hits[k] += 1
         frames_since_seen[k] = 0
         confidence = np.float64(detection_score[d])
         score[k] = confidence
-        scores[k, :-1] = scores[k, 1:].copy()
-        scores[k, -1] = confidence
+        for j in range(history - 1):
+            scores[k, j] = scores[k, j + 1]
+        scores[k, history - 1] = confidence
         score_count[k] = min(score_count[k] + 1, history)
         visible_fraction[k] = detection_visible[d]
         detection_index[k] = d
         if state[k] == TRACK_LOST or (state[k] == TRACK_TENTATIVE and hits[k] >= min_hits):
             state[k] = TRACK_CONFIRMED
         if valid_hist[d] and detection_score[d] >= high_score:
-            if has_appearance[k]:
-                for b in range(appearance.shape[1]):
-                    appearance[k, b] = (
-                        momentum * appearance[k, b] + (1.0 - momentum) * histograms[d, b]
-                    )
-            else:
-                appearance[k] = histograms[d]
+            for b in range(appearance.shape[1]):
+                appearance[k, b] = (
+                    momentum * appearance[k, b] + (1.0 - momentum) * histograms[d, b]
+                    if has_appearance[k]
+                    else histograms[d, b]
+                )
             has_appearance[k] = True
 
 
