@@ -6,9 +6,9 @@
 /**/seeknet_segmentation:
   ros__parameters:
     checkpoint: ""  # .pt file (its .json card beside it); "" = packaged default; never downloads
-    input_width: 0  # network input, pixels, multiple of 32; 0 = the checkpoint's (256)
-    input_height: 0  # 0 = the checkpoint's (192); any image size is letterboxed into it
-    score_threshold: 0.28  # person confidence after Soft-NMS decay, [0, 1] (chosen on validation)
+    input_width: 0  # network input, pixels, multiple of 32; 0 = the checkpoint's (320)
+    input_height: 0  # 0 = the checkpoint's (256); any image size is letterboxed into it
+    score_threshold: 0.30  # person confidence after Soft-NMS decay, [0, 1] (chosen on validation)
     nms_threshold: 0.35  # Soft-NMS IoU: above it a lower-scoring box's score is multiplied by 1 - IoU
     min_mask_pixels: 6  # detections with fewer visible pixels (source image) are dropped
     max_detections: 32

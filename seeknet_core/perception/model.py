@@ -80,11 +80,11 @@ class SegmenterConfig:
     )
     # Both chosen on the 300 validation frames of the training families 1-4, never on the
     # held-out ones (docs/perception.md, "Group-aware suppression"): linear Soft-NMS at IoU 0.35
-    # with a score threshold of 0.28 has the precision of the former hard NMS (IoU 0.45) at
-    # 0.35 (83.1 %) and finds 1.1 % more people (Acc_cls 78.2 vs 77.1), with higher visible
-    # and amodal mIoU and AP50.
+    # had, with the previous (256x192) network and a score threshold of 0.28, the precision of
+    # the former hard NMS (IoU 0.45) at 0.35 (83.1 %) and found 1.1 % more people. The packaged
+    # 320x256 network reaches that precision from 0.30 (83.8 %; 82.8 % at 0.29).
     score_threshold: float = help_field(
-        0.28, "minimum person confidence of a detection after Soft-NMS decay, [0, 1]"
+        0.30, "minimum person confidence of a detection after Soft-NMS decay, [0, 1]"
     )
     nms_threshold: float = help_field(
         0.35,
