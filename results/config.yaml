@@ -127,7 +127,7 @@ screening:
   symptom_markers:
   - cough
   - flush
-score_threshold: 0.28
+score_threshold: 0.3
 score_floor: 0.1
 shield: true
 tracking_min_visible: 0.1
