@@ -145,17 +145,14 @@ class TrackingNode(Node):
             )
             frame = render_people(boxes[:people], colours[:people], np.arange(people) + 4.0,
                                   scores=np.full(people, 0.9))  # fmt: skip
-            tracker.update(
-                table_to_records(records_to_table(frame.detections, header), DETECTION_DTYPE),
-                image_to_labels(labels_to_image(frame.labels, header)),
-                image_to_masks(masks_to_image(frame.amodal_masks, header), 240)
-                if "amodal_masks" in self._required
-                else None,
-                image_to_array(array_to_image(frame.image, header, "rgb8"))
-                if "image" in self._required
-                else None,
-                (0.1 * step, 0.0, 0.0),
-            )
+            messages = {
+                "detections": records_to_table(frame.detections, header),
+                "instances": labels_to_image(frame.labels, header),
+                "amodal_masks": masks_to_image(frame.amodal_masks, header),
+                "image": array_to_image(frame.image, header, "rgb8"),
+            }
+            entry = {part: msg for part, msg in messages.items() if part in self._required}
+            tracker.update(*_decode(entry), (0.1 * step, 0.0, 0.0))
         self.get_logger().info(f"tracker compiled in {time.monotonic() - started:.1f} s")
 
     def _input(self, part: str):
@@ -208,12 +205,7 @@ class TrackingNode(Node):
         self._last_stamp = stamp
         header = entry["detections"].header
         try:
-            detections = table_to_records(entry["detections"], DETECTION_DTYPE)
-            labels = image_to_labels(entry["instances"])
-            masks = None
-            if "amodal_masks" in entry:
-                masks = image_to_masks(entry["amodal_masks"], labels.shape[0])
-            image = image_to_array(entry["image"]) if "image" in entry else None
+            detections, labels, masks, image = _decode(entry)
             odometry = self._odometry_at(stamp_to_seconds(header.stamp))
             output = self.tracker.update(detections, labels, masks, image, odometry)
         except (ValueError, UserError) as exc:
@@ -238,6 +230,17 @@ class TrackingNode(Node):
                 self.config.marker_lifetime,
             )
         )
+
+
+def _decode(entry: dict[str, object]):
+    """A frame's messages as ``Tracker.update``'s first four arguments (detections, labels,
+    amodal masks or None, image or None); raises ValueError or UserError on a malformed one."""
+    labels = image_to_labels(entry["instances"])
+    masks = None
+    if "amodal_masks" in entry:
+        masks = image_to_masks(entry["amodal_masks"], labels.shape[0])
+    image = image_to_array(entry["image"]) if "image" in entry else None
+    return table_to_records(entry["detections"], DETECTION_DTYPE), labels, masks, image
 
 
 def main(args: list[str] | None = None) -> int:

@@ -305,17 +305,6 @@ def _pairs(track_rows: np.ndarray, rows: np.ndarray, matches: np.ndarray) -> np.
     return np.stack([track_rows[matches[:, 0]], rows[matches[:, 1]]], axis=1)
 
 
-def _track_boxes(means: np.ndarray, shape: tuple[int, int] | None = None) -> np.ndarray:
-    """``(T, 4)`` boxes ``(x_min, y_min, x_max, y_max)`` of ``(T, 8)`` Kalman means.
-
-    With ``shape = (H, W)`` the boxes are clipped to the image, like the detections.
-    """
-    boxes = cxcywh_to_xyxy(means[:, :4])
-    if shape is not None:
-        boxes = np.minimum(np.maximum(boxes, 0.0), [shape[1], shape[0], shape[1], shape[0]])
-    return boxes
-
-
 @numba.njit(cache=True, nogil=True)
 def censor_at_border(
     measured: np.ndarray, predicted: np.ndarray, shape: tuple[int, int], margin: float = 0.5
@@ -1163,7 +1152,7 @@ class SortTracker:
             for track, m, c in zip(self._tracks, mean, cov, strict=True):
                 track.mean, track.cov = m, c
                 track.age += 1
-        predicted = _track_boxes(np.array([t.mean for t in self._tracks]).reshape(-1, 8))
+        predicted = cxcywh_to_xyxy(np.array([t.mean[:4] for t in self._tracks]))
         iou = iou_matrix(predicted, boxes[keep])
         matches, _, new_rows = assign(np.where(iou >= config.iou_threshold, 1.0 - iou, INFEASIBLE))
         matched = {a: keep[b] for a, b in matches}
@@ -1204,7 +1193,7 @@ class SortTracker:
         self._tracks = [t for t in self._tracks if t.frames_since_seen <= config.max_age]
         table = np.zeros(len(self._tracks), dtype=TRACK_DTYPE)
         if self._tracks:
-            box_out = _track_boxes(np.array([t.mean for t in self._tracks]))
+            box_out = cxcywh_to_xyxy(np.array([t.mean[:4] for t in self._tracks]))
             for k, name in enumerate(("x_min", "y_min", "x_max", "y_max")):
                 table[name] = box_out[:, k]
             table["track_id"] = [t.track_id for t in self._tracks]
