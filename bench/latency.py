@@ -36,26 +36,22 @@ import threading
 import time
 from pathlib import Path
 
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # before rclpy is imported
+
+from seeknet_ros.spinning import BackgroundNode
 
 
-class Probe:
+class Probe(BackgroundNode):
     """Arrival times (monotonic s) of images and tracks by stamp, and of cmd_vel, per robot."""
 
     def __init__(self, goals: list) -> None:
-        import rclpy
         from geometry_msgs.msg import Twist
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.node import Node
         from rclpy.qos import qos_profile_sensor_data
-        from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import Image, PointCloud2
 
         from seeknet_ros.demo import send_goals
 
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = Node("seeknet_latency_probe", context=self.context)
+        super().__init__("seeknet_latency_probe")
         self.lock = threading.Lock()
         self.measuring = False
         n = len(goals)
@@ -75,10 +71,7 @@ class Probe:
             self.node.create_subscription(
                 Twist, f"{ns}/cmd_vel", lambda _m, i=i: self._command(i), 50
             )
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
+        self.start()
 
     def _stamped(self, table: dict[int, float]):
         def callback(msg) -> None:
@@ -96,22 +89,6 @@ class Probe:
             self.commands[index].append(now)
             if not self.measuring:
                 del self.commands[index][:-1]  # keep the latest only, to know cmd_vel flows
-
-    def _spin(self) -> None:
-        from rclpy.executors import ExternalShutdownException
-
-        try:
-            while self.context.ok():
-                self.executor.spin_once(timeout_sec=0.1)
-        except ExternalShutdownException:
-            pass
-
-    def close(self) -> None:
-        import rclpy
-
-        rclpy.try_shutdown(context=self.context)
-        self.thread.join(timeout=2.0)
-        self.node.destroy_node()
 
 
 def frame_latencies(

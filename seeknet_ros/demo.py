@@ -31,7 +31,6 @@ import importlib.util
 import math
 import signal
 import sys
-import threading
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -453,41 +452,23 @@ class _Monitor:
     """An in-process node: sends the goals, follows ground truth until arrival."""
 
     def __init__(self, goals: list[Goal], arrival_radius: float) -> None:
-        import rclpy
         from nav_msgs.msg import Odometry
-        from rclpy.node import Node
-        from rclpy.signals import SignalHandlerOptions
 
-        self.context = rclpy.Context()
-        # No rclpy signal handlers: Ctrl-C must reach this process as KeyboardInterrupt.
-        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = Node("seeknet_demo", context=self.context)
+        from seeknet_ros.spinning import BackgroundNode
+
+        self.ros = BackgroundNode("seeknet_demo")
         self.goals = goals
         self.arrival_radius = arrival_radius
         self.poses: list[tuple[float, float, float] | None] = [None] * len(goals)
-        self.goal_senders = send_goals(self.node, goals)
+        self.goal_senders = send_goals(self.ros.node, goals)
         for index in range(len(goals)):
-            self.node.create_subscription(
+            self.ros.node.create_subscription(
                 Odometry,
                 f"/robot_{index}/ground_truth/odom",
                 lambda m, i=index: self._on_odom(i, m),
                 10,
             )
-        from rclpy.executors import SingleThreadedExecutor
-
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        from rclpy.executors import ExternalShutdownException
-
-        try:
-            while self.context.ok():
-                self.executor.spin_once(timeout_sec=0.1)
-        except ExternalShutdownException:
-            pass  # close() shut the context down
+        self.ros.start()
 
     def _on_odom(self, index: int, msg) -> None:
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
@@ -506,11 +487,7 @@ class _Monitor:
         return all(d < self.arrival_radius for d in self.distances())
 
     def close(self) -> None:
-        import rclpy
-
-        rclpy.try_shutdown(context=self.context)
-        self.thread.join(timeout=2.0)
-        self.node.destroy_node()
+        self.ros.close()
 
 
 def checkpoint_params(segmentation: Path | None, policy: Path | None) -> dict[str, dict]:

@@ -10,6 +10,21 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from seeknet_ros.spinning import stopping_on_signal
 
 
+class ManagedNode(LifecycleNode):
+    """A ``LifecycleNode`` whose ``destroy_node`` frees everything it holds, at once.
+
+    rclpy's ``LifecycleNode.destroy_node`` leaves its lifecycle state machine, which holds the
+    rcl node and so the context's DDS participant, to the garbage collector. A collection can
+    come at any later allocation, in the middle of another node's rcl call: one hung the whole
+    test run in CI after the in-process ``perceive`` pipeline had finished (rclpy destroys the
+    node's other entities eagerly for the same reason, ros2/build_cop#248).
+    """
+
+    def destroy_node(self) -> None:
+        super().destroy_node()
+        self._state_machine.destroy_when_not_in_use()
+
+
 def run_lifecycle_node(make_node: Callable[[], LifecycleNode], args: list[str] | None) -> int:
     """Create the node and spin it until Ctrl-C / SIGTERM.
 

@@ -106,6 +106,7 @@ class _CameraPipeline:
         inner = f"{private}{namespace}" if namespace else private
         self.segmentation = SegmentationNode(context=context, namespace=inner, cli_args=seg_args)
         if self.segmentation.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+            self.segmentation.destroy_node()
             raise UserError(
                 f"{namespace or '/'}: the segmentation node failed to configure (see its log)"
             )
@@ -165,9 +166,8 @@ class _CameraPipeline:
             self.pubs[k].get_subscription_count() >= (2 if k == "odom" else 1) for k in needed
         )
 
-    def destroy(self) -> None:
-        for node in (self.feeder, self.tracking, self.segmentation):
-            node.destroy_node()
+    def nodes_to_destroy(self):
+        return (self.feeder, self.tracking, self.segmentation)
 
 
 def _topic(namespace: str, relative: str) -> str:
@@ -192,6 +192,7 @@ def perceive(
     from seeknet_ros.demo import config_dir
     from seeknet_ros.record import SplitBagWriter
     from seeknet_ros.segmentation_node import segment_message
+    from seeknet_ros.spinning import release_context
 
     source, output = Path(source), Path(output)
     seg_file = (
@@ -267,9 +268,9 @@ def perceive(
                 stats.per_camera[message.topic] = stats.per_camera.get(message.topic, 0) + 1
         stats.seconds = time.monotonic() - started
     finally:
-        for pipeline in pipelines.values():
-            pipeline.destroy()
-        rclpy.try_shutdown(context=context)
+        release_context(
+            context, executor, [n for p in pipelines.values() for n in p.nodes_to_destroy()]
+        )
         writer.close()
     return stats
 

@@ -56,7 +56,7 @@ from collections import OrderedDict
 
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rclpy.qos import (
     DurabilityPolicy,
     QoSProfile,
@@ -82,14 +82,14 @@ from seeknet_ros.conversions import (
     stamp_to_seconds,
     table_to_records,
 )
-from seeknet_ros.lifecycle import run_lifecycle_node
+from seeknet_ros.lifecycle import ManagedNode, run_lifecycle_node
 from seeknet_ros.params import declare_config, read_config
 
 FRAME_PARTS = ("tracks", "labels", "masks")
 FRAME_BUFFER = 10  # stamps kept while waiting for the other parts of a frame
 
 
-class PolicyNode(LifecycleNode):
+class PolicyNode(ManagedNode):
     """Lifecycle node running the embodied-recognition policy; see the module docstring."""
 
     def __init__(self, **kwargs) -> None:

@@ -35,7 +35,7 @@ import sys
 import threading
 from dataclasses import dataclass
 
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image, PointCloud2
 
@@ -51,7 +51,7 @@ from seeknet_ros.conversions import (
     masks_to_image,
     records_to_table,
 )
-from seeknet_ros.lifecycle import run_lifecycle_node
+from seeknet_ros.lifecycle import ManagedNode, run_lifecycle_node
 from seeknet_ros.params import declare_config, read_config
 
 INPUT_ENCODINGS = ("rgb8", "bgr8", "mono8")
@@ -97,7 +97,7 @@ def segment_message(segmenter: Segmenter, msg: Image, debug: bool) -> Segmentati
     )
 
 
-class SegmentationNode(LifecycleNode):
+class SegmentationNode(ManagedNode):
     """Lifecycle node running the amodal segmenter; see the module docstring."""
 
     def __init__(self, **kwargs) -> None:

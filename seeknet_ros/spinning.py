@@ -1,13 +1,16 @@
-"""Stopping a node cleanly on Ctrl-C / SIGTERM, shared by every console script."""
+"""Stopping a node cleanly on Ctrl-C / SIGTERM, shared by every console script; a node spun on
+a thread of its own; freeing a private context at once."""
 
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
+import threading
+from collections.abc import Iterable, Iterator
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.node import Node
 
 
 @contextlib.contextmanager
@@ -26,3 +29,55 @@ def stopping_on_signal(context: Context | None = None) -> Iterator[None]:
     except RuntimeError:
         if rclpy.ok(context=context):
             raise
+
+
+def release_context(context: Context, executor: Executor, nodes: Iterable[Node]) -> None:
+    """Destroy ``nodes`` and ``executor``, shut ``context`` down and free its DDS participant now.
+
+    For a context that a process makes for itself beside others (``perceive``, the demo's
+    monitor, tests). Left to the garbage collector, the participant lives on and is destroyed
+    at some later allocation, in the middle of whatever rcl call runs then (see
+    ``ManagedNode``); the executor's guard conditions and every node keep it in use until
+    they are destroyed. A thread spinning ``executor`` must have stopped first.
+    """
+    executor.shutdown()
+    for node in nodes:
+        node.destroy_node()
+    rclpy.try_shutdown(context=context)
+    context.destroy()
+
+
+class BackgroundNode:
+    """A node in a context of its own, spun on a daemon thread beside the caller's work (the
+    demo's monitor, the probes of the latency bench and the graph test).
+
+    Create its entities on ``self.node``, then ``start()``; ``close()`` stops the thread and
+    frees the node, the executor and the participant at once. rclpy installs no signal
+    handlers for this context: Ctrl-C reaches the caller as ``KeyboardInterrupt``.
+    """
+
+    def __init__(self, name: str) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        self.context = Context()
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = Node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, name=name, daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def _spin(self) -> None:
+        try:
+            while self.context.ok():
+                self.executor.spin_once(timeout_sec=0.05)
+        except ExternalShutdownException:
+            pass  # close() shut the context down
+
+    def close(self) -> None:
+        rclpy.try_shutdown(context=self.context)  # ends the thread's loop
+        self._thread.join(timeout=2.0)
+        release_context(self.context, self.executor, [self.node])

@@ -16,6 +16,7 @@ def ros_context():
     rclpy.init(context=context)
     yield context
     rclpy.try_shutdown(context=context)
+    context.destroy()  # its DDS participant ends here, not at the interpreter's exit
 
 
 @pytest.fixture

@@ -22,3 +22,4 @@ def test_an_rcl_error_after_a_signal_is_a_clean_stop_but_not_before():
             raise RuntimeError("Failed to publish log message to rosout: context is invalid")
     finally:
         rclpy.try_shutdown(context=context)
+        context.destroy()

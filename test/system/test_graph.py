@@ -30,6 +30,7 @@ from seeknet_ros.demo import (
     send_goals,
     uninstalled_nodes,
 )
+from seeknet_ros.spinning import BackgroundNode
 
 UNINSTALLED = uninstalled_nodes()
 pytestmark = [
@@ -40,22 +41,16 @@ SCENARIO, SEED = 1, 0
 STOP_WITHIN = 0.5  # sim seconds from the last tracks input to the stop (issue 6)
 
 
-class Probe:
+class Probe(BackgroundNode):
     """Test-side node: sends the goal, injects bad input, records what it sees."""
 
     def __init__(self, goal) -> None:
-        import rclpy
         from geometry_msgs.msg import Twist
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.node import Node
         from rclpy.qos import qos_profile_sensor_data
-        from rclpy.signals import SignalHandlerOptions
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import Image, LaserScan, PointCloud2
 
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = Node("graph_test_probe", context=self.context)
+        super().__init__("graph_test_probe")
         self.lock = threading.Lock()
         self.clock = 0.0
         self.commands: list[tuple[float, float, float, float]] = []  # wall, sim, v, w
@@ -70,19 +65,7 @@ class Probe:
         self.node.create_subscription(Clock, "/clock", self._on_clock, 10)
         self.node.create_subscription(Twist, "/robot_0/cmd_vel", self._on_cmd, 100)
         self.node.create_subscription(PointCloud2, "/robot_0/seeknet/tracks", self._on_tracks, 100)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        from rclpy.executors import ExternalShutdownException
-
-        try:
-            while self.context.ok():
-                self.executor.spin_once(timeout_sec=0.05)
-        except ExternalShutdownException:
-            pass
+        self.start()
 
     def _on_clock(self, msg) -> None:
         with self.lock:
@@ -100,13 +83,6 @@ class Probe:
     def commands_since(self, wall: float) -> list[tuple[float, float, float, float]]:
         with self.lock:
             return [c for c in self.commands if c[0] >= wall]
-
-    def close(self) -> None:
-        import rclpy
-
-        rclpy.try_shutdown(context=self.context)
-        self.thread.join(timeout=2.0)
-        self.node.destroy_node()
 
 
 def _tiny_checkpoint(path):
