@@ -82,14 +82,15 @@ class Letterbox:
         Used for the network's logits and offsets, so that masks are decided at the source
         resolution (thin limbs survive, edges align) instead of upsampling label images.
         """
-        inner = maps[
+        inner = np.asarray(maps, np.float32)[
             :,
             self.pad_y : self.pad_y + self.inner_height,
             self.pad_x : self.pad_x + self.inner_width,
         ]
-        hwc = np.ascontiguousarray(inner.transpose(1, 2, 0), dtype=np.float32)
-        out = cv2.resize(hwc, (self.src_width, self.src_height), interpolation=cv2.INTER_LINEAR)
-        return out.reshape(self.src_height, self.src_width, -1).transpose(2, 0, 1)
+        # Channel by channel: the same values as one interleaved resize, without transposing
+        # the maps there and back.
+        size = (self.src_width, self.src_height)
+        return np.stack([cv2.resize(c, size, interpolation=cv2.INTER_LINEAR) for c in inner])
 
     def labels_to_source(self, labels: np.ndarray) -> np.ndarray:
         """A ``(dst_height, dst_width)`` label image -> ``(src_height, src_width)`` (nearest)."""
