@@ -4,8 +4,11 @@ Set before anything imports rclpy, so every in-process node and every child proc
 start inherits them.
 """
 
+import gc
 import os
 import random
+
+import pytest
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
@@ -14,3 +17,17 @@ if "SEEKNET_TEST_DOMAIN_ID" in os.environ:
 else:
     # Domains 1-100 are valid with localhost discovery; the pid spreads parallel sessions.
     os.environ["ROS_DOMAIN_ID"] = str(random.Random(os.getpid()).randint(1, 100))
+
+
+@pytest.fixture(autouse=True)
+def collect_ros_leftovers(request):
+    """Garbage-collect after each in-process ROS test (test/ros), where no rcl call is running.
+
+    An rclpy object that a test leaves to the collector (a node, a context) would otherwise be
+    destroyed at some allocation of a later test, possibly in the middle of an rcl call, which
+    can hang (docs/system.md). The package's nodes and contexts free themselves at once; this
+    is the safety net for the tests' own objects (about 0.2 s a test).
+    """
+    yield
+    if request.node.path.parent.name == "ros":
+        gc.collect()
