@@ -166,7 +166,7 @@ class _CameraPipeline:
             self.pubs[k].get_subscription_count() >= (2 if k == "odom" else 1) for k in needed
         )
 
-    def nodes_to_destroy(self):
+    def all_nodes(self):
         return (self.feeder, self.tracking, self.segmentation)
 
 
@@ -269,7 +269,7 @@ def perceive(
         stats.seconds = time.monotonic() - started
     finally:
         release_context(
-            context, executor, [n for p in pipelines.values() for n in p.nodes_to_destroy()]
+            context, executor, [n for p in pipelines.values() for n in p.all_nodes()]
         )
         writer.close()
     return stats
