@@ -7,6 +7,8 @@ in lock-step neither drops nor reorders a frame.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 from nav_msgs.msg import Odometry
@@ -128,6 +130,34 @@ def test_perceive_adds_the_live_nodes_outputs(tmp_path, checkpoint):
         assert tracks_msg.header.stamp == image.header.stamp
         np.testing.assert_array_equal(table_to_records(tracks_msg, TRACK_DTYPE), expected.tracks)
     assert total_detections > 0  # the comparison compared something
+
+
+@pytest.mark.timeout(120)
+def test_perceive_frees_its_nodes_on_return(tmp_path, checkpoint, ros_context, executor, spin):
+    """With the collector off, none of the pipeline's nodes is left in the graph afterwards."""
+    import gc
+
+    from rclpy.node import Node
+
+    observer = Node("perceive_test_observer", context=ros_context)
+    executor.add_node(observer)
+    _input_bag(tmp_path / "in")
+    seg, track = _params(tmp_path, checkpoint)
+    private = f"/seeknet_perceive_{os.getpid()}"
+
+    def pipeline_nodes():
+        return [
+            (ns, name) for name, ns in observer.get_node_names_and_namespaces()
+            if ns.startswith(private)
+        ]  # fmt: skip
+
+    gc.collect()
+    gc.disable()
+    try:
+        perceive(tmp_path / "in", tmp_path / "out", (), seg, track)
+        assert spin(executor, lambda: not pipeline_nodes(), timeout=3.0), pipeline_nodes()
+    finally:
+        gc.enable()
 
 
 def test_camera_namespaces():
