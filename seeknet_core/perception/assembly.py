@@ -31,6 +31,7 @@ fraction estimate is visible mask area / amodal mask area.
 from __future__ import annotations
 
 import cv2
+import numba
 import numpy as np
 
 from seeknet_core.records import DETECTION_DTYPE
@@ -136,34 +137,66 @@ def assign_pixels(
     py = ys.astype(np.float32) + 0.5
     vote_x = px + offsets[0, ys, xs]
     vote_y = py + offsets[1, ys, xs]
-    boxes = np.asarray(boxes, np.float32)
+    boxes = np.ascontiguousarray(boxes, np.float32)
     mx = BOX_MARGIN * np.maximum(boxes[:, 2] - boxes[:, 0], 1.0)
     my = BOX_MARGIN * np.maximum(boxes[:, 3] - boxes[:, 1], 1.0)
     cx = 0.5 * (boxes[:, 0] + boxes[:, 2])
     cy = 0.5 * (boxes[:, 1] + boxes[:, 3])
-
-    def nearest(cx: np.ndarray, cy: np.ndarray) -> np.ndarray:
-        """Per pixel: index of the nearest centre, -1 if the pixel is outside that box."""
-        k = np.argmin((vote_x[:, None] - cx) ** 2 + (vote_y[:, None] - cy) ** 2, axis=1)
-        inside = (
-            (px >= boxes[k, 0] - mx[k])
-            & (px <= boxes[k, 2] + mx[k])
-            & (py >= boxes[k, 1] - my[k])
-            & (py <= boxes[k, 3] + my[k])
-        )
-        return np.where(inside, k, -1)
-
-    choice = nearest(cx, cy)
+    margins = np.stack([boxes[:, 0] - mx, boxes[:, 1] - my, boxes[:, 2] + mx, boxes[:, 3] + my], 1)
+    choice = np.empty(len(px), np.int64)
+    _nearest_kernel(px, py, vote_x, vote_y, cx, cy, margins, choice)
     for _ in range(refinements):
         cx, cy = cx.copy(), cy.copy()
-        for k in range(len(boxes)):
-            mine = choice == k
-            if np.count_nonzero(mine) >= MIN_REFINE_VOTES:
-                cx[k], cy[k] = np.median(vote_x[mine]), np.median(vote_y[mine])
-        choice = nearest(cx, cy)
+        _median_centres(vote_x, vote_y, choice, cx, cy)
+        _nearest_kernel(px, py, vote_x, vote_y, cx, cy, margins, choice)
     hit = choice >= 0
     labels[ys[hit], xs[hit]] = choice[hit] + 1
     return labels
+
+
+# One frame has thousands of person pixels and a handful of detections: the distance matrix,
+# its argmin and the box test in numpy made the assignment the largest post-processing step.
+# The arithmetic keeps numpy's precision (float32 for the network's maps): the same labels.
+@numba.njit(cache=True, nogil=True)
+def _nearest_kernel(px, py, vote_x, vote_y, cx, cy, grown, choice) -> None:
+    """Per pixel: the index of the centre nearest to its vote (the first one on a tie), or -1
+    if the pixel lies outside that detection's grown box ``grown[k]`` (x0, y0, x1, y1)."""
+    for i in range(px.shape[0]):
+        best = 0
+        dx, dy = vote_x[i] - cx[0], vote_y[i] - cy[0]
+        best_d = dx * dx + dy * dy
+        for k in range(1, cx.shape[0]):
+            dx, dy = vote_x[i] - cx[k], vote_y[i] - cy[k]
+            d = dx * dx + dy * dy
+            if d < best_d:
+                best, best_d = k, d
+        inside = (
+            grown[best, 0] <= px[i] <= grown[best, 2] and grown[best, 1] <= py[i] <= grown[best, 3]
+        )
+        choice[i] = best if inside else -1
+
+
+@numba.njit(cache=True, nogil=True)
+def _median_centres(vote_x, vote_y, choice, cx, cy) -> None:
+    """Move each centre with at least ``MIN_REFINE_VOTES`` pixels to their median vote.
+
+    Stored into the float32 centres, numba's median equals numpy's: the middle value, or the
+    two middle ones' sum rounded once and halved (exactly).
+    """
+    for k in range(cx.shape[0]):
+        mine = np.flatnonzero(choice == k)
+        if mine.shape[0] >= MIN_REFINE_VOTES:
+            cx[k] = np.median(vote_x[mine])
+            cy[k] = np.median(vote_y[mine])
+
+
+def compile_kernels() -> None:
+    """Compile the assignment kernels now (or load them from numba's cache), with the argument
+    types of a real frame, not at the first frame with a person: 3 s on a fresh install."""
+    foreground = np.ones((4, 4), bool)
+    assign_pixels(
+        foreground, np.zeros((2, 4, 4), np.float32), np.array([[0, 0, 4, 4]], np.float32)
+    )
 
 
 def full_extent(box: np.ndarray, width: int, height: int, aspect: float) -> np.ndarray:

@@ -162,6 +162,7 @@ class Segmenter:
         self._session = None
         if config.backend == "onnx":
             self._session = self._onnx_session(config.threads)
+        assembly.compile_kernels()
 
     def _onnx_session(self, threads: int):
         import onnxruntime as ort
