@@ -142,13 +142,12 @@ def assign_pixels(
     my = BOX_MARGIN * np.maximum(boxes[:, 3] - boxes[:, 1], 1.0)
     cx = 0.5 * (boxes[:, 0] + boxes[:, 2])
     cy = 0.5 * (boxes[:, 1] + boxes[:, 3])
-    margins = np.stack([boxes[:, 0] - mx, boxes[:, 1] - my, boxes[:, 2] + mx, boxes[:, 3] + my], 1)
+    grown = np.stack([boxes[:, 0] - mx, boxes[:, 1] - my, boxes[:, 2] + mx, boxes[:, 3] + my], 1)
     choice = np.empty(len(px), np.int64)
-    _nearest_kernel(px, py, vote_x, vote_y, cx, cy, margins, choice)
+    _nearest_kernel(px, py, vote_x, vote_y, cx, cy, grown, choice)
     for _ in range(refinements):
-        cx, cy = cx.copy(), cy.copy()
         _median_centres(vote_x, vote_y, choice, cx, cy)
-        _nearest_kernel(px, py, vote_x, vote_y, cx, cy, margins, choice)
+        _nearest_kernel(px, py, vote_x, vote_y, cx, cy, grown, choice)
     hit = choice >= 0
     labels[ys[hit], xs[hit]] = choice[hit] + 1
     return labels

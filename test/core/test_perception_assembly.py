@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from seeknet_core.perception.assembly import (
+    BOX_MARGIN,
+    MIN_REFINE_VOTES,
     PRIOR_THRESHOLD,
     amodal_masks,
     assign_pixels,
@@ -113,6 +115,53 @@ def test_assembly_recovers_instances_from_a_constructed_offset_field():
     assert assign_pixels(fg, offsets, boxes)[0, 59] == 0
     # No boxes: nothing assigned.
     assert assign_pixels(fg, offsets, np.zeros((0, 4))).max() == 0
+
+
+def _assign_reference(foreground, offsets, boxes, refinements):
+    """The assignment as plain numpy array operations (what the kernels replaced)."""
+    ys, xs = np.nonzero(foreground)
+    px, py = xs.astype(np.float32) + 0.5, ys.astype(np.float32) + 0.5
+    vote_x, vote_y = px + offsets[0, ys, xs], py + offsets[1, ys, xs]
+    mx = BOX_MARGIN * np.maximum(boxes[:, 2] - boxes[:, 0], 1.0)
+    my = BOX_MARGIN * np.maximum(boxes[:, 3] - boxes[:, 1], 1.0)
+    cx, cy = 0.5 * (boxes[:, 0] + boxes[:, 2]), 0.5 * (boxes[:, 1] + boxes[:, 3])
+
+    def nearest():
+        k = np.argmin((vote_x[:, None] - cx) ** 2 + (vote_y[:, None] - cy) ** 2, axis=1)
+        inside = (px >= boxes[k, 0] - mx[k]) & (px <= boxes[k, 2] + mx[k])
+        inside &= (py >= boxes[k, 1] - my[k]) & (py <= boxes[k, 3] + my[k])
+        return np.where(inside, k, -1)
+
+    choice = nearest()
+    for _ in range(refinements):
+        for k in range(len(boxes)):
+            mine = choice == k
+            if np.count_nonzero(mine) >= MIN_REFINE_VOTES:
+                cx[k], cy[k] = np.median(vote_x[mine]), np.median(vote_y[mine])
+        choice = nearest()
+    labels = np.zeros(foreground.shape, np.int32)
+    labels[ys[choice >= 0], xs[choice >= 0]] = choice[choice >= 0] + 1
+    return labels
+
+
+@pytest.mark.parametrize("refinements", [0, 1, 2])
+def test_compiled_assignment_equals_the_numpy_formulation(refinements):
+    """float32 maps as the network gives them, crowded boxes, ties on a lattice of centres."""
+    rng = np.random.default_rng(refinements)
+    for trial in range(20):
+        h, w, k = 48, 64, int(rng.integers(1, 7))
+        foreground = rng.random((h, w)) < 0.4
+        offsets = rng.normal(0, 6, (2, h, w)).astype(np.float32)
+        if trial % 4 == 0:  # integer votes and centres: many exact ties
+            offsets = np.round(offsets) - 0.5
+        x0, y0 = rng.integers(0, w - 8, k), rng.integers(0, h - 8, k)
+        boxes = np.stack(
+            [x0, y0, x0 + rng.integers(4, 30, k), y0 + rng.integers(4, 40, k)], 1
+        ).astype(np.float32)
+        np.testing.assert_array_equal(
+            assign_pixels(foreground, offsets, boxes, refinements),
+            _assign_reference(foreground, offsets, boxes, refinements),
+        )
 
 
 def test_amodal_masks_overlap_and_contain_visible_masks():
