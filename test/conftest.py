@@ -26,8 +26,11 @@ def collect_ros_leftovers(request):
     An rclpy object that a test leaves to the collector (a node, a context) would otherwise be
     destroyed at some allocation of a later test, possibly in the middle of an rcl call, which
     can hang (docs/system.md). The package's nodes and contexts free themselves at once; this
-    is the safety net for the tests' own objects (about 0.2 s a test).
+    is the safety net for the tests' own objects. What survives is frozen out of later
+    collections, so each one scans only what the last test made (a full collection of this
+    process, torch and all, takes about 0.2 s).
     """
     yield
     if request.node.path.parent.name == "ros":
         gc.collect()
+        gc.freeze()
