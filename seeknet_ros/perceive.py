@@ -151,7 +151,7 @@ class _CameraPipeline:
         header = msg.markers[0].header if topic == "seeknet/track_markers" else msg.header
         self.outputs[topic][(header.stamp.sec, header.stamp.nanosec)] = msg
 
-    def nodes(self):
+    def spun_nodes(self):
         return (self.tracking, self.feeder)
 
     def subscribers_ready(self) -> bool:
@@ -231,7 +231,7 @@ def perceive(
                 ["--ros-args", "--params-file", str(seg_file)],
                 ["--ros-args", "--params-file", str(track_file)],
             )  # fmt: skip
-            for node in pipelines[topic].nodes():
+            for node in pipelines[topic].spun_nodes():
                 executor.add_node(node)
         deadline = time.monotonic() + 10.0
         while not all(p.subscribers_ready() for p in pipelines.values()):
