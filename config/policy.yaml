@@ -24,6 +24,7 @@
       duration: 2.0  # seconds ShortestPath's local planner drives at least once stuck
       exit_progress: 1.0  # metres of path it must gain before handing back (0 = after duration)
       max_duration: 8.0  # seconds after which it hands back regardless
+      blocked_window: 1.0  # seconds of commands into the safety corridor in a row -> stuck too (0 = off)
       dodge_walkers: true  # needs people's velocities: from camera_info + tracks (people below)
     people:  # tracked people placed on the floor for the controllers (needs camera/camera_info)
       person_height: 1.72  # metres, depth from the amodal box height

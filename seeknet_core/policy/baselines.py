@@ -42,6 +42,7 @@ from seeknet_core.policy.planning import (
     LocalPlanner,
     PathField,
     PlannerConfig,
+    corridor_blocked,
     rollout,
     scan_points,
 )
@@ -188,6 +189,13 @@ class RandomPath:
         return self.current.copy()
 
 
+# The baselines' planner (and so the recovery's) steers around passages the safety layer's
+# corridor only fits well centred: 89% -> 93% arrivals for ShortestPath in the office on
+# validation seeds (docs/policy.md). The policy's subgoal field keeps the plain planner it was
+# trained with (EnvConfig.planner); the narrow cost there did not help it (same check).
+BASELINE_PLANNER = PlannerConfig(narrow_weight=20.0)
+
+
 class ShortestPath:
     """Follow the shortest path to the goal on the known map (see module docstring).
 
@@ -203,7 +211,7 @@ class ShortestPath:
     def __init__(self, planner: PlannerConfig | None = None, local: LocalConfig | None = None,
                  person_radius: float = 0.22, person_cost: float = 20.0,
                  replan_every: int = 5) -> None:  # fmt: skip
-        self.planner = planner or PlannerConfig()
+        self.planner = planner or BASELINE_PLANNER
         self.local = LocalPlanner(local)
         self.person_radius = person_radius
         self.person_cost = person_cost
@@ -400,9 +408,17 @@ class RecoveryConfig:
         " simulator's, or the node's estimates from the tracks with camera_info)",
     )
 
+    blocked_window: float = help_field(
+        1.0,
+        "seconds of commands in a row that drive into the safety layer's corridor (the"
+        " layer stops them) after which the robot is stuck too (0 = only the progress window)",
+    )
+
     def __post_init__(self) -> None:
         if self.window < 0.0 or self.min_progress <= 0.0 or self.duration <= 0.0:
             raise ConfigError("recovery: window must be >= 0, min_progress and duration > 0")
+        if self.blocked_window < 0.0:
+            raise ConfigError("recovery: blocked_window must be >= 0 seconds")
         if self.exit_progress < 0.0 or self.max_duration < self.duration:
             raise ConfigError("recovery: exit_progress must be >= 0, max_duration >= duration")
 
@@ -444,6 +460,7 @@ class ProgressRecovery:
         self._history: list[list[float]] = [[] for _ in range(n_robots)]
         self._driven = np.full(n_robots, -1, np.int64)  # steps of the running recovery, -1: none
         self._start = np.zeros(n_robots)  # path length when the running recovery began, metres
+        self._blocked = np.zeros(n_robots, np.int64)  # steps in a row driving into the corridor
         self.recoveries = np.zeros(n_robots, np.int64)
         self.recovery_steps = np.zeros(n_robots, np.int64)
         self.dodge_steps = np.zeros(n_robots, np.int64)
@@ -467,6 +484,7 @@ class ProgressRecovery:
         window = max(1, round(self.config.window / context.dt))
         least = max(1, round(self.config.duration / context.dt))
         most = max(least, round(self.config.max_duration / context.dt))
+        blocked_limit = round(self.config.blocked_window / context.dt)
         for i, distance in enumerate(distances):
             if self._driven[i] >= 0:
                 gained = self._start[i] - distance >= self.config.exit_progress
@@ -474,14 +492,22 @@ class ProgressRecovery:
                     continue
                 self._driven[i] = -1  # handed back: a fresh window starts with this step
                 self._history[i] = []
+                self._blocked[i] = 0
             history = self._history[i]
             history.append(float(distance))
+            stuck = False
             if len(history) > window:
                 del history[0]
-                if history[0] - history[-1] < self.config.min_progress:
-                    self._driven[i] = 0
-                    self._start[i] = distance
-                    self.recoveries[i] += 1
+                stuck = history[0] - history[-1] < self.config.min_progress
+            if blocked_limit > 0:
+                self._blocked[i] = (
+                    self._blocked[i] + 1 if self._into_corridor(i, command[i], context) else 0
+                )
+                stuck = stuck or self._blocked[i] >= blocked_limit
+            if stuck:
+                self._driven[i] = 0
+                self._start[i] = distance
+                self.recoveries[i] += 1
         recovering = self._driven >= 0
         dodge = np.zeros(len(command), bool)
         if self.config.dodge_walkers:
@@ -500,6 +526,13 @@ class ProgressRecovery:
                 self.recovery_steps[i] += 1
                 self._driven[i] += 1
         return command
+
+    def _into_corridor(self, robot: int, command: np.ndarray, context: ControlContext) -> bool:
+        """Whether ``command`` drives while the safety layer's corridor ahead is blocked."""
+        if command[0] <= 0.0:
+            return False
+        points = scan_points(context.scans[robot], context.angle_min, context.angle_increment)
+        return bool(corridor_blocked(points, np.zeros((1, 3)), self.local.safety)[0])
 
 
 def context_from_env(env, grid: GridMap | None) -> ControlContext:

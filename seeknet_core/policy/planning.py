@@ -75,6 +75,13 @@ class GridMap:
             & (xy[..., 1] < self.y0 + rows * self.resolution)
         )
 
+    def obstacle_distance(self) -> np.ndarray:
+        """``(rows, cols)`` metres from each cell's centre to the nearest occupied cell's
+        centre (0 on occupied cells): the exact Euclidean distance transform."""
+        free = (self.heights <= 0.0).astype(np.uint8)
+        distance = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        return distance * self.resolution
+
     def inflated(self, radius: float) -> np.ndarray:
         """``(rows, cols)`` bool: cells whose centre is closer than ``radius`` metres to an
         occupied cell's centre (or on the map's border).
@@ -83,9 +90,7 @@ class GridMap:
         cells: that rounds up by up to a cell on each side and closed 0.6 m gaps a 0.4 m robot
         drives through (the office's doorway behind a shelf).
         """
-        free = (self.heights <= 0.0).astype(np.uint8)
-        distance = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-        grown = distance * self.resolution < radius
+        grown = self.obstacle_distance() < radius
         grown[[0, -1], :] = True
         grown[:, [0, -1]] = True
         return grown
@@ -229,10 +234,20 @@ class PlannerConfig:
     wall_weight: float = help_field(
         3.0, "extra steering cost per metre at the inflated obstacle's edge (0 = none)"
     )
+    narrow_band: float = help_field(
+        0.1,
+        "free cells closer than inflation + this to an obstacle are a narrow passage's, metres"
+        " (a gap under 0.7 m: the safety layer's 0.5 m corridor only fits it well centred)",
+    )
+    narrow_weight: float = help_field(
+        0.0, "extra steering cost per metre in a narrow passage (costly, never blocked; 0 = none)"
+    )
 
     def __post_init__(self) -> None:
-        if self.inflation < 0.0 or self.wall_range <= 0.0 or self.wall_weight < 0.0:
-            raise ConfigError("inflation and wall_weight must be >= 0, wall_range > 0")
+        if min(self.inflation, self.wall_weight, self.narrow_band, self.narrow_weight) < 0.0:
+            raise ConfigError("inflation, wall_weight, narrow_band and narrow_weight must be >= 0")
+        if self.wall_range <= 0.0:
+            raise ConfigError("wall_range must be > 0 metres")
 
 
 def _filled(field: np.ndarray, resolution: float) -> np.ndarray:
@@ -273,6 +288,9 @@ class PathField:
         clearance = cv2.distanceTransform((~self.blocked).astype(np.uint8), cv2.DIST_L2, 5)
         near = np.clip(1.0 - clearance * grid.resolution / config.wall_range, 0.0, 1.0)
         weight = 1.0 + config.wall_weight * near
+        if config.narrow_weight > 0.0:
+            narrow = grid.obstacle_distance() < config.inflation + config.narrow_band
+            weight = weight + config.narrow_weight * narrow
         if extra_cost is not None:
             weight = weight + extra_cost
         self.cost = cost_to_go(self.blocked, goal_cell, grid.resolution, weight)
@@ -595,7 +613,20 @@ class LocalPlanner:
                 return np.array([0.0, math.copysign(cfg.w_max, previous[1])])
             return self._unstick(points, field, pose)
         score = np.where(allowed, score, -np.inf)
-        return self.actions[int(np.argmax(score))].copy()
+        best = self.actions[int(np.argmax(score))].copy()
+        if (
+            best[0] == 0.0
+            and abs(best[1]) < cfg.w_max
+            and np.hypot(*(field.goal - pose[:2])) >= 0.3
+        ):
+            # Standing (or a small turn) away from the goal is a dead-lock: the path's way is
+            # closed (a person beside it, the safety corridor), so driving scores below
+            # standing and turning costs heading. Turn toward a drivable heading instead, and
+            # keep turning until driving scores best.
+            if previous[0] == 0.0 and abs(previous[1]) == cfg.w_max:
+                return previous.copy()
+            return self._unstick(points, field, pose)
+        return best
 
     def allowed(self, actions: np.ndarray, points: np.ndarray, movers: np.ndarray | None = None,
                 gaps: np.ndarray | None = None) -> np.ndarray:  # fmt: skip

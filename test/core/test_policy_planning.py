@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from seeknet_core.config import ConfigError
 from seeknet_core.errors import UserError
 from seeknet_core.policy.network import PolicyConfig
 from seeknet_core.policy.planning import (
@@ -49,6 +50,40 @@ def test_path_field_measures_the_way_around_a_wall():
     # The field is continuous: a 5 cm step changes it by at most about 5 cm.
     steps = np.stack([np.linspace(2.0, 3.0, 21), np.full(21, 4.0)], 1)
     assert np.abs(np.diff(field.distance(steps))).max() < 0.08
+
+
+def two_gap_grid(narrow_cells: int) -> GridMap:
+    """8 x 5 m at 0.1 m: a wall at x = 4 m with a narrow gap at y ~ 3.5 m (``narrow_cells``
+    free cells between the wall's cells) and a 1 m doorway at y 0.5-1.5 m."""
+    grid = walled_grid()
+    heights = grid.heights.copy()
+    heights[35 : 35 + narrow_cells, 40] = 0.0
+    return GridMap(0.0, 0.0, 0.1, heights)
+
+
+def test_narrow_passages_cost_more_to_steer_through_but_stay_open():
+    start, goal = np.array([2.0, 3.5]), np.array([6.0, 3.5])
+    # A 0.6 m gap (cell centres 0.7 m apart): open at 0.25 m inflation, 0.05 m of slack a
+    # side in the safety layer's 0.5 m corridor.
+    grid = two_gap_grid(6)
+    plain = PathField(grid, goal, PlannerConfig())
+    averse = PathField(grid, goal, PlannerConfig(narrow_weight=20.0))
+    np.testing.assert_array_equal(plain.blocked, averse.blocked)
+    np.testing.assert_array_equal(plain.length, averse.length)  # path lengths unchanged
+    assert plain.distance(start) < 4.5  # straight through the gap (8-connected: 4.24 m)
+    assert plain.descend(start, 1.5)[1] > 3.0  # steers through the gap
+    assert averse.descend(start, 1.5)[1] < 3.0  # steers down to the doorway instead
+    # A 1 m doorway at the same place has no narrow cells on its centre line.
+    wide = PathField(two_gap_grid(10), goal, PlannerConfig(narrow_weight=20.0))
+    assert wide.descend(start, 1.5)[1] > 3.0
+    # The only way through stays a way: costly, never blocked.
+    heights = grid.heights.copy()
+    heights[5:16, 40] = 2.5  # the doorway closed
+    alone = PathField(GridMap(0.0, 0.0, 0.1, heights), goal, PlannerConfig(narrow_weight=20.0))
+    assert np.isfinite(alone.cost[grid.cell(start)[0], grid.cell(start)[1]])
+    assert alone.descend(start, 1.5)[1] > 3.0
+    with pytest.raises(ConfigError, match="narrow_weight"):
+        PlannerConfig(narrow_weight=-1.0)
 
 
 def test_subgoal_lies_down_the_path_toward_the_gap():
@@ -158,3 +193,32 @@ def test_local_planner_yields_to_a_walker_crossing_its_path():
     walker = np.array([[1.0, 1.0, 0.0, -1.0]])
     yielded = planner.choose(pose, field, np.zeros((0, 2)), movers=walker)
     assert yielded[0] < free[0]
+
+
+def test_local_planner_turns_out_of_a_dead_lock_beside_a_person():
+    # Open floor, the goal 3 m straight ahead, a standing person 0.65 m ahead and 0.2 m to the
+    # right: the safety corridor closes the straight way, driving around scores below
+    # standing, and turning costs heading. The planner stood still here for good (or dithered
+    # with small turns); it must turn to a drivable heading and get past within 4 s.
+    heights = np.zeros((50, 80), np.float32)
+    heights[[0, -1], :] = 2.5
+    heights[:, [0, -1]] = 2.5
+    field = PathField(GridMap(0.0, 0.0, 0.1, heights), np.array([4.0, 3.0]), PlannerConfig())
+    angles = np.linspace(0.0, 2.0 * math.pi, 48, endpoint=False)
+    for person_y in (2.75, 2.8, 2.85):
+        surface = np.array([1.65, person_y]) + 0.22 * np.stack([np.cos(angles), np.sin(angles)], 1)
+        planner, pose, previous = LocalPlanner(), np.array([1.0, 3.0, 0.0]), np.zeros(2)
+        for _ in range(40):
+            c, s = math.cos(pose[2]), math.sin(pose[2])
+            d = surface - pose[:2]
+            points = np.stack([c * d[:, 0] + s * d[:, 1], c * d[:, 1] - s * d[:, 0]], 1)
+            points = points[points[:, 0] > 0.0]  # the half-plane LiDAR
+            previous = planner.choose(pose, field, points, previous)
+            assert not corridor_blocked(points, np.zeros((1, 3)), SafetyConfig())[0] or (
+                previous[0] == 0.0
+            )
+            pose = pose + 0.1 * np.array([previous[0] * c, previous[0] * s, previous[1]])
+            if pose[0] > 2.3:
+                break
+        assert pose[0] > 2.3, f"stuck at {pose} beside a person at y = {person_y}"
+        assert np.linalg.norm(surface - pose[:2], axis=1).min() > 0.2  # never touched them

@@ -146,6 +146,29 @@ def test_the_recovery_frees_a_controller_driving_into_a_wall():
     assert isinstance(recovered.fallback, ShortestPath)
 
 
+def test_commands_the_safety_layer_stops_count_as_stuck_after_the_blocked_window():
+    # A wall 0.3 m ahead (every beam within +-30 degrees) and a controller that keeps asking to
+    # drive into it: stuck after 5 blocked steps (0.5 s), long before the 3 s progress window.
+    wall = context()
+    beams = wall.angle_min + wall.angle_increment * np.arange(wall.scans.shape[1])
+    wall.scans[0, np.abs(beams) < math.radians(30)] = 0.3
+    config = RecoveryConfig(window=3.0, blocked_window=0.5, duration=0.5, exit_progress=0.0)
+    fallback = Constant([0.0, 1.0])
+    controller = ProgressRecovery(Forward(), config, fallback)
+    controller.reset(1, 0)
+    commands = [controller.act({}, wall)[0] for _ in range(12)]
+    turned = [i for i, c in enumerate(commands) if c[1] > 0.0]
+    assert turned == [4, 5, 6, 7, 8]  # the 5th blocked step starts 0.5 s of recovery
+    assert controller.recoveries[0] == 1
+    # Open floor: the same commands are never blocked, only the progress window applies.
+    controller.reset(1, 0)
+    assert not any(controller.act({}, context())[0][1] for _ in range(12))
+    # A controller that stands (v = 0) in front of the wall is not driving into it.
+    standing = ProgressRecovery(Passive(), config, fallback)
+    standing.reset(1, 0)
+    assert not any(standing.act({}, wall)[0][1] for _ in range(12))
+
+
 def test_a_walker_coming_at_the_robot_hands_the_step_to_the_planner():
     # A walker 1.2 m ahead walking at the standing robot at 1 m/s: within the local planner's
     # clearance inside its horizon. Another one as far, walking away, is no threat.
@@ -162,7 +185,8 @@ def test_a_walker_coming_at_the_robot_hands_the_step_to_the_planner():
 
 def test_recovery_config_is_validated():
     for bad in ({"window": -1.0}, {"min_progress": 0.0}, {"duration": 0.0},
-                {"exit_progress": -0.5}, {"duration": 3.0, "max_duration": 2.0}):  # fmt: skip
+                {"exit_progress": -0.5}, {"duration": 3.0, "max_duration": 2.0},
+                {"blocked_window": -0.1}):  # fmt: skip
         with pytest.raises(ConfigError):
             RecoveryConfig(**bad)
 
