@@ -268,9 +268,7 @@ def perceive(
                 stats.per_camera[message.topic] = stats.per_camera.get(message.topic, 0) + 1
         stats.seconds = time.monotonic() - started
     finally:
-        release_context(
-            context, executor, [n for p in pipelines.values() for n in p.all_nodes()]
-        )
+        release_context(context, executor, [n for p in pipelines.values() for n in p.all_nodes()])
         writer.close()
     return stats
 
