@@ -17,6 +17,11 @@ $(VENV)/.installed: requirements.txt setup.py
 	$(PY) -m pip install -q -r requirements.txt 2>&1 | { grep -v 'is ignored: it is neither' || true; }
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e . 2>&1 | { grep -v 'is ignored: it is neither' || true; }
 	$(PY) -c "import rclpy, torch, cv2, seeknet_core, sim_bridge, seeknet_ros"
+	@# Build the nodes' compiled (numba) kernels once, cached beside the sources: the first
+	@# start of the segmentation and tracking nodes then loads them (under a second) instead of
+	@# compiling for 10-20 s.
+	$(PY) -c "from seeknet_core.perception.assembly import compile_kernels; \
+	    from seeknet_ros.tracking_node import compile_tracker; compile_kernels(); compile_tracker()"
 	touch $@
 
 demo: $(VENV)/.installed

@@ -127,33 +127,10 @@ class TrackingNode(Node):
         )
 
     def _compile_tracker(self) -> None:
-        """Run a throw-away tracker over a few synthetic frames, decoded from messages as live
-        ones are, so that its compiled kernels (numba) are built now and not at the first
-        camera frame: on a fresh install that takes seconds, which would stall tracking."""
-        started = time.monotonic()
-        header = make_header(0.0, "camera_optical")
-        tracker = Tracker(self.config.tracker)
-        colours = np.array([[200, 40, 40], [40, 60, 200], [50, 170, 60]], np.uint8)
-        for step in range(4):
-            people = 3 if step < 3 else 2  # the last person leaves: a lost track
-            boxes = np.array(
-                [
-                    [40.0 + 4 * step, 60.0, 80.0 + 4 * step, 170.0],
-                    [150.0, 50.0, 190.0, 180.0],
-                    [230.0, 70.0, 265.0, 160.0],
-                ]
-            )
-            frame = render_people(boxes[:people], colours[:people], np.arange(people) + 4.0,
-                                  scores=np.full(people, 0.9))  # fmt: skip
-            messages = {
-                "detections": records_to_table(frame.detections, header),
-                "instances": labels_to_image(frame.labels, header),
-                "amodal_masks": masks_to_image(frame.amodal_masks, header),
-                "image": array_to_image(frame.image, header, "rgb8"),
-            }
-            entry = {part: msg for part, msg in messages.items() if part in self._required}
-            tracker.update(*_decode(entry), (0.1 * step, 0.0, 0.0))
-        self.get_logger().info(f"tracker compiled in {time.monotonic() - started:.1f} s")
+        """Build the tracker's compiled kernels now, not at the first camera frame (on a fresh
+        install that takes seconds, which would stall tracking)."""
+        seconds = compile_tracker(self.config.tracker, self._required)
+        self.get_logger().info(f"tracker compiled in {seconds:.1f} s")
 
     def _input(self, part: str):
         def callback(msg) -> None:
@@ -230,6 +207,43 @@ class TrackingNode(Node):
                 self.config.marker_lifetime,
             )
         )
+
+
+def compile_tracker(
+    config: TrackerConfig | None = None,
+    parts: frozenset[str] | set[str] = frozenset(
+        {"detections", "instances", "amodal_masks", "image"}
+    ),
+) -> float:
+    """Run a throw-away tracker over a few synthetic frames, decoded from messages as live ones
+    are, so that its compiled kernels (numba, cached beside the sources) are built; seconds
+    taken. ``parts``: the inputs the tracker gets (the node's required topics). ``make``'s
+    bootstrap runs it once with every part, so a fresh install's first node start loads the
+    cache instead of compiling."""
+    started = time.monotonic()
+    header = make_header(0.0, "camera_optical")
+    tracker = Tracker(config or TrackerConfig())
+    colours = np.array([[200, 40, 40], [40, 60, 200], [50, 170, 60]], np.uint8)
+    for step in range(4):
+        people = 3 if step < 3 else 2  # the last person leaves: a lost track
+        boxes = np.array(
+            [
+                [40.0 + 4 * step, 60.0, 80.0 + 4 * step, 170.0],
+                [150.0, 50.0, 190.0, 180.0],
+                [230.0, 70.0, 265.0, 160.0],
+            ]
+        )
+        frame = render_people(boxes[:people], colours[:people], np.arange(people) + 4.0,
+                              scores=np.full(people, 0.9))  # fmt: skip
+        messages = {
+            "detections": records_to_table(frame.detections, header),
+            "instances": labels_to_image(frame.labels, header),
+            "amodal_masks": masks_to_image(frame.amodal_masks, header),
+            "image": array_to_image(frame.image, header, "rgb8"),
+        }
+        entry = {part: msg for part, msg in messages.items() if part in parts}
+        tracker.update(*_decode(entry), (0.1 * step, 0.0, 0.0))
+    return time.monotonic() - started
 
 
 def _decode(entry: dict[str, object]):
