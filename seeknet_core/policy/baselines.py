@@ -46,6 +46,7 @@ from seeknet_core.policy.planning import (
     rollout,
     scan_points,
 )
+from seeknet_core.policy.safety import SafetyConfig
 from seeknet_core.policy.surrogate import ConfidenceSurrogate
 
 CAMERA_HEIGHT = 1.1  # metres; sim_bridge.config.CameraConfig.mount_height default
@@ -210,9 +211,11 @@ class ShortestPath:
 
     def __init__(self, planner: PlannerConfig | None = None, local: LocalConfig | None = None,
                  person_radius: float = 0.22, person_cost: float = 20.0,
-                 replan_every: int = 5) -> None:  # fmt: skip
+                 replan_every: int = 5, safety: SafetyConfig | None = None) -> None:  # fmt: skip
         self.planner = planner or BASELINE_PLANNER
-        self.local = LocalPlanner(local)
+        # The safety layer that runs after it (the node's `safety.*`): its local planner does
+        # not send commands that layer would stop.
+        self.local = LocalPlanner(local, safety)
         self.person_radius = person_radius
         self.person_cost = person_cost
         self.replan_every = replan_every
@@ -446,12 +449,13 @@ class ProgressRecovery:
     """
 
     def __init__(self, inner: Controller, config: RecoveryConfig | None = None,
-                 fallback: Controller | None = None) -> None:  # fmt: skip
+                 fallback: Controller | None = None,
+                 safety: SafetyConfig | None = None) -> None:  # fmt: skip
         self.inner = inner
         self.name = inner.name
         self.config = config or RecoveryConfig()
-        self.fallback = fallback or ShortestPath()
-        self.local = LocalPlanner()
+        self.fallback = fallback or ShortestPath(safety=safety)
+        self.local = LocalPlanner(safety=safety)  # walker threats, the blocked corridor
 
     def reset(self, n_robots: int, seed: int) -> None:
         self.inner.reset(n_robots, seed)

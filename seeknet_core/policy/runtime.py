@@ -118,14 +118,17 @@ class PolicyRuntime:
         path = config.checkpoint or str(DEFAULT_POLICY)
         policy, self.policy_config, _ = load_policy(path)
         self.checkpoint = path
+        safety = config.safety  # the planners keep to the node's own safety layer
         controllers = {
             "policy": lambda: ProgressRecovery(
-                LearnedPolicy(policy, self.policy_config, config.deterministic), config.recovery
+                LearnedPolicy(policy, self.policy_config, config.deterministic),
+                config.recovery,
+                safety=safety,
             ),
             "passive": Passive,
             "random": lambda: RandomPath(self.policy_config),
-            "shortest_path": ShortestPath,
-            "greedy": lambda: GreedyView(self.policy_config, load_surrogate("")),
+            "shortest_path": lambda: ShortestPath(safety=safety),
+            "greedy": lambda: GreedyView(self.policy_config, load_surrogate(""), safety=safety),
         }
         self.controller = controllers[config.controller]()
         self.controller.reset(1, config.seed)

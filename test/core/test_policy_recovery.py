@@ -19,6 +19,7 @@ from seeknet_core.policy.evaluate import make_controller
 from seeknet_core.policy.network import build_policy, save_policy
 from seeknet_core.policy.planning import GridMap, PathField, PlannerConfig
 from seeknet_core.policy.runtime import PolicyNodeConfig, PolicyRuntime
+from seeknet_core.policy.safety import SafetyConfig
 from seeknet_core.policy.surrogate import provisional_surrogate
 from seeknet_core.records import TRACK_DTYPE
 
@@ -223,3 +224,18 @@ def test_node_runtime_recovers_a_stuck_policy_only_with_a_map(tmp_path):
 
     assert drive(with_map=True).recoveries[0] >= 1
     assert drive(with_map=False).recoveries[0] == 0
+
+
+def test_the_node_runtime_planners_keep_to_the_nodes_safety_layer(tmp_path):
+    # A wider robot's corridor: the recovery's checks, its fallback's local planner and the
+    # planner baselines all use the node's `safety.*`, not the default.
+    path = tmp_path / "tiny.pt"
+    save_policy(build_policy(POLICY), POLICY, path, {"note": "untrained, for tests"})
+    wide = SafetyConfig(sector_half_width=0.35, safety_radius=0.45)
+    for controller in ("policy", "shortest_path", "greedy"):
+        runtime = PolicyRuntime(PolicyNodeConfig(checkpoint=str(path), controller=controller,
+                                                 safety=wide))  # fmt: skip
+        planners = [runtime.controller.local]
+        if controller == "policy":
+            planners.append(runtime.controller.fallback.local)
+        assert all(p.safety == wide for p in planners), controller
