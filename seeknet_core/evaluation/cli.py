@@ -464,7 +464,8 @@ def run(args: argparse.Namespace) -> int:
         "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores, {platform.system()}",
         "git_revision": git_revision(),
         "quick": bool(args.quick),
-        "resumed": bool(args.resume),
+        "resumed": any(cache.reused for cache in caches.values()),  # episodes were reused
+        "reused_episodes": sum(cache.reused for cache in caches.values()),
         "episodes_per_cell": len(config.episode_seeds()),
         "families": list(config.families),
         "seeds": f"{config.seed}-{config.seed + config.episodes_per_family - 1}",

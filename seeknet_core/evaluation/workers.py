@@ -65,6 +65,7 @@ class TaskCache:
         text = json.dumps(fingerprint, sort_keys=True, default=str)
         self.fingerprint = hashlib.sha256(text.encode()).hexdigest()[:16]
         self.key = key or (lambda task: task)
+        self.reused = 0  # results :func:`run_tasks` took from here instead of running the task
 
     def _path(self, key: Any) -> Path:
         name = hashlib.sha256(repr(key).encode()).hexdigest()[:24]
@@ -148,6 +149,7 @@ def run_tasks(
             found, result = cache.load(task)
             if found:
                 results[index] = result
+                cache.reused += 1
                 if progress is not None:
                     progress(task)
     todo_indices = [i for i in range(len(tasks)) if i not in results]

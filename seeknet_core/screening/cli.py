@@ -165,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
     (out / "screening_run.json").write_text(json.dumps({
         "command": command_line(args), "wall_time_s": round(wall, 1),
         "detector": args.detector, "dt": SCREENING_DT, "workers": args.workers,
-        "resumed": bool(args.resume), "config": to_dict(config),
+        "resumed": cache.reused > 0, "reused_episodes": cache.reused, "config": to_dict(config),
     }, indent=2) + "\n")  # fmt: skip
     (out / "screening_config.yaml").write_text(yaml.safe_dump(to_dict(config), sort_keys=False))
     print(table)

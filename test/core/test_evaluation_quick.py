@@ -119,6 +119,7 @@ def test_resume_reuses_the_episodes_an_interrupted_run_left(tmp_path, checkpoint
                  "--no-docs", "--seed", "3"]) == 0  # fmt: skip
     rerun = list(csv.DictReader((out / "episodes.csv").open()))
     assert rerun[0]["acc_cls"] != "0.1230" and rerun[1] == episodes[1]
+    assert not json.loads((out / "run.json").read_text())["resumed"]  # nothing was reused
 
 
 def test_retraining_the_policy_invalidates_only_the_seeknet_episodes(tmp_path):

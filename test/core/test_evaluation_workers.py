@@ -60,6 +60,7 @@ def test_a_resumed_run_reruns_only_the_missing_tasks(tmp_path):
     seen = []
     assert run_tasks([1, 2, 3], Counted, progress=seen.append, cache=cache) == [10, 20, 30]
     assert Counted.calls == [1, 2, 3] and sorted(seen) == [1, 2, 3]
+    assert cache.reused == 2  # the first run's two results
     # The same tasks over two processes: all cached, nothing spawned, same results.
     assert run_tasks([1, 2, 3], partial(Square, 0), workers=2, cache=cache) == [10, 20, 30]
 
