@@ -410,7 +410,6 @@ class RecoveryConfig:
         " clearance along the controller's command (needs people's velocities: the"
         " simulator's, or the node's estimates from the tracks with camera_info)",
     )
-
     blocked_window: float = help_field(
         1.0,
         "seconds of commands in a row that drive into the safety layer's corridor (the"
@@ -433,9 +432,11 @@ class ProgressRecovery:
 
     Each robot's shortest-path length to its goal is read every step from the context's
     ``path_fields`` (the known map's, which the caller already has); a robot whose path has
-    not shortened by ``min_progress`` metres within ``window`` seconds is stuck, and
-    ``ShortestPath``'s local planner drives it for at least ``duration`` seconds and until it
-    has shortened the path by ``exit_progress`` metres (at most ``max_duration`` seconds);
+    not shortened by ``min_progress`` metres within ``window`` seconds is stuck (so is one whose
+    commands have driven into the safety layer's corridor for ``blocked_window`` seconds in a
+    row: the layer stops each of them), and ``ShortestPath``'s local planner drives it for at
+    least ``duration`` seconds and until it has shortened the path by ``exit_progress`` metres
+    (at most ``max_duration`` seconds);
     then the wrapped controller takes over again with a fresh window. The policy's typical
     dead-lock is a doorway jamb in front of it: it keeps asking to drive forward, the safety
     layer keeps stopping it (docs/policy.md); handing back only once the path is shorter
@@ -478,6 +479,7 @@ class ProgressRecovery:
             self._fields = list(fields)
             self._history = [[] for _ in fields]
             self._driven[:] = -1
+            self._blocked[:] = 0
         return np.array([f.distance(p[:2]) for f, p in zip(fields, poses, strict=True)])
 
     def act(self, obs, context: ControlContext) -> np.ndarray:
