@@ -82,15 +82,16 @@ class GridMap:
         distance = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
         return distance * self.resolution
 
-    def inflated(self, radius: float) -> np.ndarray:
+    def inflated(self, radius: float, distance: np.ndarray | None = None) -> np.ndarray:
         """``(rows, cols)`` bool: cells whose centre is closer than ``radius`` metres to an
-        occupied cell's centre (or on the map's border).
+        occupied cell's centre (or on the map's border); ``distance``: this grid's
+        :meth:`obstacle_distance` if the caller has it already.
 
         The exact Euclidean distance transform, not a dilation by ``ceil(radius / res)``
         cells: that rounds up by up to a cell on each side and closed 0.6 m gaps a 0.4 m robot
         drives through (the office's doorway behind a shelf).
         """
-        grown = self.obstacle_distance() < radius
+        grown = (self.obstacle_distance() if distance is None else distance) < radius
         grown[[0, -1], :] = True
         grown[:, [0, -1]] = True
         return grown
@@ -282,14 +283,15 @@ class PathField:
         self.grid = grid
         self.goal = np.asarray(goal, dtype=np.float64).reshape(2)
         self.config = config
-        self.blocked = grid.inflated(config.inflation)
+        obstacle_distance = grid.obstacle_distance()
+        self.blocked = grid.inflated(config.inflation, obstacle_distance)
         goal_cell = tuple(int(v) for v in grid.cell(self.goal))
         self.length = cost_to_go(self.blocked, goal_cell, grid.resolution) if with_length else None
         clearance = cv2.distanceTransform((~self.blocked).astype(np.uint8), cv2.DIST_L2, 5)
         near = np.clip(1.0 - clearance * grid.resolution / config.wall_range, 0.0, 1.0)
         weight = 1.0 + config.wall_weight * near
         if config.narrow_weight > 0.0:
-            narrow = grid.obstacle_distance() < config.inflation + config.narrow_band
+            narrow = obstacle_distance < config.inflation + config.narrow_band
             weight = weight + config.narrow_weight * narrow
         if extra_cost is not None:
             weight = weight + extra_cost
