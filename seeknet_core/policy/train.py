@@ -29,7 +29,7 @@ import numpy as np
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.logger import configure
+from stable_baselines3.common.logger import Logger, configure
 from stable_baselines3.common.vec_env import VecEnv
 from tqdm import tqdm
 
@@ -447,9 +447,14 @@ def build_model(config: TrainConfig, env: VecEnv, out: Path | None) -> PPO:
         device="cpu",
         verbose=0,
     )
-    if out is not None:
-        model.set_logger(configure(str(out), ["csv"]))
+    model.set_logger(run_logger(out))
     return model
+
+
+def run_logger(out: Path | None) -> Logger:
+    """SB3's CSV logger into ``out``, or a silent one: without a logger of its own, SB3 makes
+    an empty ``SB3-<time>`` folder in the system temp directory on every ``learn``."""
+    return configure(str(out), ["csv"]) if out is not None else Logger(None, [])
 
 
 def git_revision() -> str:
@@ -492,8 +497,7 @@ def train(
         if not checkpoint.is_file():
             raise UserError(f"{checkpoint}: nothing to resume from")
         model = PPO.load(checkpoint, env=env, device="cpu")
-        if progress_csv:
-            model.set_logger(configure(str(out), ["csv"]))
+        model.set_logger(run_logger(out if progress_csv else None))
     else:
         model = build_model(config, env, out if progress_csv else None)
         if config.pretrain_samples > 0:

@@ -2,6 +2,7 @@
 split over processes too."""
 
 import dataclasses
+import tempfile
 
 import numpy as np
 import pytest
@@ -120,6 +121,26 @@ def test_resume_continues_to_the_new_total(tmp_path):
     model, summary = train(more, tmp_path, resume=True, make_spec=tiny_world)
     assert model.num_timesteps == 512
     assert [s["end_step"] for s in summary["sessions"]] == [256, 512]
+
+
+def test_training_without_a_progress_log_leaves_no_sb3_folder_in_the_temp_directory(
+    tmp_path, monkeypatch
+):
+    scratch = tmp_path / "system_tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))  # where SB3 would make SB3-<time>
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)
+    config = small_config(total_steps=256, checkpoint_every=10**6)
+    train(config, tmp_path / "run", make_spec=tiny_world, progress_csv=False)
+    train(
+        dataclasses.replace(config, total_steps=512),
+        tmp_path / "run",
+        resume=True,
+        make_spec=tiny_world,
+        progress_csv=False,
+    )
+    assert not list(scratch.glob("SB3-*"))
+    assert not (tmp_path / "run" / "progress.csv").exists()
 
 
 def test_vec_env_marks_every_slot_of_a_finished_world_done():
