@@ -133,6 +133,12 @@ def command_line(args: argparse.Namespace) -> str:
     if args.config:
         parts += ["--config", args.config]
     parts += ["--out", args.out]
+    return shlex.join(parts + run_flags(args))
+
+
+def run_flags(args: argparse.Namespace) -> list[str]:
+    """The episode-run options ``seeknet eval`` and ``seeknet screening`` share, as given."""
+    parts = []
     if args.seed is not None:
         parts += ["--seed", str(args.seed)]
     if args.episodes is not None:
@@ -143,7 +149,7 @@ def command_line(args: argparse.Namespace) -> str:
         parts += ["--workers", str(args.workers)]
     if args.resume:
         parts.append("--resume")
-    return shlex.join(parts)
+    return parts
 
 
 def git_revision() -> str:

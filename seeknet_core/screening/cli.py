@@ -31,6 +31,7 @@ from seeknet_core.evaluation.cli import (
     config_from_args,
     model_digests,
     models_key,
+    run_flags,
 )
 from seeknet_core.evaluation.harness import EvalConfig
 from seeknet_core.evaluation.stats import Estimate
@@ -80,17 +81,7 @@ def command_line(args: argparse.Namespace) -> str:
         if value:
             parts += [flag, value]
     parts += ["--out", args.out, "--detector", args.detector]
-    if args.seed is not None:
-        parts += ["--seed", str(args.seed)]
-    if args.episodes is not None:
-        parts += ["--episodes", str(args.episodes)]
-    if args.quick:
-        parts.append("--quick")
-    if args.workers != 1:
-        parts += ["--workers", str(args.workers)]
-    if args.resume:
-        parts.append("--resume")
-    return shlex.join(parts)
+    return shlex.join(parts + run_flags(args))
 
 
 def markdown(rows: list[dict], report_times: tuple[float, ...]) -> str:

@@ -87,3 +87,26 @@ def test_a_resumed_run_adds_episodes_to_the_finished_ones(tmp_path):
     assert main([*command, "--episodes", "2"]) == 0  # no --resume: both episodes rerun
     (row,) = csv.DictReader((out / "screening.csv").open())
     assert float(row["screened_1s"]) < 50.0
+
+
+def test_the_recorded_commands_parse_back_to_the_same_options():
+    import argparse
+    import shlex
+
+    from seeknet_core.evaluation import cli as eval_cli
+    from seeknet_core.screening import cli as screening_cli
+
+    cases = (
+        (eval_cli, ["--config", "t.yaml", "--out", "r", "--seed", "3", "--episodes", "5",
+                    "--workers", "2", "--resume"]),
+        (eval_cli, ["--out", "r", "--quick"]),
+        (screening_cli, ["--config", "s.yaml", "--policy", "p.pt", "--out", "r",
+                         "--detector", "ground-truth", "--seed", "0", "--episodes", "25"]),
+    )  # fmt: skip
+    for module, argv in cases:
+        parser = argparse.ArgumentParser()
+        module.add_arguments(parser)
+        args = parser.parse_args(argv)
+        recorded = shlex.split(module.command_line(args))
+        assert recorded[:1] == ["seeknet"]
+        assert parser.parse_args(recorded[2:]) == args, recorded
