@@ -36,6 +36,7 @@ import numpy as np
 
 from seeknet_core.config import from_dict, help_field, load_yaml, to_dict
 from seeknet_core.errors import UserError
+from seeknet_core.policy.safety import SafetyConfig, obstacle_ahead
 from seeknet_core.records import DETECTION_DTYPE, TRACK_CONFIRMED
 from seeknet_core.tracking.metrics import FrameTruth, tracking_metrics
 from seeknet_core.tracking.tracker import SortConfig, SortTracker, Tracker, TrackerConfig
@@ -183,13 +184,21 @@ class GoalDriver:
 
     Proportional steering toward the current target; when something is within 0.8 m in the
     front 40 degrees it slows down and turns toward the freer side, and keeps turning that way
-    until the front is clear (hysteresis, so the camera does not swing back and forth).
+    until the front is clear (hysteresis, so the camera does not swing back and forth). A
+    return in the policy node's safety corridor (``obstacle_ahead``, default ``SafetyConfig``:
+    robot-wide, 0.35 m ahead) also starts that turn, in place. Without it the driver pushed
+    into obstacles beside its front cone, where the simulator refuses a move that deepens a
+    contact, and the camera froze for the rest of the sequence.
     """
 
     def __init__(self, world: Any) -> None:
+        from sim_bridge.lidar import scan_angles
+
         robot = world.robots[0]
         self.targets = [np.asarray(robot.goal, dtype=float), np.asarray(robot.start, dtype=float)]
         self.turn = 0.0  # rad/s of the avoidance turn in progress, 0 when none
+        self.safety = SafetyConfig()
+        self.angle_min, _, self.increment = scan_angles(world.config.lidar)
 
     def __call__(self, world: Any) -> np.ndarray:
         """The ``(1, 2)`` action ``[v, w]`` for the world's current state."""
@@ -199,14 +208,15 @@ class GoalDriver:
         goal = self.targets[0]
         error = math.remainder(math.atan2(goal[1] - y, goal[0] - x) - theta, 2.0 * math.pi)
         ranges = world.scan(0)
-        fov = world.config.lidar.fov
-        angles = np.linspace(-0.5 * fov, 0.5 * fov, len(ranges))
-        if np.min(ranges[np.abs(angles) < math.radians(20.0)]) < 0.8:
+        angles = self.angle_min + self.increment * np.arange(len(ranges))
+        # With the default lookahead_time 0 the corridor's length does not depend on |v|.
+        corridor = obstacle_ahead(ranges, self.angle_min, self.increment, 1.0, self.safety)
+        if corridor or np.min(ranges[np.abs(angles) < math.radians(20.0)]) < 0.8:
             if self.turn == 0.0:
                 left = np.mean(np.minimum(ranges[angles > 0], 3.0))
                 right = np.mean(np.minimum(ranges[angles < 0], 3.0))
                 self.turn = 0.8 if left > right else -0.8
-            return np.array([[0.05, self.turn]])
+            return np.array([[0.0 if corridor else 0.05, self.turn]])
         self.turn = 0.0
         speed = 0.6 if abs(error) < 0.6 else 0.2
         return np.array([[speed, float(np.clip(1.5 * error, -1.0, 1.0))]])

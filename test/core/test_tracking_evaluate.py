@@ -8,6 +8,7 @@ import pytest
 from seeknet_core.errors import UserError
 from seeknet_core.tracking.evaluate import (
     DetectionNoiseConfig,
+    GoalDriver,
     evaluate_mot,
     evaluate_simulator,
     noisy_detections,
@@ -136,3 +137,20 @@ def test_censor_at_border_keeps_the_predicted_extent():
     np.testing.assert_allclose(out[0], [300.0, 50.0, 340.0, 150.0])  # only the cut edge
     np.testing.assert_allclose(out[1], measured[1])  # inside the image: unchanged
     np.testing.assert_array_equal(cut, [[False, False, True, False], [False] * 4])
+
+
+@pytest.mark.parametrize("family, seed", [(5, 0), (5, 1), (6, 7)])
+def test_the_sequence_driver_never_freezes_the_camera(family, seed):
+    """Held-out and training sequences where the driver once pushed into an obstacle beside
+    its front cone: the simulator refused every move after that and the camera froze."""
+    from sim_bridge.world import World
+
+    world = World.from_scenario(family, seed=seed)
+    driver = GoalDriver(world)
+    poses = []
+    for _ in range(200):
+        poses.append(np.array(world.robots[0].pose, dtype=float))
+        world.step(driver(world))
+    change = np.abs(np.diff(np.array(poses), axis=0)).max(axis=1)
+    still = np.convolve(change < 1e-6, np.ones(10), mode="valid")  # 10 steps = 1 s
+    assert still.max() < 10, f"the pose stayed put for 1 s from step {int(still.argmax())}"
