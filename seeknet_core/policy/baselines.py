@@ -42,11 +42,10 @@ from seeknet_core.policy.planning import (
     LocalPlanner,
     PathField,
     PlannerConfig,
-    corridor_blocked,
     rollout,
     scan_points,
 )
-from seeknet_core.policy.safety import SafetyConfig
+from seeknet_core.policy.safety import SafetyConfig, obstacle_ahead
 from seeknet_core.policy.surrogate import ConfidenceSurrogate
 
 CAMERA_HEIGHT = 1.1  # metres; sim_bridge.config.CameraConfig.mount_height default
@@ -534,11 +533,14 @@ class ProgressRecovery:
         return command
 
     def _into_corridor(self, robot: int, command: np.ndarray, context: ControlContext) -> bool:
-        """Whether ``command`` drives while the safety layer's corridor ahead is blocked."""
-        if command[0] <= 0.0:
-            return False
-        points = scan_points(context.scans[robot], context.angle_min, context.angle_increment)
-        return bool(corridor_blocked(points, np.zeros((1, 3)), self.local.safety)[0])
+        """Whether the safety layer will stop ``command`` (its own test, ``obstacle_ahead``)."""
+        return obstacle_ahead(
+            context.scans[robot],
+            context.angle_min,
+            context.angle_increment,
+            float(command[0]),
+            self.local.safety,
+        )
 
 
 def context_from_env(env, grid: GridMap | None) -> ControlContext:
