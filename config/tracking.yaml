@@ -33,6 +33,7 @@
       appearance_veto: 0.6  # Bhattacharyya distance above which a pair never matches
       reid_appearance_gate: 0.35  # re-identification of a lost track beyond the box gate
       reid_distance_gate: 2.5  # ... within this many predicted box heights
+      lost_track_penalty: 0.15  # added to a lost track's costs, so a track seen a frame ago wins ties
       duplicate_iou: 0.85  # lost track merged into a matched one this close and alike
       pursuit_lambda: 0.6  # the paper's lambda (its value is not given in the paper)
       pursuit_memory: 2.0  # seconds

@@ -1,10 +1,10 @@
 """Multi-person tracking on amodal boxes, through occlusion, with stable identities.
 
-``Tracker`` follows ByteTrack's two-stage association (Zhang et al., ECCV 2022) with
-DeepSORT's priority for recently seen tracks (Wojke et al. 2017): confident detections are
-matched first to the tracks seen in the previous frame, then to lost tracks (allowing
-re-identification by appearance), then the weak (often occluded) detections to the seen tracks
-still unmatched, then the rest of the confident ones to new (tentative) tracks. Each stage
+``Tracker`` follows ByteTrack's two-stage association (Zhang et al., ECCV 2022): confident
+detections are matched first to the confirmed tracks, seen and lost together (lost tracks pay a
+small penalty, so a track seen a frame ago wins a tie, and may re-identify by appearance), then
+the weak (often occluded) detections to the seen tracks still unmatched, then the rest of the
+confident ones to new (tentative) tracks. Each stage
 solves a gated Hungarian problem (scipy) over a cost that fuses box motion (IoU or the paper's
 ``d_change``), visible-mask overlap and a colour-histogram appearance cue; the appearance cue
 also lets a track lost behind an obstacle for up to ``max_lost_time`` seconds take back its
@@ -127,6 +127,12 @@ class TrackerConfig:
     reid_distance_gate: float = help_field(
         2.5, "and only within this centre distance, in predicted box heights"
     )
+    # Measured on families 1-4 (seeds 0-9, segmenter detections) against DeepSORT's cascade
+    # (seen tracks strictly first): IDF1 0.750 -> 0.763 at 0.1-0.3 alike, 0.759 with 0 but
+    # 19 more id switches (docs/tracking.md).
+    lost_track_penalty: float = help_field(
+        0.15, "cost added to a lost track's pairs in the first association (seen tracks win ties)"
+    )
     duplicate_iou: float = help_field(
         0.85, "a lost track this close (IoU) to a matched one, alike in colour, is merged into it"
     )
@@ -165,6 +171,7 @@ class TrackerConfig:
             "appearance_veto",
             "reid_appearance_gate",
             "duplicate_iou",
+            "lost_track_penalty",
         ):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
@@ -526,19 +533,20 @@ class Tracker:
         view = self._view()
         cues = _Cues(boxes, masks, histograms, valid_hist)
 
-        # Stage 1a: confident detections to the tracks seen in the previous frame, all cues.
+        # Stage 1: confident detections to the confirmed tracks, seen and lost together
+        # (ByteTrack's first association), all cues; lost tracks may also re-identify by
+        # appearance, and pay lost_track_penalty so that a track seen a frame ago wins a tie.
         tracked = np.flatnonzero(view.states == TRACK_CONFIRMED)
-        matches, left_tracked, left_high = assign(self._fused_cost(view, tracked, high, cues))
-        matched = [_pairs(tracked, high, matches)]
-        high = high[left_high]
-
-        # Stage 1b: the rest to lost tracks, with re-identification by appearance. Seen tracks
-        # go first (DeepSORT's matching cascade) so an old prediction never takes a detection
-        # from a person tracked a frame ago.
         lost = np.flatnonzero(view.states == TRACK_LOST)
-        matches, _, left_high = assign(self._fused_cost(view, lost, high, cues, allow_reid=True))
-        matched.append(_pairs(lost, high, matches))
+        lost_cost = self._fused_cost(view, lost, high, cues, allow_reid=True)
+        lost_cost[lost_cost < INFEASIBLE] += config.lost_track_penalty
+        candidates = np.concatenate([tracked, lost])
+        matches, left_candidates, left_high = assign(
+            np.concatenate([self._fused_cost(view, tracked, high, cues), lost_cost])
+        )
+        matched = [_pairs(candidates, high, matches)]
         high = high[left_high]
+        left_tracked = left_candidates[left_candidates < len(tracked)]
 
         # Stage 2: weak detections to seen tracks still unmatched, box IoU only (ByteTrack).
         remaining = tracked[left_tracked]

@@ -100,6 +100,30 @@ def test_person_hidden_for_n_frames_returns_with_the_same_id():
     assert sort_ids[25][0] != 1
 
 
+def test_a_returning_person_gets_their_lost_track_back_not_a_neighbours():
+    # Two people alike in colour stand side by side (box IoU 0.26). A is hidden for three
+    # frames; the frame A comes back, B goes behind an obstacle. B's track, seen a frame ago,
+    # overlaps A's detection within the IoU gate; a cascade that serves seen tracks first
+    # gave it to B. Associated together, A's lost track (IoU 1 plus the lost penalty) wins.
+    boxes = [person_box(140, 60), person_box(165, 60)]
+    hide_a, hide_b = np.array([[110, 40, 170, 200]]), np.array([[140, 40, 195, 200]])
+    frames = [
+        render_people(
+            boxes,
+            np.array([RED, RED]),
+            np.array([3.0, 3.5]),
+            occluders=hide_a if 10 <= f < 13 else hide_b if f >= 13 else None,
+            scores=np.array([0.9, 0.9]),
+        )
+        for f in range(16)
+    ]
+    ids, outputs = run(Tracker(), frames)
+    assert ids[9] == {0: 1, 1: 2}
+    assert ids[12] == {1: 2}
+    assert ids[13] == {0: 1}
+    assert outputs[13].tracks["state"][outputs[13].tracks["track_id"] == 2] == TRACK_LOST
+
+
 def test_a_colour_flickering_across_a_hue_bin_boundary_keeps_one_id():
     # The simulator's shading moves dark cloth across the 16-bin hue boundary at 11.25 from
     # frame to frame; with hard bins the two looks were 1.0 apart (beyond the veto) and each
