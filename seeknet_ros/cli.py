@@ -29,7 +29,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "eval-perception": ("seeknet_core.perception.evaluate", "perception metrics (+ HOG)"),
     "eval-tracking": ("seeknet_core.tracking.evaluate", "MOTA/IDF1/HOTA on sim or MOT data"),
     "eval": ("seeknet_core.evaluation.cli", "Tables I and II on held-out families, with CIs"),
-    "screening": ("seeknet_core.screening.cli", "multi-robot screening: % screened over time"),
+    "screening": ("seeknet_core.screening.cli", "multi-robot screening, screened share over time"),
     "train-policy": ("seeknet_core.policy.train", "train the embodied-recognition policy (PPO)"),
     "eval-policy": ("seeknet_core.policy.evaluate", "policy vs baselines on families 5-6, CIs"),
 }

@@ -17,6 +17,13 @@ def test_every_subcommand_module_provides_the_protocol(name):
     assert parser.format_help().startswith(f"usage: seeknet {name}")
 
 
+def test_the_top_level_help_lists_every_subcommand_with_its_help_as_written():
+    # argparse %-formats help strings: a bare "%" once printed a dict here.
+    text = " ".join(cli.build_parser().format_help().split())
+    for name, (_, help_text) in cli.SUBCOMMANDS.items():
+        assert f"{name} {help_text}" in text
+
+
 def test_no_subcommand_is_a_usage_error(capsys):
     with pytest.raises(SystemExit) as exc:
         cli.main([])
