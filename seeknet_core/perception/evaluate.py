@@ -256,13 +256,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="what to evaluate: the segmenter and/or the OpenCV HOG baseline",
     )  # fmt: skip
     parser.add_argument("--checkpoint", default="", help="checkpoint .pt (default: packaged)")
-    parser.add_argument("--backend", choices=["onnx", "torch"], default="onnx")
+    parser.add_argument(
+        "--backend", choices=["onnx", "torch"], default="onnx",
+        help="segmenter inference: onnxruntime (default, faster) or eager torch",
+    )  # fmt: skip
     parser.add_argument(
         "--score-threshold", type=float, default=None,
         help="segmenter operating threshold (default: SegmenterConfig's)",
     )  # fmt: skip
     parser.add_argument("--max-frames", type=int, default=0, help="0 = all frames")
-    parser.add_argument("--min-visible-pixels", type=int, default=16)
+    parser.add_argument(
+        "--min-visible-pixels", type=int, default=16,
+        help="people with fewer visible pixels are don't-care (default: 16)",
+    )  # fmt: skip
     parser.add_argument("--out", default="", help="write the metrics as JSON to this file")
     parser.add_argument(
         "--merge", default="",

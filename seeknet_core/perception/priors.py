@@ -193,7 +193,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--k", type=int, default=21, help="number of priors (paper: 21)")
     parser.add_argument("--input-width", type=int, default=192, help="network input, pixels")
     parser.add_argument("--input-height", type=int, default=160, help="network input, pixels")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--seed", type=int, default=0, help="k-means initialisation seed (default: 0)"
+    )
 
 
 def run(args) -> int:

@@ -477,10 +477,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--init", default=None, help="fine-tune from this segmenter checkpoint (.pt + card)"
     )
-    parser.add_argument("--max-steps", type=int, default=None)
+    parser.add_argument(
+        "--max-steps", type=int, default=None, help="optimiser steps (default: config)"
+    )
     parser.add_argument("--time-budget", type=float, default=None, help="seconds of training")
-    parser.add_argument("--seed", type=int, default=None)
-    parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--seed", type=int, default=None, help="training seed (default: config)")
+    parser.add_argument(
+        "--threads", type=int, default=None, help="torch threads (default: config)"
+    )
     parser.add_argument("--resume", action="store_true", help="continue from <out>.train.pt")
     parser.add_argument("--log", default="", help="JSON-lines loss log (default <out>.log.jsonl)")
 

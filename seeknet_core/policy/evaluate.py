@@ -198,10 +198,15 @@ def format_table(results: dict) -> str:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", type=Path, default=DEFAULT_POLICY, help="policy checkpoint")
     parser.add_argument("--perception", default="", help="segmenter checkpoint ('' = default)")
-    parser.add_argument("--families", type=int, nargs="+", default=[5, 6])
+    parser.add_argument(
+        "--families", type=int, nargs="+", default=[5, 6], help="scenario families (default: 5 6)"
+    )
     parser.add_argument("--episodes", type=int, default=200, help="episodes per family")
     parser.add_argument("--seed", type=int, default=0, help="episode e uses scenario seed+e")
-    parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    parser.add_argument(
+        "--methods", nargs="+", default=list(METHODS), choices=METHODS,
+        help="the policy and the baselines to run (default: all)",
+    )  # fmt: skip
     parser.add_argument("--max-steps", type=int, default=400, help="steps per episode (0.1 s)")
     parser.add_argument(
         "--network-steps",
@@ -221,7 +226,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.5,
         help="a target counts as detected at this score or above",
     )
-    parser.add_argument("--out", type=Path, default=Path("results/policy_eval.json"))
+    parser.add_argument(
+        "--out", type=Path, default=Path("results/policy_eval.json"),
+        help="results JSON (default: results/policy_eval.json)",
+    )  # fmt: skip
     parser.add_argument(
         "--merge",
         type=Path,

@@ -492,7 +492,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sim.add_argument("--families", type=int, nargs="+", default=[5, 6], help="scenario families")
     sim.add_argument("--seeds", type=int, nargs="+", default=[0, 1], help="episode seeds")
     sim.add_argument("--frames", type=int, default=200, help="frames per sequence (10 Hz)")
-    sim.add_argument("--detectors", nargs="+", default=["gt", "noisy"], choices=DETECTORS)
+    sim.add_argument(
+        "--detectors", nargs="+", default=["gt", "noisy"], choices=DETECTORS,
+        help="gt: the true boxes and masks (the tracker alone); noisy: those with misses, "
+        "jitter and false positives (--noise-config); segmenter: the perception network",
+    )  # fmt: skip
     sim.add_argument("--checkpoint", default="", help="segmenter checkpoint; '' = the default")
     sim.add_argument(
         "--min-visible", type=float, default=0.1,

@@ -390,9 +390,14 @@ class SyntheticDataset:
 
 def add_arguments(parser) -> None:
     parser.add_argument("--out", required=True, help="destination folder (must be new)")
-    parser.add_argument("--families", type=int, nargs="+", default=[1, 2, 3, 4])
-    parser.add_argument("--frames", type=int, default=3000)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--families", type=int, nargs="+", default=[1, 2, 3, 4],
+        help="scenario families (default: 1 2 3 4; 5 and 6 are the held-out ones)",
+    )  # fmt: skip
+    parser.add_argument("--frames", type=int, default=3000, help="frames in all (default: 3000)")
+    parser.add_argument(
+        "--seed", type=int, default=0, help="seed of worlds and views (default: 0)"
+    )
     parser.add_argument("--config", default="", help="YAML file of SyntheticConfig fields")
 
 
