@@ -182,14 +182,21 @@ def frame_truth(frame: Any, min_visible: float) -> tuple[np.ndarray, np.ndarray,
 class GoalDriver:
     """Robot 0 shuttles between its start and its goal, avoiding obstacles with its LiDAR.
 
-    Proportional steering toward the current target; when something is within 0.8 m in the
-    front 40 degrees it slows down and turns toward the freer side, and keeps turning that way
-    until the front is clear (hysteresis, so the camera does not swing back and forth). A
-    return in the policy node's safety corridor (``obstacle_ahead``, default ``SafetyConfig``:
-    robot-wide, 0.35 m ahead) also starts that turn, in place. Without it the driver pushed
-    into obstacles beside its front cone, where the simulator refuses a move that deepens a
-    contact, and the camera froze for the rest of the sequence.
+    Proportional steering toward the current target. When something is within ``near`` (0.8 m)
+    in the front 40 degrees it slows down and turns toward the freer side, and keeps turning
+    that way until that cone is clear to ``release`` (1.5 m); it then drives straight on for
+    ``commit_steps`` (1.5 s) before it steers toward the target again. A return in the policy
+    node's safety corridor (``obstacle_ahead``, default ``SafetyConfig``: robot-wide, 0.35 m
+    ahead) also starts that turn, in place. Without the corridor test the driver pushed into
+    obstacles beside its front cone, where the simulator refuses a move that deepens a
+    contact, and the camera froze for the rest of the sequence. Without the release distance
+    and the straight run, one step of turning cleared the cone and the next steered back into
+    it: the camera reversed its turn in 40 % of the frames (docs/tracking.md).
     """
+
+    near = 0.8
+    release = 1.5
+    commit_steps = 15
 
     def __init__(self, world: Any) -> None:
         from sim_bridge.lidar import scan_angles
@@ -197,6 +204,7 @@ class GoalDriver:
         robot = world.robots[0]
         self.targets = [np.asarray(robot.goal, dtype=float), np.asarray(robot.start, dtype=float)]
         self.turn = 0.0  # rad/s of the avoidance turn in progress, 0 when none
+        self.straight = 0  # steps left of the straight run after a turn
         self.safety = SafetyConfig()
         self.angle_min, _, self.increment = scan_angles(world.config.lidar)
 
@@ -211,13 +219,18 @@ class GoalDriver:
         angles = self.angle_min + self.increment * np.arange(len(ranges))
         # With the default lookahead_time 0 the corridor's length does not depend on |v|.
         corridor = obstacle_ahead(ranges, self.angle_min, self.increment, 1.0, self.safety)
-        if corridor or np.min(ranges[np.abs(angles) < math.radians(20.0)]) < 0.8:
+        front = np.min(ranges[np.abs(angles) < math.radians(20.0)])
+        if corridor or front < self.near or (self.turn != 0.0 and front < self.release):
             if self.turn == 0.0:
                 left = np.mean(np.minimum(ranges[angles > 0], 3.0))
                 right = np.mean(np.minimum(ranges[angles < 0], 3.0))
                 self.turn = 0.8 if left > right else -0.8
+            self.straight = self.commit_steps
             return np.array([[0.0 if corridor else 0.05, self.turn]])
         self.turn = 0.0
+        if self.straight:
+            self.straight -= 1
+            return np.array([[0.6, 0.0]])
         speed = 0.6 if abs(error) < 0.6 else 0.2
         return np.array([[speed, float(np.clip(1.5 * error, -1.0, 1.0))]])
 

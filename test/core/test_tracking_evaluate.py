@@ -139,10 +139,10 @@ def test_censor_at_border_keeps_the_predicted_extent():
     np.testing.assert_array_equal(cut, [[False, False, True, False], [False] * 4])
 
 
-@pytest.mark.parametrize("family, seed", [(5, 0), (5, 1), (6, 7)])
-def test_the_sequence_driver_never_freezes_the_camera(family, seed):
-    """Held-out and training sequences where the driver once pushed into an obstacle beside
-    its front cone: the simulator refused every move after that and the camera froze."""
+@pytest.mark.parametrize("family, seed", [(5, 0), (5, 1), (6, 5), (6, 7)])
+def test_the_sequence_driver_moves_the_camera_smoothly(family, seed):
+    """Sequences where an earlier driver froze the camera against an obstacle (5/0, 5/1,
+    6/7); the next one reversed its turn 92-160 times in each of these 200 frames."""
     from sim_bridge.world import World
 
     world = World.from_scenario(family, seed=seed)
@@ -151,6 +151,12 @@ def test_the_sequence_driver_never_freezes_the_camera(family, seed):
     for _ in range(200):
         poses.append(np.array(world.robots[0].pose, dtype=float))
         world.step(driver(world))
-    change = np.abs(np.diff(np.array(poses), axis=0)).max(axis=1)
+    poses = np.array(poses)
+    change = np.abs(np.diff(poses, axis=0)).max(axis=1)
     still = np.convolve(change < 1e-6, np.ones(10), mode="valid")  # 10 steps = 1 s
     assert still.max() < 10, f"the pose stayed put for 1 s from step {int(still.argmax())}"
+    turn = np.remainder(np.diff(poses[:, 2]) + np.pi, 2.0 * np.pi) - np.pi
+    fast = np.abs(turn) > 0.04  # 0.4 rad/s
+    reversals = np.sum(fast[1:] & fast[:-1] & (np.sign(turn[1:]) != np.sign(turn[:-1])))
+    assert reversals <= 10, f"the camera reversed its turn {reversals} times in 200 frames"
+    assert np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1).sum() > 5.0
