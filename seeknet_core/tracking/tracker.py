@@ -238,7 +238,7 @@ class _Tracks:
     # None) is a list beside them.
     ARRAYS = ("track_id", "mean", "cov", "state", "hits", "age", "frames_since_seen", "score",
               "visible_fraction", "detection_index", "scores", "score_count", "appearance",
-              "has_appearance", "mask_row", "mask_centre")  # fmt: skip
+              "has_appearance", "mask_row", "mask_centre", "anchor", "has_anchor")  # fmt: skip
 
     def __init__(self, appearance_size: int, history: int) -> None:
         self.track_id = np.zeros(0, dtype=np.int64)
@@ -259,6 +259,10 @@ class _Tracks:
         self.has_appearance = np.zeros(0, dtype=bool)
         self.mask_row = np.zeros(0, dtype=np.int64)  # the track's row in its masks' frame
         self.mask_centre = np.zeros((0, 2))  # the track's centre when that mask was taken
+        # A lost track's person in the odometry frame (``PERSON_ANCHOR``): where it is
+        # predicted while unseen, when odometry comes with the frames.
+        self.anchor = np.zeros((0, 7))
+        self.has_anchor = np.zeros(0, dtype=bool)
         self.masks: list[FrameMasks | None] = []
 
     def __len__(self) -> int:
@@ -427,6 +431,77 @@ def ego_motion_transform(
     out[:, 1] = py + (boxes[:, 1] - py) * scale
     out[:, 2:] = boxes[:, 2:] * scale[:, None]
     return out
+
+
+# Columns of a lost track's anchor: the person's ground position and velocity in the odometry
+# frame (m, m per frame), their size (m) and the box centre's height below the optical axis (m).
+PERSON_ANCHOR = ("x", "y", "vx", "vy", "width", "height", "below_axis")
+
+# Walking speeds above this are a depth error, not a person (sim walkers: median 0.67 m/s).
+MAX_PERSON_SPEED = 2.0  # m/s
+
+
+def person_anchors(
+    boxes_cxcywh: np.ndarray,
+    velocity_cx: np.ndarray,
+    pose: tuple[float, float, float],
+    focal_px: float,
+    principal: tuple[float, float],
+    person_height: float,
+    max_step: float,
+) -> np.ndarray:
+    """``(N, 7)`` ``PERSON_ANCHOR`` rows of boxes seen from the robot at ``pose`` (odometry).
+
+    The pinhole model of ``ego_motion_transform``: depth from the box height, lateral offset
+    from the box centre; the sideways image velocity ``velocity_cx`` (pixels per frame)
+    becomes a ground velocity across the line of sight, at most ``max_step`` m per frame.
+    """
+    boxes = np.asarray(boxes_cxcywh, dtype=np.float64).reshape(-1, 4)
+    px, py = principal
+    depth = np.clip(focal_px * person_height / np.maximum(boxes[:, 3], 1.0), 0.3, 100.0)
+    metres_per_px = depth / focal_px
+    lateral = -(boxes[:, 0] - px) * metres_per_px
+    speed = np.clip(
+        -np.asarray(velocity_cx, dtype=np.float64) * metres_per_px, -max_step, max_step
+    )
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    anchors = np.empty((len(boxes), 7))
+    anchors[:, 0] = pose[0] + c * depth - s * lateral
+    anchors[:, 1] = pose[1] + s * depth + c * lateral
+    anchors[:, 2] = -s * speed
+    anchors[:, 3] = c * speed
+    anchors[:, 4] = boxes[:, 2] * metres_per_px
+    anchors[:, 5] = boxes[:, 3] * metres_per_px
+    anchors[:, 6] = (boxes[:, 1] - py) * metres_per_px
+    return anchors
+
+
+def project_anchors(
+    anchors: np.ndarray,
+    pose: tuple[float, float, float],
+    focal_px: float,
+    principal: tuple[float, float],
+    width: int,
+) -> np.ndarray:
+    """``(N, 4)`` boxes ``(cx, cy, w, h)`` of ``PERSON_ANCHOR`` rows seen from ``pose``.
+
+    A person less than 0.3 m in front of the camera (beside or behind it) gets a box two image
+    widths outside the view, where nothing matches it, of the size it would have at 0.3 m.
+    """
+    px, py = principal
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    dx, dy = anchors[:, 0] - pose[0], anchors[:, 1] - pose[1]
+    ahead = c * dx + s * dy
+    lateral = -s * dx + c * dy
+    in_front = ahead >= 0.3
+    depth = np.maximum(ahead, 0.3)
+    px_per_metre = focal_px / depth
+    boxes = np.empty((len(anchors), 4))
+    boxes[:, 0] = np.where(in_front, px - lateral * px_per_metre, -2.0 * width)
+    boxes[:, 1] = py + anchors[:, 6] * px_per_metre
+    boxes[:, 2] = anchors[:, 4] * px_per_metre
+    boxes[:, 3] = anchors[:, 5] * px_per_metre
+    return boxes
 
 
 def odometry_delta(
@@ -612,12 +687,26 @@ class Tracker:
             self._previous_odometry = odometry
             return
         mean = tracks.mean  # predicted in place below
+        principal = (
+            config.principal_x if config.principal_x is not None else 0.5 * shape[1],
+            config.principal_y if config.principal_y is not None else 0.5 * shape[0],
+        )
+        if config.ego_motion:
+            # A track missed in the previous frame is pinned where its person stood then, in
+            # the odometry frame: turning away and back brings its box back unchanged, where
+            # frame-to-frame corrections lose a person who passes beside or behind the camera.
+            newly_lost = np.flatnonzero(
+                (tracks.state == TRACK_LOST) & (tracks.frames_since_seen == 1)
+            )
+            tracks.has_anchor[newly_lost] = self._previous_odometry is not None
+            if len(newly_lost) and self._previous_odometry is not None:
+                tracks.anchor[newly_lost] = person_anchors(
+                    mean[newly_lost, :4], mean[newly_lost, 4], self._previous_odometry,
+                    config.focal_px, principal, config.person_height,
+                    MAX_PERSON_SPEED * config.frame_period,
+                )  # fmt: skip
         if config.ego_motion and odometry is not None and self._previous_odometry is not None:
             delta = odometry_delta(self._previous_odometry, odometry)
-            principal = (
-                config.principal_x if config.principal_x is not None else 0.5 * shape[1],
-                config.principal_y if config.principal_y is not None else 0.5 * shape[0],
-            )
             moved = ego_motion_transform(
                 mean[:, :4], delta, config.focal_px, principal, config.person_height
             )
@@ -630,6 +719,14 @@ class Tracker:
             mean, tracks.cov, tracks.state, tracks.age, kalman.std_weight_position,
             kalman.std_weight_velocity, kalman.min_size, shape,
         )  # fmt: skip
+        anchored = np.flatnonzero(tracks.has_anchor & (tracks.state == TRACK_LOST))
+        if config.ego_motion and odometry is not None and len(anchored):
+            tracks.anchor[anchored, :2] += tracks.anchor[anchored, 2:4]
+            mean[anchored, :4] = project_anchors(
+                tracks.anchor[anchored], odometry, config.focal_px, principal, shape[1]
+            )
+            mean[anchored, 4:] = 0.0
+            runaway[anchored] = False
         if runaway.any():
             tracks.keep(~runaway)
 
@@ -815,6 +912,8 @@ class Tracker:
             has_appearance=valid,
             mask_row=rows,
             mask_centre=mean[:, :2],
+            anchor=np.zeros((count, 7)),
+            has_anchor=np.zeros(count, dtype=bool),
         )
         self._next_id += count
 

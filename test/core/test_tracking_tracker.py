@@ -20,6 +20,8 @@ from seeknet_core.tracking.tracker import (
     _predict_tracks,
     ego_motion_transform,
     odometry_delta,
+    person_anchors,
+    project_anchors,
     relabel,
 )
 
@@ -236,6 +238,43 @@ def test_ego_motion_from_odometry_keeps_a_standing_person_through_a_fast_turn():
             ids.append(set(out.tracks["track_id"][out.tracks["detection_index"] >= 0]))
     assert all(s == {1} for s in ids_with)
     assert any(s != {1} for s in ids_without[6:])  # lost and restarted without odometry
+
+
+def test_a_person_the_robot_turned_its_back_on_gets_their_track_back():
+    """The robot turns 2 rad away from a standing person and back, the person out of view for
+    2 s. Frame-to-frame ego-motion corrections lost the box once the person passed beside the
+    camera; the odometry-frame anchor of a lost track brings it back where it was."""
+    tracker = Tracker(TrackerConfig())
+    yaws = (
+        [0.0] * 5
+        + [0.2 * k for k in range(1, 11)]
+        + [2.0] * 5
+        + [2.0 - 0.2 * k for k in range(1, 11)]
+    )
+    ids = []
+    for yaw in yaws:
+        boxes = [person_box(160.0 - 228.5 * math.tan(-yaw), 60)] if abs(yaw) < 0.5 else []
+        frame = render_people(boxes, np.array([RED])[: len(boxes)], np.ones(len(boxes)))
+        out = tracker.update(frame.detections, frame.labels, None, None, (1.0, 2.0, yaw))
+        ids.append(set(out.tracks["track_id"][out.tracks["detection_index"] >= 0].tolist()))
+    assert ids[4] == {1} and ids[10] == set()  # seen, then out of view
+    assert ids[-1] == {1}
+
+
+def test_a_person_anchor_projects_back_to_its_box_and_moves_with_the_robot():
+    principal = (160.0, 120.0)
+    boxes = np.array([[100.0, 130.0, 40.0, 110.0], [250.0, 110.0, 30.0, 80.0]])
+    pose = (1.0, -2.0, 0.7)
+    anchors = person_anchors(boxes, np.zeros(2), pose, 228.5, principal, 1.72, 0.2)
+    np.testing.assert_allclose(project_anchors(anchors, pose, 228.5, principal, 320), boxes)
+    depth = 228.5 * 1.72 / 110.0  # the first person, 0.5 m nearer after a step forward
+    forward = (1.0 + 0.5 * math.cos(0.7), -2.0 + 0.5 * math.sin(0.7), 0.7)
+    nearer = project_anchors(anchors, forward, 228.5, principal, 320)
+    np.testing.assert_allclose(nearer[0, 3], 110.0 * depth / (depth - 0.5))
+    behind = project_anchors(anchors, (1.0, -2.0, 0.7 + math.pi), 228.5, principal, 320)
+    assert (behind[:, 0] == -640.0).all()  # out of any view
+    walking = person_anchors(boxes[:1], np.array([-5.0]), pose, 228.5, principal, 1.72, 0.2)
+    np.testing.assert_allclose(np.hypot(*walking[0, 2:4]), 5.0 * depth / 228.5)
 
 
 def test_ego_motion_model_rotation_and_forward_motion():
