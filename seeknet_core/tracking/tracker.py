@@ -389,6 +389,14 @@ def _detection_boxes(detections: np.ndarray) -> tuple[np.ndarray, bool]:
     return boxes, finite
 
 
+def _depth_and_lateral(
+    boxes: np.ndarray, focal_px: float, px: float, person_height: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """A person's depth (from the box height) and offset to the left of the optical axis, m."""
+    depth = np.clip(focal_px * person_height / np.maximum(boxes[:, 3], 1.0), 0.3, 100.0)
+    return depth, -(boxes[:, 0] - px) * depth / focal_px
+
+
 def ego_motion_transform(
     boxes_cxcywh: np.ndarray,
     delta: tuple[float, float, float],
@@ -419,8 +427,7 @@ def ego_motion_transform(
     forward, left, dyaw = delta
     boxes = np.asarray(boxes_cxcywh, dtype=np.float64).reshape(-1, 4)
     px, py = principal
-    depth = np.clip(focal_px * person_height / np.maximum(boxes[:, 3], 1.0), 0.3, 100.0)
-    lateral_left = -(boxes[:, 0] - px) * depth / focal_px
+    depth, lateral_left = _depth_and_lateral(boxes, focal_px, px, person_height)
     rel_f, rel_l = depth - forward, lateral_left - left
     c, s = math.cos(dyaw), math.sin(dyaw)
     new_f = np.maximum(c * rel_f + s * rel_l, 0.3)
@@ -457,10 +464,8 @@ def person_anchors(
     becomes a ground velocity across the line of sight, at most ``max_step`` m per frame.
     """
     boxes = np.asarray(boxes_cxcywh, dtype=np.float64).reshape(-1, 4)
-    px, py = principal
-    depth = np.clip(focal_px * person_height / np.maximum(boxes[:, 3], 1.0), 0.3, 100.0)
+    depth, lateral = _depth_and_lateral(boxes, focal_px, principal[0], person_height)
     metres_per_px = depth / focal_px
-    lateral = -(boxes[:, 0] - px) * metres_per_px
     speed = np.clip(
         -np.asarray(velocity_cx, dtype=np.float64) * metres_per_px, -max_step, max_step
     )
@@ -472,7 +477,7 @@ def person_anchors(
     anchors[:, 3] = c * speed
     anchors[:, 4] = boxes[:, 2] * metres_per_px
     anchors[:, 5] = boxes[:, 3] * metres_per_px
-    anchors[:, 6] = (boxes[:, 1] - py) * metres_per_px
+    anchors[:, 6] = (boxes[:, 1] - principal[1]) * metres_per_px
     return anchors
 
 
