@@ -140,7 +140,7 @@ class RobotSummary:
     name: str
     goal: tuple[float, float]
     trajectory: np.ndarray  # (T, 3) sim time s, x, y in the map
-    reached: bool
+    arrival: float | None  # sim seconds from the start to the first pose within the radius
     final_distance: float
     collisions: int
     accuracy: dict[float, float | None]  # horizon s -> Acc, None when no frame / no target
@@ -266,11 +266,11 @@ def summarize(
                     t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
                     path.append((t, msg.pose.pose.position.x, msg.pose.pose.position.y))
             trajectory = np.array(path, np.float64).reshape(-1, 3)
-            distance = (
-                float(math.hypot(trajectory[-1, 1] - goal[0], trajectory[-1, 2] - goal[1]))
-                if len(trajectory)
-                else math.nan
-            )
+            distances = np.hypot(trajectory[:, 1] - goal[0], trajectory[:, 2] - goal[1])
+            # Arrival ends an episode (as in the evaluation): the robot may roll on a little
+            # between the monitor's stop and the shutdown of the simulator.
+            within = np.flatnonzero(distances < arrival_radius)
+            arrival = float(trajectory[within[0], 0] - trajectory[0, 0]) if len(within) else None
             collisions = count_collisions(bag, f"{prefix}/collisions")
             frames = _frames(bag, prefix)
             accuracy, targets, per_frame = accuracy_over_time(frames)
@@ -280,8 +280,8 @@ def summarize(
                     name=f"robot_{index}",
                     goal=goal,
                     trajectory=trajectory,
-                    reached=bool(distance < arrival_radius),
-                    final_distance=distance,
+                    arrival=arrival,
+                    final_distance=float(distances[-1]) if len(distances) else math.nan,
                     collisions=collisions,
                     accuracy=accuracy,
                     targets=len(targets),
@@ -338,8 +338,9 @@ def format_summary(summary: DemoSummary, missing: dict[str, str]) -> str:
         for horizon, value in robot.accuracy.items():
             label = "start" if horizon == 0.0 else f"{horizon:g} s"
             acc.append(f"{label}: " + ("n/a" if value is None else f"{100 * value:.0f}%"))
+        reached = "no" if robot.arrival is None else f"yes, after {robot.arrival:.1f} s"
         lines += [
-            f"{robot.name}: goal reached: {'yes' if robot.reached else 'no'} "
+            f"{robot.name}: goal reached: {reached} "
             f"(final distance {robot.final_distance:.2f} m to goal {robot.goal[0]:.2f}, "
             f"{robot.goal[1]:.2f}); collisions: {robot.collisions}; cmd_vel messages: "
             f"{robot.cmd_vel}",
@@ -372,7 +373,7 @@ def write_trajectory_png(
     """Top-down world with each robot's path, viewpoints and confidences."""
     from seeknet_core.evaluation.plots import plot_trajectories
 
-    reached = [robot.name for robot in summary.robots if robot.reached]
+    reached = [robot.name for robot in summary.robots if robot.arrival is not None]
     run = {
         "label": f"scenario {scenario}, seed {seed}"
         + (f"; goal reached: {', '.join(reached)}" if reached else "; goal not reached"),

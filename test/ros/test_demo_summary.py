@@ -90,6 +90,31 @@ def test_collisions_count_runs_of_contact_steps(tmp_path):
         assert demo.count_collisions(bag, "/robot_1/collisions") == 0
 
 
+def test_a_robot_that_rolls_on_past_the_arrival_radius_still_reached_its_goal(tmp_path):
+    """The monitor stops the demo on arrival; the simulator runs on until it is shut down, so
+    the last recorded pose can lie just outside the radius (it once printed "goal reached:
+    no" right after "every robot reached its goal")."""
+    from nav_msgs.msg import Odometry
+
+    writer = SplitBagWriter(tmp_path / "g", 0, 0)
+    writer.add_topic("/robot_0/ground_truth/odom", "nav_msgs/msg/Odometry", [])
+    for step, x in enumerate([0.0, 1.0, 2.0, 2.6, 2.7]):  # goal (3, 0), radius 0.5
+        msg = Odometry(header=make_header(10.0 + step, "map"))
+        msg.pose.pose.position.x = x
+        writer.write("/robot_0/ground_truth/odom", (10 + step) * SECOND, serialize_message(msg))
+    writer.close()
+    (robot,) = demo.summarize(tmp_path / "g", [(3.0, 0.0)], 0.5).robots
+    assert robot.arrival == pytest.approx(3.0) and robot.final_distance == pytest.approx(0.3)
+    writer = SplitBagWriter(tmp_path / "n", 0, 0)
+    writer.add_topic("/robot_0/ground_truth/odom", "nav_msgs/msg/Odometry", [])
+    writer.write("/robot_0/ground_truth/odom", SECOND, serialize_message(Odometry()))
+    writer.close()
+    (robot,) = demo.summarize(tmp_path / "n", [(3.0, 0.0)], 0.5).robots
+    assert robot.arrival is None and "goal reached: no" in demo.format_summary(
+        demo.DemoSummary(robots=[robot]), {}
+    )
+
+
 def test_goals_in_the_odometry_frame_of_the_start_pose():
     from sim_bridge.world import World
 
