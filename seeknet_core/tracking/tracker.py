@@ -59,6 +59,13 @@ from seeknet_core.tracking.kalman import (
 # A track that is no longer kept (never published; records.py has only the live states).
 TRACK_REMOVED = 3
 
+# Columns of a lost track's anchor: the person's ground position and velocity in the odometry
+# frame (m, m per frame), their size (m) and the box centre's height below the optical axis (m).
+PERSON_ANCHOR = ("x", "y", "vx", "vy", "width", "height", "below_axis")
+
+# Walking speeds above this are a depth error, not a person (sim walkers: median 0.67 m/s).
+MAX_PERSON_SPEED = 2.0  # m/s
+
 
 @dataclass(frozen=True)
 class TrackerConfig:
@@ -261,7 +268,7 @@ class _Tracks:
         self.mask_centre = np.zeros((0, 2))  # the track's centre when that mask was taken
         # A lost track's person in the odometry frame (``PERSON_ANCHOR``): where it is
         # predicted while unseen, when odometry comes with the frames.
-        self.anchor = np.zeros((0, 7))
+        self.anchor = np.zeros((0, len(PERSON_ANCHOR)))
         self.has_anchor = np.zeros(0, dtype=bool)
         self.masks: list[FrameMasks | None] = []
 
@@ -440,14 +447,6 @@ def ego_motion_transform(
     return out
 
 
-# Columns of a lost track's anchor: the person's ground position and velocity in the odometry
-# frame (m, m per frame), their size (m) and the box centre's height below the optical axis (m).
-PERSON_ANCHOR = ("x", "y", "vx", "vy", "width", "height", "below_axis")
-
-# Walking speeds above this are a depth error, not a person (sim walkers: median 0.67 m/s).
-MAX_PERSON_SPEED = 2.0  # m/s
-
-
 def person_anchors(
     boxes_cxcywh: np.ndarray,
     velocity_cx: np.ndarray,
@@ -470,7 +469,7 @@ def person_anchors(
         -np.asarray(velocity_cx, dtype=np.float64) * metres_per_px, -max_step, max_step
     )
     c, s = math.cos(pose[2]), math.sin(pose[2])
-    anchors = np.empty((len(boxes), 7))
+    anchors = np.empty((len(boxes), len(PERSON_ANCHOR)))
     anchors[:, 0] = pose[0] + c * depth - s * lateral
     anchors[:, 1] = pose[1] + s * depth + c * lateral
     anchors[:, 2] = -s * speed
@@ -917,7 +916,7 @@ class Tracker:
             has_appearance=valid,
             mask_row=rows,
             mask_centre=mean[:, :2],
-            anchor=np.zeros((count, 7)),
+            anchor=np.zeros((count, len(PERSON_ANCHOR))),
             has_anchor=np.zeros(count, dtype=bool),
         )
         self._next_id += count
