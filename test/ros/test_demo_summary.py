@@ -98,13 +98,13 @@ def test_a_robot_that_rolls_on_past_the_arrival_radius_still_reached_its_goal(tm
 
     writer = SplitBagWriter(tmp_path / "g", 0, 0)
     writer.add_topic("/robot_0/ground_truth/odom", "nav_msgs/msg/Odometry", [])
-    for step, x in enumerate([0.0, 1.0, 2.0, 2.6, 2.7]):  # goal (3, 0), radius 0.5
+    for step, x in enumerate([0.0, 1.0, 2.0, 2.6, 3.6]):  # goal (3, 0), radius 0.5: past it
         msg = Odometry(header=make_header(10.0 + step, "map"))
         msg.pose.pose.position.x = x
         writer.write("/robot_0/ground_truth/odom", (10 + step) * SECOND, serialize_message(msg))
     writer.close()
     (robot,) = demo.summarize(tmp_path / "g", [(3.0, 0.0)], 0.5).robots
-    assert robot.arrival == pytest.approx(3.0) and robot.final_distance == pytest.approx(0.3)
+    assert robot.arrival == pytest.approx(3.0) and robot.final_distance == pytest.approx(0.6)
     writer = SplitBagWriter(tmp_path / "n", 0, 0)
     writer.add_topic("/robot_0/ground_truth/odom", "nav_msgs/msg/Odometry", [])
     writer.write("/robot_0/ground_truth/odom", SECOND, serialize_message(Odometry()))
