@@ -507,8 +507,15 @@ def array_to_pose(pose: Sequence[float] | np.ndarray) -> Pose:
 
 
 def pose_to_array(msg: Pose) -> np.ndarray:
-    """``(3,) float64 [x, y, yaw]`` of a Pose (z, roll and pitch dropped)."""
-    return np.array([msg.position.x, msg.position.y, quaternion_to_yaw(msg.orientation)])
+    """``(3,) float64 [x, y, yaw]`` of a Pose (z, roll and pitch dropped).
+
+    Raises:
+        ValueError: a non-finite x or y, or a non-finite or zero-norm quaternion.
+    """
+    x, y = float(msg.position.x), float(msg.position.y)
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise ValueError(f"pose position must be finite, got x={x}, y={y}")
+    return np.array([x, y, quaternion_to_yaw(msg.orientation)])
 
 
 def pose_velocity_to_odometry(
@@ -531,9 +538,16 @@ def pose_velocity_to_odometry(
 
 
 def odometry_to_pose_velocity(msg: Odometry) -> tuple[np.ndarray, np.ndarray]:
-    """``([x, y, yaw], [v, w])`` of an Odometry message, both float64."""
+    """``([x, y, yaw], [v, w])`` of an Odometry message, both float64.
+
+    Raises:
+        ValueError: a non-finite pose (see :func:`pose_to_array`) or velocity.
+    """
     twist = msg.twist.twist
-    return pose_to_array(msg.pose.pose), np.array([twist.linear.x, twist.angular.z])
+    velocity = np.array([twist.linear.x, twist.angular.z], dtype=np.float64)
+    if not np.all(np.isfinite(velocity)):
+        raise ValueError(f"odometry velocity must be finite, got {velocity.tolist()}")
+    return pose_to_array(msg.pose.pose), velocity
 
 
 # --------------------------------------------------------------------------------------------

@@ -20,9 +20,16 @@ class ManagedNode(LifecycleNode):
     node's other entities eagerly for the same reason, ros2/build_cop#248).
     """
 
+    # Said when a parameter change is refused because the node is configured.
+    RECONFIGURE = "read in configure: deactivate and clean up the node, set it, configure again"
+
     def destroy_node(self) -> None:
         super().destroy_node()
         self._state_machine.destroy_when_not_in_use()
+
+    def is_unconfigured(self) -> bool:
+        """In the lifecycle's unconfigured state (parameters not yet read, or cleaned up)."""
+        return self._state_machine.current_state[1] == "unconfigured"
 
 
 def run_lifecycle_node(make_node: Callable[[], LifecycleNode], args: list[str] | None) -> int:

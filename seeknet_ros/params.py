@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import dataclasses
 import typing
+from collections.abc import Callable
 from typing import Any, TypeVar
 
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
-from seeknet_core.config import from_dict
+from seeknet_core.config import ConfigError, from_dict
 
 T = TypeVar("T")
 
@@ -52,12 +54,14 @@ def declare_config(node: Node, cls: type[T], defaults: T | None = None) -> None:
         node.declare_parameter(name, value, descriptor)
 
 
-def read_config(node: Node, cls: type[T]) -> T:
-    """Read the declared parameters back into a validated ``cls`` (raises ConfigError)."""
+def read_config(node: Node, cls: type[T], changes: dict[str, Any] | None = None) -> T:
+    """Read the declared parameters back into a validated ``cls`` (raises ConfigError), with
+    the values in ``changes`` (dotted name -> value) instead of the current ones."""
     defaults = cls()
+    changes = changes or {}
     data: dict[str, Any] = {}
     for name, default, _, _ in _flatten(cls, defaults):
-        value = node.get_parameter(name).value
+        value = changes[name] if name in changes else node.get_parameter(name).value
         if value == "" and default == "":
             value = None if _default_is_none(cls, name) else ""
         if isinstance(value, (list, tuple)) or type(value).__name__ == "array":
@@ -75,3 +79,24 @@ def _default_is_none(cls: type, dotted: str) -> bool:
     for part in dotted.split("."):
         instance = getattr(instance, part)
     return instance is None
+
+
+def guard_config_changes(node: Node, cls: type, settable: Callable[[], bool], when: str) -> None:
+    """Refuse a run-time change of ``cls``'s parameters that is invalid, or that comes while
+    the node cannot take it (``settable()`` false; ``when`` says when it can), instead of
+    accepting a value that the running node never reads. Other parameters pass."""
+    names = {name for name, *_ in _flatten(cls, cls())}
+
+    def check(parameters: list[Parameter]) -> SetParametersResult:
+        ours = {p.name: p.value for p in parameters if p.name in names}
+        if not ours:
+            return SetParametersResult(successful=True)
+        if not settable():
+            return SetParametersResult(successful=False, reason=f"{', '.join(ours)}: {when}")
+        try:
+            read_config(node, cls, ours)
+        except (ConfigError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(check)

@@ -31,7 +31,9 @@ Subscribes (relative names):
 
 The three per-frame inputs are matched by header stamp (exact, as the tracker does); a frame is
 used once all three have arrived; older unmatched parts, and parts of frames older than the last
-one used, are dropped. A frame's age (for ``safety.stale_after``) counts from its stamp.
+one used, are dropped; ``LATE_PARTS_RESTART`` of those in a row mean that the stamps jumped
+back, and the node starts over from them. A frame's age (for ``safety.stale_after``) counts
+from its stamp.
 
 Publishes ``cmd_vel`` (geometry_msgs/Twist: linear.x = v, angular.z = w) as soon as a frame is
 complete (one command per camera frame, no wait for a timer tick). A watchdog timer at ``rate``
@@ -83,10 +85,13 @@ from seeknet_ros.conversions import (
     table_to_records,
 )
 from seeknet_ros.lifecycle import ManagedNode, run_lifecycle_node
-from seeknet_ros.params import declare_config, read_config
+from seeknet_ros.params import declare_config, guard_config_changes, read_config
 
 FRAME_PARTS = ("tracks", "labels", "masks")
 FRAME_BUFFER = 10  # stamps kept while waiting for the other parts of a frame
+# Late frame parts in a row (about a second of frames) that mean the stamps jumped back (a bag
+# replayed again, a restarted simulator, one frame stamped far ahead): start over from them.
+LATE_PARTS_RESTART = 30
 
 
 class PolicyNode(ManagedNode):
@@ -95,11 +100,14 @@ class PolicyNode(ManagedNode):
     def __init__(self, **kwargs) -> None:
         super().__init__("seeknet_policy", **kwargs)
         declare_config(self, PolicyNodeConfig)
+        guard_config_changes(self, PolicyNodeConfig, self.is_unconfigured, self.RECONFIGURE)
         self.runtime: PolicyRuntime | None = None
-        self.counts = {"commands": 0, "watchdog_commands": 0, "malformed": 0, "dropped_frames": 0}
+        self.counts = {"commands": 0, "watchdog_commands": 0, "malformed": 0, "dropped_frames": 0,
+                       "restarts": 0}  # fmt: skip
         self.last_reason = ""
         self._frames: OrderedDict[float, dict] = OrderedDict()
         self._last_frame = -math.inf  # stamp of the last frame used, seconds
+        self._late_parts = 0  # parts older than the last frame used, in a row
         self._inputs: list = []
         self._timer = None
         self._publisher = None
@@ -169,6 +177,7 @@ class PolicyNode(ManagedNode):
             self._timer = None
         self._frames.clear()
         self._last_frame = -math.inf
+        self._late_parts = 0
 
     # ------------------------------------------------------------------ inputs
 
@@ -185,10 +194,9 @@ class PolicyNode(ManagedNode):
     def _on_scan(self, msg: LaserScan) -> None:
         try:
             ranges = scan_to_array(msg)
-        except ValueError as exc:
+            self.runtime.on_scan(ranges, msg.angle_min, msg.angle_increment, self._now())
+        except (ValueError, UserError) as exc:
             self._drop("scan", exc)
-            return
-        self.runtime.on_scan(ranges, msg.angle_min, msg.angle_increment, self._now())
 
     def _on_odom(self, msg: Odometry) -> None:
         try:
@@ -245,7 +253,16 @@ class PolicyNode(ManagedNode):
         key = stamp_to_seconds(stamp)
         if key <= self._last_frame:
             self.counts["dropped_frames"] += 1  # a late part of a frame already used or skipped
-            return
+            self._late_parts += 1
+            if self._late_parts < LATE_PARTS_RESTART:
+                return
+            self.get_logger().warning(
+                f"frame stamps went back {self._last_frame - key:.3f} s: starting over from them"
+            )
+            self.counts["restarts"] += 1
+            self._frames.clear()
+            self._last_frame = -math.inf
+        self._late_parts = 0
         frame = self._frames.setdefault(key, {})
         frame[name] = value
         if all(part in frame for part in FRAME_PARTS):
@@ -274,13 +291,29 @@ class PolicyNode(ManagedNode):
     # ------------------------------------------------------------------ output
 
     def _on_watchdog(self) -> None:
-        verdict = self.runtime.watchdog(self._now())
+        try:
+            verdict = self.runtime.watchdog(self._now())
+        except Exception as exc:  # a controller failure: see _failed
+            verdict = self._failed(exc)
         if verdict is not None:
             self.counts["watchdog_commands"] += 1
             self._publish(verdict)
 
     def _command(self) -> None:
-        self._publish(self.runtime.step(self._now()))
+        try:
+            verdict = self.runtime.step(self._now())
+        except Exception as exc:  # a controller failure: see _failed
+            verdict = self._failed(exc)
+        self._publish(verdict)
+
+    def _failed(self, exc: Exception) -> SafetyVerdict:
+        """Zero velocity when computing a command raised: a node that died here would leave
+        its last command standing on the wire for the base to keep executing."""
+        self.get_logger().error(
+            f"computing the command failed ({type(exc).__name__}: {exc})",
+            throttle_duration_sec=2.0,
+        )
+        return SafetyVerdict(0.0, 0.0, "controller error")
 
     def _note_map(self) -> None:
         if not self.runtime.has_map and not self._warned_no_map and self.runtime.goal is not None:
@@ -293,7 +326,8 @@ class PolicyNode(ManagedNode):
         self._note_map()
         if verdict.is_error:
             self.get_logger().error(
-                "non-finite value in the command or the scan: publishing zero velocity",
+                f"{verdict.reason} (in the inputs, the command or the controller): "
+                "publishing zero velocity",
                 throttle_duration_sec=2.0,
             )
         elif verdict.reason != self.last_reason and verdict.reason not in ("ok", "clamped"):

@@ -52,7 +52,7 @@ from seeknet_ros.conversions import (
     records_to_table,
 )
 from seeknet_ros.lifecycle import ManagedNode, run_lifecycle_node
-from seeknet_ros.params import declare_config, read_config
+from seeknet_ros.params import declare_config, guard_config_changes, read_config
 
 INPUT_ENCODINGS = ("rgb8", "bgr8", "mono8")
 
@@ -103,6 +103,7 @@ class SegmentationNode(ManagedNode):
     def __init__(self, **kwargs) -> None:
         super().__init__("seeknet_segmentation", **kwargs)
         declare_config(self, SegmentationNodeConfig)
+        guard_config_changes(self, SegmentationNodeConfig, self.is_unconfigured, self.RECONFIGURE)
         self.segmenter: Segmenter | None = None
         self.counts = {"processed": 0, "stale": 0, "malformed": 0}
         self._subscription = None

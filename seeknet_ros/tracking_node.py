@@ -14,7 +14,10 @@ Subscribes (relative names, so namespaces work):
 The per-frame inputs are matched by their header stamp (the source camera image's stamp, exact
 match) in a buffer of ``queue_size`` stamps. A frame is tracked once all its required parts are
 in. Inputs older than the last tracked frame, or pushed out of the buffer, are dropped and
-counted (``dropped``); malformed messages are logged, counted and dropped.
+counted (``dropped``); malformed messages are logged, counted and dropped. When the stamps
+jump back (a bag replayed again, a restarted simulator, one frame stamped far ahead) every
+input is older than the last tracked frame: after ``STALE_INPUTS_RESTART`` of them in a row
+the node starts over from the new stamps, with a fresh tracker whose ids continue.
 
 Publishes, each with the source image's stamp and frame:
 
@@ -61,8 +64,10 @@ from seeknet_ros.conversions import (
     table_to_records,
     tracks_to_markers,
 )
-from seeknet_ros.params import declare_config, read_config
+from seeknet_ros.params import declare_config, guard_config_changes, read_config
 from seeknet_ros.spinning import stopping_on_signal
+
+STALE_INPUTS_RESTART = 30  # inputs in a row older than the last frame: about 1 s of frames
 
 
 @dataclass(frozen=True)
@@ -93,11 +98,16 @@ class TrackingNode(Node):
         super().__init__("seeknet_tracking", **kwargs)
         declare_config(self, TrackingNodeConfig)
         self.config = read_config(self, TrackingNodeConfig)
+        guard_config_changes(
+            self, TrackingNodeConfig, lambda: False, "read at start: restart the node to change it"
+        )
         self.tracker = Tracker(self.config.tracker)
         self.dropped: Counter[str] = Counter()
         self.frames_tracked = 0
+        self.restarts = 0  # times the input stamps jumped back and tracking started over
         self._pending: dict[tuple[int, int], dict[str, object]] = {}
         self._last_stamp: tuple[int, int] | None = None
+        self._stale_in_a_row = 0
         self._odometry: deque[tuple[float, tuple[float, float, float]]] = deque(maxlen=100)
         self._required = {"detections", "instances"}
         if self.config.tracker.mask_source == "amodal":
@@ -139,7 +149,11 @@ class TrackingNode(Node):
         return callback
 
     def _on_odom(self, msg: Odometry) -> None:
-        x, y, yaw = pose_to_array(msg.pose.pose)
+        try:
+            x, y, yaw = pose_to_array(msg.pose.pose)
+        except ValueError as exc:
+            self._drop("malformed", f"an odom message ({exc})")
+            return
         self._odometry.append(
             (stamp_to_seconds(msg.header.stamp), (float(x), float(y), float(yaw)))
         )
@@ -154,8 +168,12 @@ class TrackingNode(Node):
     def _on_part(self, part: str, msg) -> None:
         stamp = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
         if self._last_stamp is not None and stamp <= self._last_stamp:
-            self._drop("stale", f"{part} at {stamp_to_seconds(msg.header.stamp):.3f} s")
-            return
+            self._stale_in_a_row += 1
+            if self._stale_in_a_row < STALE_INPUTS_RESTART:
+                self._drop("stale", f"{part} at {stamp_to_seconds(msg.header.stamp):.3f} s")
+                return
+            self._restart(stamp)
+        self._stale_in_a_row = 0
         entry = self._pending.setdefault(stamp, {})
         if part in entry:
             self._drop("duplicate", f"second {part} for one stamp")
@@ -166,6 +184,19 @@ class TrackingNode(Node):
             self._drop("unmatched", "a frame whose inputs never all arrived")
         if self._required <= entry.keys():
             self._track(stamp, entry)
+
+    def _restart(self, stamp: tuple[int, int]) -> None:
+        """Start over from ``stamp`` after the stamps jumped back: a fresh tracker (ids
+        continue), and no frames or odometry of the old time line."""
+        seconds = (self._last_stamp[0] - stamp[0]) + (self._last_stamp[1] - stamp[1]) * 1e-9
+        self.get_logger().warning(
+            f"input stamps went back {seconds:.3f} s: tracking starts over from them"
+        )
+        self.restarts += 1
+        self.tracker.reset(keep_ids=True)
+        self._pending.clear()
+        self._odometry.clear()
+        self._last_stamp = None
 
     def _drop(self, reason: str, what: str) -> None:
         self.dropped[reason] += 1

@@ -38,13 +38,14 @@ def downsample_scan(ranges: np.ndarray, beams: int, range_max: float) -> np.ndar
     """``(B,)`` ranges in metres -> ``(beams,)`` float32 in [0, 1] (range / range_max).
 
     Groups of consecutive beams are min-pooled (the nearest return of a group is kept, so
-    thin obstacles are not lost). Infinite ranges (no echo) read as ``range_max``; NaN reads
-    as 0 (treated as an obstacle at the sensor; the node's safety layer stops on NaN first).
+    thin obstacles are not lost). ``+inf`` (no echo, REP-117) reads as ``range_max``; ``-inf``
+    (an object closer than the sensor's minimum range), negative ranges and NaN read as 0,
+    an obstacle at the sensor (the node's safety layer stops on NaN first).
     """
     ranges = np.asarray(ranges, dtype=np.float32)
     if ranges.ndim != 1 or ranges.size < beams:
         raise UserError(f"scan must have at least {beams} beams, got shape {ranges.shape}")
-    clean = np.where(np.isnan(ranges), 0.0, np.minimum(ranges, range_max))
+    clean = np.where(np.isnan(ranges), 0.0, np.clip(ranges, 0.0, range_max))
     pooled = np.minimum.reduceat(clean, _pool_starts(ranges.size, beams))
     return (pooled / range_max).astype(np.float32)
 

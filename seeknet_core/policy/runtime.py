@@ -154,9 +154,10 @@ class PolicyRuntime:
                 now: float) -> None:  # fmt: skip
         """Latest LiDAR scan: ``(B,)`` metres, beam i at ``angle_min + i * angle_increment``."""
         ranges = np.asarray(ranges, dtype=np.float32)
-        self.scan = (ranges, float(angle_min), float(angle_increment))
         if not np.isnan(ranges).any():
-            self.history.push_scan(0, ranges)
+            self.history.push_scan(0, ranges)  # raises UserError (too few beams) before the
+            # scan is kept
+        self.scan = (ranges, float(angle_min), float(angle_increment))
         self.received["scan"] = now
 
     def on_odom(self, pose: np.ndarray, velocity: np.ndarray, now: float) -> None:
@@ -312,9 +313,10 @@ class PolicyRuntime:
         quantised ``/clock``; once an input is older than ``safety.stale_after``, :meth:`step`
         gives zero velocity, so the robot stops when perception dies.
         """
-        verdict = None if self.stepped else self.step(now)
-        self.stepped = False
-        return verdict
+        try:
+            return None if self.stepped else self.step(now)
+        finally:
+            self.stepped = False
 
     def step(self, now: float) -> SafetyVerdict:
         """The command for the latest inputs, through the safety layer."""
@@ -329,6 +331,8 @@ class PolicyRuntime:
         if np.isnan(ranges).any():
             return safe_command(0.0, 0.0, ages, ranges, angle_min, increment, self.config.safety)
         obs = self.history.observation(0, np.array([self.target]), self.state())
+        if not all(np.isfinite(value).all() for value in obs.values()):
+            return SafetyVerdict(0.0, 0.0, "non-finite")  # never into the network
         batch = {key: value[None] for key, value in obs.items()}
         v, w = (float(x) for x in self.controller.act(batch, self.context(now))[0])
         return safe_command(v, w, ages, ranges, angle_min, increment, self.config.safety)

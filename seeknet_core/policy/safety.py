@@ -55,12 +55,16 @@ class SafetyVerdict:
 
     v: float
     w: float
-    reason: str  # "ok", "non-finite", "stale:<input>", "obstacle", "clamped"
+    reason: str  # "ok", "non-finite", "controller error", "stale:<input>", "obstacle", "clamped"
 
     @property
     def is_error(self) -> bool:
-        """A non-finite value reached the safety layer (the node logs it as an error)."""
-        return self.reason == "non-finite"
+        """A non-finite value reached the safety layer, or the controller failed (the node
+        logs it as an error)."""
+        return self.reason in ("non-finite", "controller error")
+
+
+TOO_CLOSE = 1e-3  # metres: where a return closer than the sensor's minimum range is put
 
 
 def stale_inputs(ages: dict[str, float], stale_after: float) -> list[str]:
@@ -86,8 +90,9 @@ def obstacle_ahead(
     """Whether a LiDAR return lies in the corridor the robot drives into.
 
     The corridor is ``sector_half_width`` to each side of the heading and extends
-    ``safety_radius + |v| * lookahead_time`` ahead (behind when v < 0). Non-finite ranges
-    (no echo) are free space.
+    ``safety_radius + |v| * lookahead_time`` ahead (behind when v < 0). ``+inf`` (no echo)
+    and NaN are free space here (:func:`safe_command` stops on NaN first); ``-inf`` and
+    negative ranges are an obstacle at the sensor.
 
     Args:
         ranges: ``(beams,)`` metres, beam i at ``angle_min + i * angle_increment`` radians
@@ -97,6 +102,9 @@ def obstacle_ahead(
     if v == 0.0:
         return False
     ranges = np.asarray(ranges, dtype=np.float64)
+    # REP-117: -inf is an object closer than the sensor's minimum range; it and a (malformed)
+    # negative range count as an obstacle at the sensor's face, not as free space.
+    ranges = np.where(ranges < 0.0, TOO_CLOSE, ranges)
     angles = angle_min + angle_increment * np.arange(ranges.size)
     finite = np.isfinite(ranges)
     x = ranges[finite] * np.cos(angles[finite])

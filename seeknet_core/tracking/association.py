@@ -306,6 +306,9 @@ class ColourHistograms:
                 f"{labels.shape}"
             )
         top = int(values.max())
+        if top > len(values):  # sparse label values: count them under compact ones
+            labels, values = _compact_labels(labels, values)
+            top = int(values.max())
         pixels = np.ascontiguousarray(rgb).reshape(-1, 3)
         flat, words = label_words(labels)
         # (label - 1, fine hue, fine saturation); labels above ``top`` are left out
@@ -319,6 +322,17 @@ class ColourHistograms:
         # Each fine count is spread with weights summing to 1: the coarse sums are the counts.
         counts = coarse.sum(axis=1, dtype=np.float64)
         return coarse / np.maximum(counts, 1.0)[:, None], counts.round().astype(np.int64)
+
+
+def _compact_labels(labels: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``labels`` and ``values`` renumbered 1..U by the distinct values' order, other labels
+    set to 0, so that per-label counts are sized by the detections and not by the largest
+    value (another encoder's sparse indices)."""
+    distinct, compact = np.unique(values, return_inverse=True)
+    lookup = np.zeros(np.iinfo(np.uint16).max + 1, dtype=np.uint16)
+    fits = distinct <= np.iinfo(np.uint16).max  # larger values label no pixel
+    lookup[distinct[fits]] = np.flatnonzero(fits) + 1
+    return lookup[labels], compact.reshape(-1).astype(np.int64) + 1
 
 
 def bhattacharyya_matrix(hist_a: np.ndarray, hist_b: np.ndarray) -> np.ndarray:

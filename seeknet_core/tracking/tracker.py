@@ -379,6 +379,12 @@ def _check_detections(detections: np.ndarray) -> np.ndarray:
     boxes, finite = _detection_boxes(detections)
     if not finite:
         raise UserError("detections contain a non-finite box coordinate")
+    # index + 1 is the detection's value in the uint16 label image
+    if len(detections) and int(detections["index"].max()) > MAX_DETECTION_INDEX:
+        raise UserError(
+            f"detection index {int(detections['index'].max())} cannot label a uint16 image "
+            f"(at most {MAX_DETECTION_INDEX})"
+        )
     return boxes
 
 
@@ -522,6 +528,9 @@ def odometry_delta(
     return c * dx + s * dy, -s * dx + c * dy, dyaw
 
 
+MAX_DETECTION_INDEX = np.iinfo(np.uint16).max - 1  # label value index + 1 fits 16 bits
+
+
 class Tracker:
     """Occlusion-aware multi-person tracker (ByteTrack-style association with fused cues).
 
@@ -537,10 +546,11 @@ class Tracker:
         self._histograms = ColourHistograms(self.config.appearance_bins)
         self.reset()
 
-    def reset(self) -> None:
-        """Forget every track; ids start again at 1."""
+    def reset(self, keep_ids: bool = False) -> None:
+        """Forget every track; ids start again at 1, or with ``keep_ids`` continue after the
+        last one given (so that no id seen downstream is reused for another person)."""
         self._tracks = _Tracks(self._histograms.size, self.config.confidence_history)
-        self._next_id = 1
+        self._next_id = self._next_id if keep_ids else 1
         self._previous_odometry: tuple[float, float, float] | None = None
         self._shape = (self.config.image_height, self.config.image_width)
         self.frame_count = 0

@@ -76,6 +76,9 @@ def test_observation_helpers():
     assert resize_mask(mask, 16).sum() > 0
     scan = np.array([1.0, 5.0, np.inf, np.inf, 6.0, np.nan])  # no echo = range_max
     np.testing.assert_allclose(downsample_scan(scan, 3, 6.0), [1 / 6, 1.0, 0.0])
+    # REP-117's -inf (closer than range_min) and a negative range: an obstacle at the sensor
+    too_close = np.array([-np.inf, 5.0, np.inf, -2.0])
+    np.testing.assert_allclose(downsample_scan(too_close, 4, 6.0), [0.0, 5 / 6, 1.0, 0.0])
     state = robot_state(np.array([0.5, 0.1]), np.array([0.0, 0.0, np.pi / 2]),
                         np.array([0.0, 4.0]), 10.0)  # fmt: skip
     np.testing.assert_allclose(state[:4], [0.5, 0.1, 0.4, 0.0], atol=1e-6)  # goal straight ahead

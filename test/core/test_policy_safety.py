@@ -59,6 +59,16 @@ def test_no_echo_is_free_space():
     assert command(0.5, 0.0, ranges=scan_with(math.inf)).reason == "ok"
 
 
+@pytest.mark.parametrize("too_close", [-math.inf, -1.0])
+def test_a_return_closer_than_the_minimum_range_ahead_stops(too_close):
+    # REP-117: -inf is an object closer than range_min, not free space; nor is a negative range
+    verdict = command(0.5, 0.2, ranges=scan_with(too_close))
+    assert (verdict.v, verdict.w, verdict.reason) == (0.0, 0.2, "obstacle")
+    behind = np.full(361, 5.0)
+    behind[0] = -math.inf  # straight behind a robot driving forward
+    assert not obstacle_ahead(behind, -math.pi, INCREMENT, 0.5, CONFIG)
+
+
 @pytest.mark.parametrize(("v", "w"), [(math.nan, 0.0), (0.5, math.inf)])
 def test_non_finite_command_gives_zero_and_error(v, w):
     verdict = command(v, w)

@@ -63,6 +63,22 @@ def test_labels_above_255_give_the_same_histograms():
     np.testing.assert_array_equal(small[1], large[1])
 
 
+def test_sparse_label_values_are_counted_in_a_table_sized_by_the_detections():
+    # Another encoder's indices may be sparse or beyond 16 bits; the counts must not be sized
+    # by the largest value (2**32 - 1 labels of 8 KB each raised MemoryError).
+    image = np.concatenate([hsv_patch(10), hsv_patch(90)], axis=1)
+    labels = np.zeros(image.shape[:2], np.uint16)
+    labels[:, :10], labels[:, 10:] = 1, 2
+    small = ColourHistograms((16, 8))(image, labels, np.array([1, 2, 3]))
+    sparse = np.zeros_like(labels)
+    sparse[labels == 1], sparse[labels == 2] = 65535, 40000
+    values = np.array([65535, 80000, 2**32 - 1, 40000])
+    histograms, pixels = ColourHistograms((16, 8))(image, sparse, values)
+    assert list(pixels) == [200, 0, 0, 200]
+    np.testing.assert_allclose(histograms[0], small[0][0])
+    np.testing.assert_allclose(histograms[3], small[0][1])
+
+
 def test_a_colour_on_a_bin_boundary_does_not_flip_between_bins():
     # OpenCV hue 10 and 13 fall either side of the first 16-bin boundary (11.25): hard bins
     # put them in different bins (distance 1); the soft-binned histograms stay close, the way

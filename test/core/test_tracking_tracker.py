@@ -354,6 +354,10 @@ def test_amodal_mask_source_and_bad_inputs():
     nan["x_min"] = np.nan
     with pytest.raises(UserError, match="non-finite"):
         tracker.update(nan)
+    huge = frame.detections.copy()
+    huge["index"][0] = 2**32 - 1  # a byte-swapped or hostile index: no label image holds it
+    with pytest.raises(UserError, match="uint16"):
+        tracker.update(huge, frame.labels, None, frame.image)
 
 
 def test_config_from_mapping_names_the_bad_field():

@@ -324,6 +324,22 @@ def test_odometry_round_trip():
     np.testing.assert_allclose(velocity, [0.5, -0.2])
 
 
+@pytest.mark.parametrize(
+    "field, value", [("x", math.nan), ("y", math.inf), ("v", math.nan), ("w", -math.inf)]
+)
+def test_odometry_with_a_non_finite_pose_or_velocity_is_refused(field, value):
+    header = cv.make_header(3.0, "odom")
+    msg = cv.pose_velocity_to_odometry([1.0, 2.0, 0.3], [0.5, -0.2], header, "base_link")
+    if field in ("x", "y"):
+        setattr(msg.pose.pose.position, field, value)
+    elif field == "v":
+        msg.twist.twist.linear.x = value
+    else:
+        msg.twist.twist.angular.z = value
+    with pytest.raises(ValueError, match="finite"):
+        cv.odometry_to_pose_velocity(msg)
+
+
 def test_camera_info_round_trip(header):
     K = np.array([[228.5, 0.0, 160.0], [0.0, 228.5, 120.0], [0.0, 0.0, 1.0]])
     msg = cv.camera_info_from_K(K, 320, 240, header)

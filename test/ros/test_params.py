@@ -7,7 +7,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from seeknet_core.config import ConfigError, help_field
-from seeknet_ros.params import declare_config, read_config
+from seeknet_ros.params import declare_config, guard_config_changes, read_config
 
 
 @dataclass(frozen=True)
@@ -18,6 +18,11 @@ class Inner:
 @dataclass(frozen=True)
 class Settings:
     rate: float = help_field(10.0, "publish rate, Hz")
+
+    def __post_init__(self) -> None:
+        if self.rate <= 0.0:
+            raise ConfigError(f"rate must be > 0, got {self.rate}")
+
     checkpoint: str | None = help_field(None, "model file; none = built-in")
     size: tuple[int, int] = help_field((320, 240), "pixels")
     inner: Inner = help_field(Inner(), "nested")
@@ -57,5 +62,25 @@ def test_wrong_type_is_a_config_error_naming_the_field(ros_context):
         declare_config(node, Settings)
         with pytest.raises(ConfigError, match="rate: expected a number"):
             read_config(node, Settings)
+    finally:
+        node.destroy_node()
+
+
+def test_run_time_changes_are_validated_and_refused_when_not_read(ros_context):
+    node = make_node(ros_context, {})
+    settable = [True]
+    try:
+        declare_config(node, Settings)
+        guard_config_changes(node, Settings, lambda: settable[0], "restart to change it")
+        assert node.set_parameters([Parameter("inner.beams", value=90)])[0].successful
+        assert read_config(node, Settings).inner.beams == 90
+        refused = node.set_parameters([Parameter("rate", value=-1.0)])[0]
+        assert not refused.successful and "rate must be > 0" in refused.reason
+        assert node.get_parameter("rate").value == 10.0  # the old value stays
+        settable[0] = False  # e.g. a configured lifecycle node
+        refused = node.set_parameters([Parameter("rate", value=5.0)])[0]
+        assert not refused.successful and refused.reason == "rate: restart to change it"
+        node.declare_parameter("unrelated", 1)
+        assert node.set_parameters([Parameter("unrelated", value=2)])[0].successful
     finally:
         node.destroy_node()

@@ -252,6 +252,67 @@ def test_nan_scan_gives_zero_and_malformed_labels_are_dropped(ros_context, execu
     assert (probe.twists[-1].linear.x, probe.twists[-1].angular.z) == (0.0, 0.0)
 
 
+def test_hostile_inputs_neither_kill_the_node_nor_move_the_robot(ros_context, executor, spin,
+                                                                 checkpoint):  # fmt: skip
+    node = make_node(ros_context, checkpoint)  # the learned policy: NaN must not reach it
+    probe = Probe(ros_context)
+    executor.add_node(node)
+    executor.add_node(probe.node)
+    assert spin(executor, lambda: probe.goal.get_subscription_count() > 0)
+    probe.send_goal()
+    assert spin_fresh(executor, spin, probe, lambda: node.last_reason in ("ok", "clamped"))
+
+    def send(range_ahead=5.0, x=0.0, beams=BEAMS, frame_stamp=None):
+        stamp = node._now()
+        header = conversions.make_header(stamp, "robot_0/laser")
+        ranges = np.full(beams, 5.0, np.float32)
+        ranges[beams // 2 - 5 : beams // 2 + 6] = range_ahead
+        increment = INCREMENT if beams > 1 else 0.0
+        probe.scan.publish(conversions.array_to_scan(
+            ranges, header, ANGLE_MIN, increment, 0.05, 6.0))  # fmt: skip
+        probe.odom.publish(conversions.pose_velocity_to_odometry(
+            [x, 0.0, 0.0], [0.0, 0.0], header, "robot_0/base_link"))  # fmt: skip
+        probe.send_frame(stamp=stamp if frame_stamp is None else frame_stamp)
+        for _ in range(8):
+            executor.spin_once(timeout_sec=0.01)
+        return True
+
+    # REP-117's -inf (closer than range_min) straight ahead: an obstacle, no forward motion.
+    assert spin(executor, lambda: send(range_ahead=-math.inf) and node.last_reason == "obstacle")
+    probe.twists.clear()
+    assert spin(executor, lambda: send(range_ahead=-math.inf) and len(probe.twists) >= 3)
+    assert all(t.linear.x == 0.0 and math.isfinite(t.angular.z) for t in probe.twists)
+    # A NaN odometry position and a one-beam scan: dropped; the robot stops once the good
+    # inputs are stale.
+    malformed = node.counts["malformed"]
+    assert spin(executor, lambda: send(x=math.nan, beams=1)
+                and node.last_reason.startswith("stale"))  # fmt: skip
+    assert node.counts["malformed"] >= malformed + 2
+    probe.twists.clear()
+    assert spin(executor, lambda: send(x=math.nan, beams=1) and len(probe.twists) >= 2)
+    assert all((t.linear.x, t.angular.z) == (0.0, 0.0) for t in probe.twists)
+    # Good inputs again, after one frame stamped far in the future: the node starts over.
+    assert spin(executor, lambda: send(frame_stamp=node._now() + 1e6))
+    assert spin(executor, lambda: send() and node.counts["restarts"] == 1, timeout=20.0)
+    assert spin(executor, lambda: send() and node.last_reason in ("ok", "clamped"))
+
+
+def test_parameters_change_only_while_unconfigured(ros_context, checkpoint):
+    node = make_node(ros_context, checkpoint)  # configured and active
+    try:
+        refused = node.set_parameters([Parameter("confidence_threshold", value=0.4)])[0]
+        assert not refused.successful and "configure again" in refused.reason
+        assert node.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+        assert node.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
+        invalid = node.set_parameters([Parameter("safety.stale_after", value=-1.0)])[0]
+        assert not invalid.successful and "stale_after" in invalid.reason
+        assert node.set_parameters([Parameter("confidence_threshold", value=0.4)])[0].successful
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert node.runtime.config.confidence_threshold == 0.4
+    finally:
+        node.destroy_node()
+
+
 def test_missing_checkpoint_fails_configure(ros_context, tmp_path):
     node = PolicyNode(
         context=ros_context,

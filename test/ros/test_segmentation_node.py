@@ -141,4 +141,7 @@ def test_missing_or_corrupt_checkpoint_fails_configure(ros_context, tmp_path, ch
     node.destroy_node()
     node = _node(ros_context, checkpoint, input_width=100)  # not a multiple of 32
     assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
+    # Set at run time, the same value is refused at once, with the reason.
+    refused = node.set_parameters([Parameter("input_width", value=100)])[0]
+    assert not refused.successful and "32" in refused.reason
     node.destroy_node()

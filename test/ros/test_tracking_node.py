@@ -20,7 +20,7 @@ from seeknet_core.records import TRACK_CONFIRMED, TRACK_DTYPE
 from seeknet_core.tracking import TrackerConfig
 from seeknet_core.tracking.synthetic import render_people
 from seeknet_ros import conversions
-from seeknet_ros.tracking_node import TrackingNode, TrackingNodeConfig
+from seeknet_ros.tracking_node import STALE_INPUTS_RESTART, TrackingNode, TrackingNodeConfig
 
 
 class Probe:
@@ -160,6 +160,68 @@ def test_odometry_nearest_in_stamp_keeps_the_id_through_a_turn(ros_context, exec
         assert spin(executor, lambda f=f: len(probe.tracks) == f + 1)
     ids = [set(conversions.table_to_records(m, TRACK_DTYPE)["track_id"]) for m in probe.tracks]
     assert all(s == {1} for s in ids)
+
+
+def test_bad_odometry_a_hostile_index_and_a_time_jump_do_not_stop_tracking(
+    ros_context, executor, spin
+):
+    node = make_node(ros_context)
+    probe = Probe(ros_context)
+    odom = probe.node.create_publisher(Odometry, "odom", QoSProfile(depth=50))
+    executor.add_node(node)
+    executor.add_node(probe.node)
+    assert spin(executor, lambda: probe.connected() and odom.get_subscription_count())
+
+    def send_odom(seconds: float, x: float = 0.0, quaternion_w: float = 1.0) -> None:
+        header = conversions.make_header(seconds, "robot_0/odom")
+        msg = conversions.pose_velocity_to_odometry([x, 0.0, 0.0], [0.0, 0.0], header, "base")
+        msg.pose.pose.orientation.w = quaternion_w
+        odom.publish(msg)
+
+    for f in range(3):
+        send_odom(1.0 + 0.1 * f)
+        probe.send(walking(f), 1.0 + 0.1 * f)
+        assert spin(executor, lambda f=f: len(probe.tracks) == f + 1)
+    # Odometry with a NaN position or a zero quaternion: dropped, counted, nothing corrupted.
+    send_odom(1.3, x=math.nan)
+    send_odom(1.3, quaternion_w=0.0)
+    assert spin(executor, lambda: node.dropped["malformed"] == 2)
+    # A detection index no uint16 label image can hold (a byte-swapped table): one dropped frame.
+    hostile = walking(3)
+    hostile.detections["index"][1] = 2**32 - 1
+    probe.send(hostile, 1.3)
+    assert spin(executor, lambda: node.dropped["malformed"] == 3)
+    probe.send(walking(4), 1.4)
+    assert spin(executor, lambda: len(probe.tracks) == 4)
+    tracks = conversions.table_to_records(probe.tracks[-1], TRACK_DTYPE)
+    assert sorted(tracks["track_id"]) == [1, 2]
+    assert np.all(np.isfinite(tracks["x_min"]))
+    # One frame stamped far ahead; the stream then goes on at its own stamps. Its inputs are
+    # stale until the node decides that the stamps jumped back and starts over from them.
+    probe.send(walking(5), 1e6)
+    assert spin(executor, lambda: len(probe.tracks) == 5)
+    f = 6
+    while node.restarts == 0 and f < 30:
+        probe.send(walking(f), 1.0 + 0.1 * f)
+        spin(executor, lambda: False, timeout=0.05)
+        f += 1
+    assert node.restarts == 1 and node.dropped["stale"] == STALE_INPUTS_RESTART - 1
+    for g in range(f, f + 3):
+        probe.send(walking(g), 1.0 + 0.1 * g)
+    assert spin(executor, lambda: len(probe.tracks) >= 7)
+    assert conversions.stamp_to_seconds(probe.tracks[-1].header.stamp) < 10.0
+    ids = conversions.table_to_records(probe.tracks[-1], TRACK_DTYPE)["track_id"]
+    assert len(ids) and min(ids) > 2  # a fresh tracker, but no id given twice
+
+
+def test_a_parameter_change_at_run_time_is_refused(ros_context):
+    node = make_node(ros_context)  # the tracker is built from the parameters at start
+    try:
+        refused = node.set_parameters([Parameter("tracker.high_score", value=0.3)])[0]
+        assert not refused.successful and "restart the node" in refused.reason
+        assert node.get_parameter("tracker.high_score").value == node.config.tracker.high_score
+    finally:
+        node.destroy_node()
 
 
 def test_bad_parameter_is_a_config_error(ros_context):
