@@ -8,7 +8,9 @@ e.g. ``lidar.beams: expected int, got 'many'``.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import json
 import math
 import types
 import typing
@@ -149,10 +151,14 @@ def from_dict(cls: type[T], data: Mapping[str, Any] | None, _prefix: str = "") -
 def load_yaml(path: str | Path) -> dict[str, Any]:
     """Parse a YAML file into a mapping, with a clear error for a missing or malformed file."""
     path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{path}: is a directory, expected a YAML file")
     if not path.is_file():
         raise ConfigError(f"{path}: no such file")
     try:
         data = yaml.safe_load(path.read_text())
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a text (YAML) file") from exc
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: invalid YAML: {exc}") from exc
     if data is None:
@@ -160,6 +166,21 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     if not isinstance(data, dict):
         kind = type(data).__name__
         raise ConfigError(f"{path}: expected a mapping at the top level, got {kind}")
+    return data
+
+
+def load_json_object(path: str | Path, what: str) -> dict[str, Any]:
+    """A JSON file holding an object, or a UserError saying why it is not ``what`` (e.g.
+    "an eval-policy results file")."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"{path}: no such file ({what})")
+    try:
+        data = json.loads(path.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UserError(f"{path}: not a JSON file ({what}): {exc}") from exc
+    if not isinstance(data, dict):
+        raise UserError(f"{path}: expected a JSON object ({what})")
     return data
 
 
@@ -178,3 +199,38 @@ def to_dict(instance: Any) -> dict[str, Any]:
         return value
 
     return plain(instance)
+
+
+# -- argparse types: a bad command-line value is a usage error naming the flag ---------------
+
+
+def non_negative_int(text: str) -> int:
+    """An integer >= 0 (seeds, counts where 0 means "all" or "none")."""
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An integer >= 1."""
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0 (durations, scales)."""
+    value = float(text)
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
+def unit_interval(text: str) -> float:
+    """A number in [0, 1] (thresholds, fractions)."""
+    value = float(text)
+    if not 0.0 <= value <= 1.0:  # NaN fails too
+        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {text}")
+    return value

@@ -128,11 +128,18 @@ def read_metadata(path: Path) -> dict[str, Any]:
     """``rosbag2_bagfile_information`` of a ``metadata.yaml``."""
     try:
         data = yaml.safe_load(path.read_text())
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{path}: not a text (YAML) file") from exc
     except yaml.YAMLError as exc:
         raise UserError(f"{path}: invalid YAML: {exc}") from exc
     if not isinstance(data, dict) or "rosbag2_bagfile_information" not in data:
         raise UserError(f"{path}: not a rosbag2 metadata file (no rosbag2_bagfile_information)")
-    return data["rosbag2_bagfile_information"]
+    info = data["rosbag2_bagfile_information"]
+    if not isinstance(info, dict):
+        raise UserError(f"{path}: rosbag2_bagfile_information must be a mapping")
+    if not isinstance(info.get("relative_file_paths", []), list):
+        raise UserError(f"{path}: relative_file_paths must be a list of file names")
+    return info
 
 
 def _damaged(path: Path, exc: Exception) -> UserError:

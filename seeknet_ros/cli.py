@@ -2,7 +2,8 @@
 
 Subcommands are looked up lazily so that ``seeknet train-perception`` never imports rclpy and
 ``seeknet --help`` stays fast. Each entry names a module exposing ``add_arguments(parser)`` and
-``run(args) -> int``; a subcommand that fails with a user error exits non-zero with its message.
+``run(args) -> int``; a subcommand that fails with a user error, or on a path it cannot read or
+write, exits non-zero with its message.
 """
 
 from __future__ import annotations
@@ -61,6 +62,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(module.run(args) or 0)
     except UserError as exc:
+        print(f"seeknet {name}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a path the command cannot read or write (an --out in no folder)
         print(f"seeknet {name}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

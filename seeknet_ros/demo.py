@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from seeknet_core.config import non_negative_int, positive_float
 from seeknet_core.errors import UserError
 from seeknet_ros.launch import LaunchDescription, Launcher, NodeEntry, load_launch_file
 
@@ -509,12 +510,15 @@ def _raise_interrupt(signum: int, frame: object) -> None:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robots", type=int, default=1, choices=(1, 2), help="1 or 2 robots")
     parser.add_argument("--scenario", type=int, default=1, help="scenario family 1..6")
-    parser.add_argument("--seed", type=int, default=0, help="episode seed")
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="episode seed")
     parser.add_argument(
-        "--duration", type=float, default=90.0, help="most simulated seconds before giving up"
+        "--duration",
+        type=positive_float,
+        default=90.0,
+        help="most simulated seconds before giving up",
     )
     parser.add_argument(
-        "--wall-timeout", type=float, default=240.0, help="most wall seconds for the run"
+        "--wall-timeout", type=positive_float, default=240.0, help="most wall seconds for the run"
     )
     parser.add_argument(
         "-o", "--output", type=Path, default=Path("demo_output"), help="folder for bag and PNG"

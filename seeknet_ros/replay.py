@@ -14,6 +14,7 @@ topics out with ``--topics``.
 from __future__ import annotations
 
 import argparse
+import math
 import threading
 import time
 from collections.abc import Sequence
@@ -42,12 +43,12 @@ class ReplayConfig:
     delay: float = help_field(0.5, "seconds to wait after creating publishers (discovery)")
 
     def __post_init__(self) -> None:
-        if not self.rate > 0.0:
-            raise ConfigError(f"rate: must be > 0, got {self.rate}")
-        if self.clock_hz < 0.0:
-            raise ConfigError(f"clock_hz: must be >= 0, got {self.clock_hz}")
-        if self.delay < 0.0:
-            raise ConfigError(f"delay: must be >= 0 seconds, got {self.delay}")
+        if not (math.isfinite(self.rate) and self.rate > 0.0):
+            raise ConfigError(f"rate: must be a finite number > 0, got {self.rate}")
+        if not (math.isfinite(self.clock_hz) and self.clock_hz >= 0.0):
+            raise ConfigError(f"clock_hz: must be a finite number >= 0, got {self.clock_hz}")
+        if not (math.isfinite(self.delay) and self.delay >= 0.0):
+            raise ConfigError(f"delay: must be a finite number >= 0 seconds, got {self.delay}")
 
 
 def publisher_qos(summary: TopicSummary) -> QoSProfile:
@@ -90,6 +91,8 @@ class Replayer:
                 f"{self.bag_path}: no topic {', '.join(missing)} in the bag "
                 f"(has: {', '.join(topics)})"
             )
+        if config.loop and not sum(topics[t].count for t in selected):
+            raise UserError(f"{self.bag_path}: no messages on the topics to replay; no loop")
         if config.clock_hz > 0.0 and "/clock" in selected:
             raise UserError(
                 f"{self.bag_path}: the bag has a /clock topic; replay it or --clock, not both "

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from seeknet_core.config import from_dict, load_yaml
+from seeknet_core.config import from_dict, load_yaml, non_negative_int
 from seeknet_core.errors import UserError
 from sim_bridge.config import SimConfig
 from sim_bridge.controllers import GoToGoal
@@ -28,7 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     source = parser.add_mutually_exclusive_group()
     source.add_argument("--scenario", type=int, default=1, help="scenario family 1..6 (default 1)")
     source.add_argument("--world", type=Path, help="world YAML file instead of a scenario")
-    parser.add_argument("--seed", type=int, default=0, help="scenario layout and sensor seed")
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="scenario layout and sensor seed"
+    )
     parser.add_argument("--robots", type=int, default=1, help="robots in a scenario (default 1)")
     parser.add_argument("--steps", type=int, default=400, help="at most this many steps")
     parser.add_argument("--config", type=Path, help="SimConfig YAML (dt, lidar, camera, crowd)")

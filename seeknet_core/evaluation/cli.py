@@ -37,7 +37,8 @@ import numpy as np
 import yaml
 from tqdm import tqdm
 
-from seeknet_core.config import from_dict, load_yaml, to_dict
+from seeknet_core.config import from_dict, load_yaml, non_negative_int, to_dict
+from seeknet_core.errors import UserError
 from seeknet_core.evaluation.harness import EpisodeResult, EvalConfig, run_episode
 from seeknet_core.evaluation.plots import plot_curves, plot_scenario_gallery, plot_trajectories
 from seeknet_core.evaluation.report import update_readme, write_report
@@ -67,7 +68,7 @@ QUICK = {"families": [5], "episodes_per_family": 1, "horizons": [0.08, 0.16, 0.3
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", default="", help="YAML of EvalConfig fields")
     parser.add_argument("--out", default="results", help="results folder (default: results)")
-    parser.add_argument("--seed", type=int, default=None, help="first episode seed")
+    parser.add_argument("--seed", type=non_negative_int, default=None, help="first episode seed")
     parser.add_argument("--episodes", type=int, default=None, help="episodes per family")
     parser.add_argument("--quick", action="store_true", help="a few episodes: pipeline check")
     parser.add_argument("--report", action="store_true", help="only regenerate docs/results.md")
@@ -425,6 +426,8 @@ def run(args: argparse.Namespace) -> int:
         return prepare_perception(args)
     out = Path(args.out)
     if args.report:
+        if args.no_docs:
+            raise UserError("--report writes the results page (--docs); --no-docs contradicts it")
         write_pages(out, args)
         return 0
     config = load_config(args)

@@ -35,6 +35,8 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import rankdata
 
+from seeknet_core.config import load_json_object, non_negative_int, unit_interval
+from seeknet_core.errors import UserError, check_output_file
 from seeknet_core.perception.assembly import box_iou
 from seeknet_core.perception.datasets.common import Sample
 
@@ -261,10 +263,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="segmenter inference: onnxruntime (default, faster) or eager torch",
     )  # fmt: skip
     parser.add_argument(
-        "--score-threshold", type=float, default=None,
+        "--score-threshold", type=unit_interval, default=None,
         help="segmenter operating threshold (default: SegmenterConfig's)",
     )  # fmt: skip
-    parser.add_argument("--max-frames", type=int, default=0, help="0 = all frames")
+    parser.add_argument("--max-frames", type=non_negative_int, default=0, help="0 = all frames")
     parser.add_argument(
         "--min-visible-pixels", type=int, default=16,
         help="people with fewer visible pixels are don't-care (default: 16)",
@@ -285,7 +287,6 @@ def run(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from seeknet_core.errors import UserError
     from seeknet_core.perception.datasets.synthetic import SyntheticDataset
     from seeknet_core.perception.hog import HogDetector
     from seeknet_core.perception.inference import Segmenter, card_path
@@ -293,6 +294,11 @@ def run(args: argparse.Namespace) -> int:
 
     families = tuple(args.families) if args.families else None
     dataset = SyntheticDataset(args.data, families)
+    if args.out:
+        check_output_file(args.out)  # before the evaluation, not after it
+    earlier = (
+        load_json_object(args.merge, "an eval-perception --out report") if args.merge else None
+    )
     limit = args.max_frames or None
     threshold = (
         SegmenterConfig().score_threshold
@@ -328,8 +334,7 @@ def run(args: argparse.Namespace) -> int:
         metrics["command"] = command
         report[name] = metrics
         print(json.dumps({"detector": name, **metrics}))
-    if args.merge:
-        earlier = json.loads(Path(args.merge).read_text())
+    if earlier is not None:
         for key in ("data_meta", "families", "max_frames", "min_visible_pixels"):
             if earlier.get(key) != report[key]:
                 raise UserError(f"{args.merge}: {key} differs from this run; cannot merge")

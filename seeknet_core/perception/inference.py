@@ -35,6 +35,7 @@ from seeknet_core.perception.model import (
     decode_boxes,
 )
 from seeknet_core.perception.preprocess import Letterbox
+from seeknet_core.weights import load_weights
 
 CARD_FORMAT = "seeknet-segmenter"
 CARD_VERSION = 1
@@ -105,11 +106,7 @@ def load_network(path: str | Path) -> tuple[Box2PixNet, dict]:
         net = Box2PixNet(network, priors)
     except (KeyError, ValueError, TypeError, ConfigError) as exc:
         raise UserError(f"{card_file}: invalid network description: {exc}") from exc
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-        net.load_state_dict(state)
-    except Exception as exc:  # torch raises many types for a corrupt or foreign file
-        raise UserError(f"{path}: corrupt or incompatible checkpoint: {exc}") from exc
+    load_weights(net, path)
     net.eval()
     return net, card
 

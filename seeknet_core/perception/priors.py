@@ -23,7 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from seeknet_core.errors import UserError
+from seeknet_core.config import non_negative_int, positive_int
+from seeknet_core.errors import UserError, check_output_file
 
 
 def d_change(boxes_a: np.ndarray, boxes_gt: np.ndarray) -> np.ndarray:
@@ -190,15 +191,20 @@ def training_box_sizes(data: str | Path, input_width: int, input_height: int) ->
 def add_arguments(parser) -> None:
     parser.add_argument("--data", required=True, help="synthetic training dataset folder")
     parser.add_argument("--out", required=True, help="priors JSON file to write")
-    parser.add_argument("--k", type=int, default=21, help="number of priors (paper: 21)")
-    parser.add_argument("--input-width", type=int, default=192, help="network input, pixels")
-    parser.add_argument("--input-height", type=int, default=160, help="network input, pixels")
+    parser.add_argument("--k", type=positive_int, default=21, help="number of priors (paper: 21)")
     parser.add_argument(
-        "--seed", type=int, default=0, help="k-means initialisation seed (default: 0)"
+        "--input-width", type=positive_int, default=192, help="network input, pixels"
+    )
+    parser.add_argument(
+        "--input-height", type=positive_int, default=160, help="network input, pixels"
+    )
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="k-means initialisation seed (default: 0)"
     )
 
 
 def run(args) -> int:
+    check_output_file(args.out)
     sizes = training_box_sizes(args.data, args.input_width, args.input_height)
     priors = kmeans_priors(sizes, args.k, np.random.default_rng(args.seed))
     meta = {

@@ -30,8 +30,15 @@ import cv2
 import numpy as np
 import torch
 
-from seeknet_core.config import from_dict, help_field, load_yaml, to_dict
-from seeknet_core.errors import UserError
+from seeknet_core.config import (
+    from_dict,
+    help_field,
+    load_yaml,
+    non_negative_int,
+    positive_float,
+    to_dict,
+)
+from seeknet_core.errors import UserError, check_output_file
 from seeknet_core.perception.datasets.common import Sample, build_targets
 from seeknet_core.perception.datasets.synthetic import SyntheticDataset
 from seeknet_core.perception.inference import git_revision, load_network, save_checkpoint
@@ -480,8 +487,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--max-steps", type=int, default=None, help="optimiser steps (default: config)"
     )
-    parser.add_argument("--time-budget", type=float, default=None, help="seconds of training")
-    parser.add_argument("--seed", type=int, default=None, help="training seed (default: config)")
+    parser.add_argument(
+        "--time-budget", type=positive_float, default=None, help="seconds of training"
+    )
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=None, help="training seed (default: config)"
+    )
     parser.add_argument(
         "--threads", type=int, default=None, help="torch threads (default: config)"
     )
@@ -500,6 +511,9 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix != ".pt":
         raise UserError(f"--out must end in .pt, got {out}")
+    check_output_file(out)  # before training, not after it
+    log = Path(args.log) if args.log else out.with_suffix(".log.jsonl")
+    check_output_file(log)
     command = "seeknet train-perception " + shlex.join(sys.argv[2:])
     trainer = Trainer(config, out, command, resume=args.resume)
     if args.resume:
@@ -512,7 +526,6 @@ def run(args: argparse.Namespace) -> int:
     # background jobs, which start with SIGINT ignored).
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
-    log = Path(args.log) if args.log else out.with_suffix(".log.jsonl")
     rows = trainer.fit(log)
     print(json.dumps({"out": str(out), "steps": trainer.step,
                       "wall_time_s": round(trainer.train_seconds, 1),

@@ -37,8 +37,14 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from seeknet_core.config import from_dict
-from seeknet_core.errors import UserError
+from seeknet_core.config import (
+    from_dict,
+    load_json_object,
+    non_negative_int,
+    positive_int,
+    unit_interval,
+)
+from seeknet_core.errors import UserError, check_output_file
 from seeknet_core.evaluation.stats import mean_ci
 from seeknet_core.policy.baselines import (
     GreedyView,
@@ -202,27 +208,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--families", type=int, nargs="+", default=[5, 6], help="scenario families (default: 5 6)"
     )
     parser.add_argument("--episodes", type=int, default=200, help="episodes per family")
-    parser.add_argument("--seed", type=int, default=0, help="episode e uses scenario seed+e")
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="episode e uses scenario seed+e"
+    )
     parser.add_argument(
         "--methods", nargs="+", default=list(METHODS), choices=METHODS,
         help="the policy and the baselines to run (default: all)",
     )  # fmt: skip
-    parser.add_argument("--max-steps", type=int, default=400, help="steps per episode (0.1 s)")
+    parser.add_argument(
+        "--max-steps", type=positive_int, default=400, help="steps per episode (0.1 s)"
+    )
     parser.add_argument(
         "--network-steps",
-        type=int,
+        type=non_negative_int,
         default=0,
         help="perception network for the first N steps only (0 = all)",
     )
     parser.add_argument(
         "--score-threshold",
-        type=float,
+        type=unit_interval,
         default=0.1,
         help="segmenter score threshold (weak detections are candidates)",
     )
     parser.add_argument(
         "--detect-threshold",
-        type=float,
+        type=unit_interval,
         default=0.5,
         help="a target counts as detected at this score or above",
     )
@@ -250,8 +260,10 @@ def run(args: argparse.Namespace) -> int:
     from seeknet_core.perception.inference import Segmenter
     from seeknet_core.perception.model import SegmenterConfig
 
+    check_output_file(args.out)  # before the episodes, not after them
     if getattr(args, "merge", None):
         return merge_files(args.merge, args.out)
+    previous = read_results(args.out) if args.append and args.out.is_file() else None
     if args.episodes < 1:
         raise UserError("--episodes must be >= 1")
     needed = round(max(HORIZONS.values()) / 0.1)
@@ -269,6 +281,17 @@ def run(args: argparse.Namespace) -> int:
         env_config, families=tuple(args.families), n_robots=1, max_steps=args.max_steps,
         camera_width=320, camera_height=240, policy=policy_config,
     )  # fmt: skip
+    settings = {
+        "max_steps": args.max_steps,
+        "network_steps": args.network_steps,
+        "policy": str(args.policy),
+        "perception": str(segmenter.checkpoint),
+        "surrogate": surrogate.source,
+        "detect_threshold": args.detect_threshold,
+        "score_threshold": args.score_threshold,
+    }
+    if previous is not None:  # the settings must agree before any episode runs
+        merge_runs(previous, {m: [] for m in args.methods}, settings, [], 0.0)
     view = SwitchableView(NetworkView(segmenter), GroundTruthView(surrogate), args.network_steps)
     env = EmbodiedRecognitionEnv(env_config, view, seed=args.seed)
     episodes = [(f, args.seed + e) for f in args.families for e in range(args.episodes)]
@@ -281,20 +304,10 @@ def run(args: argparse.Namespace) -> int:
             rows[method].append(run_episode(runner, view, family, seed, args.detect_threshold))
             progress.update(1)
     progress.close()
-    settings = {
-        "max_steps": args.max_steps,
-        "network_steps": args.network_steps,
-        "policy": str(args.policy),
-        "perception": str(segmenter.checkpoint),
-        "surrogate": surrogate.source,
-        "detect_threshold": args.detect_threshold,
-        "score_threshold": args.score_threshold,
-    }
     commands = ["seeknet eval-policy " + shlex.join(sys.argv[2:])]
     wall = round(time.monotonic() - started, 1)
-    if args.append and args.out.is_file():
-        rows, commands, wall = merge_runs(json.loads(args.out.read_text()), rows, settings,
-                                          commands, wall)  # fmt: skip
+    if previous is not None:
+        rows, commands, wall = merge_runs(previous, rows, settings, commands, wall)
     write_results(args.out, rows, settings, commands, wall)
     return 0
 
@@ -328,16 +341,12 @@ def merge_files(paths: list[Path], out: Path) -> int:
     Raises:
         UserError: a file is missing or was made with other settings than the first.
     """
-    for path in paths:
-        if not path.is_file():
-            raise UserError(f"--merge: {path}: no such results file")
-    first = json.loads(paths[0].read_text())
-    meta = first.get("meta", {})
+    files = [read_results(path) for path in paths]
+    meta = files[0]["meta"]
     settings = {key: meta[key] for key in SETTINGS if key in meta}
     rows, commands = meta.get("episodes", {}), meta.get("commands", [])
     wall = meta.get("wall_s", 0.0)
-    for path in paths[1:]:
-        other = json.loads(path.read_text())["meta"]
+    for other in (f["meta"] for f in files[1:]):
         so_far = {"meta": {**settings, "episodes": rows, "commands": commands, "wall_s": wall}}
         rows, commands, wall = merge_runs(
             so_far,
@@ -354,6 +363,14 @@ def episode_counts(rows: list[dict]) -> dict[str, int]:
     """Episodes per family (family as a string key) in ``rows``."""
     families = sorted({row["family"] for row in rows})
     return {str(f): sum(row["family"] == f for row in rows) for f in families}
+
+
+def read_results(path: Path) -> dict:
+    """An eval-policy results file, or a UserError saying why it cannot be one."""
+    data = load_json_object(path, "an eval-policy results file")
+    if not (isinstance(data.get("meta"), dict) and isinstance(data["meta"].get("episodes"), dict)):
+        raise UserError(f"{path}: not an eval-policy results file (no meta.episodes)")
+    return data
 
 
 def merge_runs(previous: dict, rows: dict[str, list[dict]], settings: dict,

@@ -42,8 +42,9 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from seeknet_core.config import ConfigError, from_dict, help_field, to_dict
+from seeknet_core.config import ConfigError, from_dict, help_field, load_json_object, to_dict
 from seeknet_core.errors import UserError
+from seeknet_core.weights import load_weights
 
 STATE_DIM = 8
 MASK_KINDS = 2  # visible mask, amodal mask
@@ -277,13 +278,9 @@ def load_policy(path: str | Path) -> tuple[SeekNetPolicy, PolicyConfig, dict]:
         raise UserError(f"{path}: no such policy checkpoint")
     if not card_path.is_file():
         raise UserError(f"{card_path}: missing card beside the policy checkpoint")
-    card = json.loads(card_path.read_text())
+    card = load_json_object(card_path, "the policy's card")
     config = from_dict(PolicyConfig, card.get("policy_config", {}))
     policy = build_policy(config)
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-        policy.load_state_dict(state)
-    except (RuntimeError, KeyError, ValueError) as exc:
-        raise UserError(f"{path}: not a policy matching its card: {exc}") from exc
+    load_weights(policy, path)
     policy.set_training_mode(False)
     return policy, config, card

@@ -33,7 +33,15 @@ from stable_baselines3.common.logger import Logger, configure
 from stable_baselines3.common.vec_env import VecEnv
 from tqdm import tqdm
 
-from seeknet_core.config import ConfigError, from_dict, help_field, load_yaml, to_dict
+from seeknet_core.config import (
+    ConfigError,
+    from_dict,
+    help_field,
+    load_yaml,
+    non_negative_int,
+    positive_float,
+    to_dict,
+)
 from seeknet_core.errors import UserError
 from seeknet_core.policy.env import EmbodiedRecognitionEnv, EnvConfig, GroundTruthView
 from seeknet_core.policy.network import PolicyConfig, SeekNetPolicy, policy_kwargs, save_policy
@@ -606,9 +614,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", type=Path, help="YAML with a 'train' mapping (TrainConfig)")
     parser.add_argument("--out", type=Path, default=Path("runs/policy"), help="run directory")
     parser.add_argument("--steps", type=int, help="override total_steps")
-    parser.add_argument("--seed", type=int, help="override seed")
+    parser.add_argument("--seed", type=non_negative_int, help="override seed")
     parser.add_argument("--resume", action="store_true", help="continue out/checkpoint.zip")
-    parser.add_argument("--time-budget", type=float, help="override time_budget_s (seconds)")
+    parser.add_argument(
+        "--time-budget", type=positive_float, help="override time_budget_s (seconds)"
+    )
     parser.add_argument(
         "--fit-surrogate",
         type=int,
@@ -626,8 +636,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
-    data = load_yaml(args.config).get("train", {}) if args.config else {}
-    config = from_dict(TrainConfig, data)
+    data = load_yaml(args.config) if args.config else {"train": {}}
+    if set(data) != {"train"} or not isinstance(data["train"], dict):
+        raise ConfigError(
+            f"{args.config}: expected one top-level key, train (a mapping of TrainConfig "
+            f"fields, as in config/policy_train.yaml), got {sorted(data)}"
+        )
+    config = from_dict(TrainConfig, data["train"])
     overrides = {}
     if args.steps is not None:
         overrides["total_steps"] = args.steps

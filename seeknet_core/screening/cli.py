@@ -25,7 +25,7 @@ from typing import Any
 import yaml
 from tqdm import tqdm
 
-from seeknet_core.config import to_dict
+from seeknet_core.config import non_negative_int, to_dict
 from seeknet_core.evaluation.cli import (
     cache_settings,
     config_from_args,
@@ -54,7 +54,7 @@ SCREENING_DT = 0.1  # seconds: the environment's native step (no sub-second hori
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", default="", help="YAML of ScreeningExperimentConfig fields")
     parser.add_argument("--out", default="results", help="results folder (default: results)")
-    parser.add_argument("--seed", type=int, default=None, help="first episode seed")
+    parser.add_argument("--seed", type=non_negative_int, default=None, help="first episode seed")
     parser.add_argument("--episodes", type=int, default=None, help="episodes per family")
     parser.add_argument("--quick", action="store_true", help="one short episode per cell")
     parser.add_argument(

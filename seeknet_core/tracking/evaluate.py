@@ -34,7 +34,14 @@ from typing import Any
 
 import numpy as np
 
-from seeknet_core.config import from_dict, help_field, load_yaml, to_dict
+from seeknet_core.config import (
+    from_dict,
+    help_field,
+    load_yaml,
+    non_negative_int,
+    to_dict,
+    unit_interval,
+)
 from seeknet_core.errors import UserError
 from seeknet_core.policy.safety import SafetyConfig, obstacle_ahead
 from seeknet_core.records import DETECTION_DTYPE, TRACK_CONFIRMED
@@ -503,7 +510,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="source", required=True, metavar="SOURCE")
     sim = sub.add_parser("sim", help="simulator sequences (moving robot, occlusions)")
     sim.add_argument("--families", type=int, nargs="+", default=[5, 6], help="scenario families")
-    sim.add_argument("--seeds", type=int, nargs="+", default=[0, 1], help="episode seeds")
+    sim.add_argument(
+        "--seeds", type=non_negative_int, nargs="+", default=[0, 1], help="episode seeds"
+    )
     sim.add_argument("--frames", type=int, default=200, help="frames per sequence (10 Hz)")
     sim.add_argument(
         "--detectors", nargs="+", default=["gt", "noisy"], choices=DETECTORS,
@@ -512,7 +521,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     sim.add_argument("--checkpoint", default="", help="segmenter checkpoint; '' = the default")
     sim.add_argument(
-        "--min-visible", type=float, default=0.1,
+        "--min-visible", type=unit_interval, default=0.1,
         help="visible fraction from which a person counts; below (but seen) = ignored",
     )  # fmt: skip
     sim.add_argument("--noise-config", help="YAML of DetectionNoiseConfig fields")

@@ -193,3 +193,24 @@ def test_synthetic_dataset_round_trip(tmp_path):
     generate(config, tmp_path / "e", seed=3)
     again = list(SyntheticDataset(tmp_path / "e"))
     np.testing.assert_array_equal(again[4].sample.image, frames[4].sample.image)
+    # Families it does not hold, and a damaged shard, are errors that say so.
+    with pytest.raises(UserError, match=r"no frames of families \[5, 6\]"):
+        SyntheticDataset(tmp_path / "d", families=(5, 6))
+    (tmp_path / "e" / "shard_00001.npz").write_bytes(b"\x93NUMPY garbage")
+    with pytest.raises(UserError, match=r"shard_00001\.npz: not a dataset shard"):
+        list(SyntheticDataset(tmp_path / "e"))
+
+
+def test_make_perception_data_keeps_the_config_files_frames_and_families(tmp_path, capsys):
+    from seeknet_ros import cli
+
+    config = tmp_path / "small.yaml"
+    config.write_text("frames: 2\nfamilies: [2]\nframes_per_episode: 2\n")
+    assert cli.main(["make-perception-data", "--out", str(tmp_path / "d"), "--config",
+                     str(config)]) == 0  # fmt: skip
+    meta = json.loads((tmp_path / "d" / "meta.json").read_text())
+    assert meta["frames"] == 2 and meta["families"] == [2]
+    # a flag still overrides the file
+    assert cli.main(["make-perception-data", "--out", str(tmp_path / "e"), "--config",
+                     str(config), "--frames", "1"]) == 0  # fmt: skip
+    assert json.loads((tmp_path / "e" / "meta.json").read_text())["frames"] == 1

@@ -59,7 +59,7 @@ def test_bad_checkpoints_are_clear_user_errors(tmp_path, checkpoint):
     with pytest.raises(UserError, match="checkpoint card missing"):
         load_network(bad)
     card_path(bad).write_text(card_path(checkpoint).read_text())
-    with pytest.raises(UserError, match="corrupt or incompatible"):
+    with pytest.raises(UserError, match="not a PyTorch weights file"):
         load_network(bad)
     card_path(bad).write_text("{")
     with pytest.raises(UserError, match="corrupt checkpoint card"):

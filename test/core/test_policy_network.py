@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from seeknet_core.config import ConfigError
+from seeknet_core.errors import UserError
 from seeknet_core.policy.network import (
     STATE_DIM,
     HumanEncoder,
@@ -105,6 +106,25 @@ def test_save_and_load_round_trip(tmp_path):
     a, _ = policy.predict(obs, deterministic=True)
     b, _ = loaded.predict(obs, deterministic=True)
     np.testing.assert_array_equal(a, b)
+
+
+def test_damaged_or_mismatched_policy_files_are_one_line_user_errors(tmp_path):
+    config = PolicyConfig(mask_size=32, human_channels=(4, 4, 4, 4))
+    save_policy(build_policy(config), config, tmp_path / "p.pt", {"seed": 3})
+    card = (tmp_path / "p.json").read_text()
+    (tmp_path / "random.pt").write_bytes(np.random.default_rng(0).bytes(4096))
+    (tmp_path / "random.json").write_text(card)
+    with pytest.raises(UserError, match="not a PyTorch weights file"):
+        load_policy(tmp_path / "random.pt")
+    wider = PolicyConfig(mask_size=32, human_channels=(8, 8, 8, 8))
+    save_policy(build_policy(wider), wider, tmp_path / "wide.pt", {})
+    (tmp_path / "wide.json").write_text(card)  # a card that does not describe the weights
+    with pytest.raises(UserError, match=r"do not fit .*size mismatch.*more\)$") as exc:
+        load_policy(tmp_path / "wide.pt")
+    assert "\n" not in str(exc.value)
+    (tmp_path / "p.json").write_bytes(b"\xff\xfe garbage")
+    with pytest.raises(UserError, match=r"not a JSON file \(the policy.s card\)"):
+        load_policy(tmp_path / "p.pt")
 
 
 def test_bad_config_names_the_field():

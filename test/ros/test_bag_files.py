@@ -279,3 +279,19 @@ def test_split_by_duration(tmp_path):
     assert [f["message_count"] for f in info["files"]] == [10, 10, 10]
     with bagmod.Bag(tmp_path / "d") as bag:
         assert [bag.deserialize(m).data for m in bag.messages()] == [str(i) for i in range(30)]
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("rosbag2_bagfile_information: 5\n", "must be a mapping"),
+        ("rosbag2_bagfile_information:\n  relative_file_paths: 5\n", "must be a list"),
+    ],
+)
+def test_metadata_of_the_wrong_shape_is_a_user_error(tmp_path, text, message):
+    (tmp_path / "metadata.yaml").write_text(text)
+    with pytest.raises(UserError, match=message):
+        bagmod.read_metadata(tmp_path / "metadata.yaml")
+    (tmp_path / "metadata.yaml").write_bytes(bytes(range(256)))
+    with pytest.raises(UserError, match="not a text"):
+        bagmod.read_metadata(tmp_path / "metadata.yaml")

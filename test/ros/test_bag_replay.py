@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from pathlib import Path
@@ -15,6 +16,7 @@ from rosbags.interfaces import QosTime as T
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
+from seeknet_core.config import ConfigError
 from seeknet_core.errors import UserError
 from seeknet_ros.bag import Bag
 from seeknet_ros.record import SplitBagWriter
@@ -107,6 +109,25 @@ def test_unknown_topic_is_an_error(tmp_path, ros_context):
             Replayer(node, tmp_path / "b", ReplayConfig(topics=("/nope",)))
     finally:
         node.destroy_node()
+
+
+def test_looping_a_bag_without_messages_is_an_error_not_a_busy_loop(tmp_path, ros_context):
+    _write(tmp_path / "empty", 0)
+    node = Node("replay_test_empty", context=ros_context)
+    try:
+        with pytest.raises(UserError, match="no messages on the topics to replay"):
+            Replayer(node, tmp_path / "empty", ReplayConfig(loop=True))
+        assert Replayer(node, tmp_path / "empty", ReplayConfig(delay=0.0)).run().messages == 0
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize("value", [math.inf, math.nan])
+def test_non_finite_timing_is_a_config_error(value):
+    with pytest.raises(ConfigError, match="finite"):
+        ReplayConfig(delay=value)
+    with pytest.raises(ConfigError, match="finite"):
+        ReplayConfig(rate=value)
 
 
 def test_bag_with_uninstalled_types_is_refused_by_name(ros_context):

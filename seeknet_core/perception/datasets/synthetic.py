@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import json
 import math
+import zipfile
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -46,7 +47,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from seeknet_core.config import help_field, to_dict
+from seeknet_core.config import help_field, non_negative_int, positive_int, to_dict
 from seeknet_core.errors import UserError
 from seeknet_core.perception.datasets.common import Sample
 from seeknet_core.records import GT_PERSON_DTYPE
@@ -355,11 +356,21 @@ class SyntheticDataset:
         meta_path = self.path / "meta.json"
         if not meta_path.is_file():
             raise UserError(f"{self.path}: no meta.json (not a synthetic dataset folder)")
-        self.meta = json.loads(meta_path.read_text())
+        try:
+            self.meta = json.loads(meta_path.read_text())
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise UserError(f"{meta_path}: not a JSON file ({exc})") from exc
+        if not isinstance(self.meta, dict):
+            raise UserError(f"{meta_path}: expected a JSON object")
         if self.meta.get("format") != FORMAT or self.meta.get("version") != VERSION:
             raise UserError(
                 f"{self.path}: format {self.meta.get('format')!r} v{self.meta.get('version')}, "
                 f"expected {FORMAT!r} v{VERSION}"
+            )
+        if families is not None and not set(families) & set(self.meta.get("families", [])):
+            raise UserError(
+                f"{self.path}: no frames of families {list(families)} (it has families "
+                f"{self.meta.get('families')}); pass --families"
             )
         self.families = families
 
@@ -373,10 +384,13 @@ class SyntheticDataset:
             shard_path = self.path / name
             if not shard_path.is_file():
                 raise UserError(f"{shard_path}: shard listed in meta.json is missing")
-            with np.load(shard_path) as shard:
-                rgb, labels = shard["rgb"], shard["instance_labels"]
-                people, frame_of = shard["people"], shard["people_frame"]
-                bits, family = shard["amodal_bits"], shard["family"]
+            try:
+                with np.load(shard_path) as shard:
+                    rgb, labels = shard["rgb"], shard["instance_labels"]
+                    people, frame_of = shard["people"], shard["people_frame"]
+                    bits, family = shard["amodal_bits"], shard["family"]
+            except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+                raise UserError(f"{shard_path}: not a dataset shard ({exc})") from exc
             width = rgb.shape[2]
             for i in range(len(rgb)):
                 if self.families is not None and int(family[i]) not in self.families:
@@ -391,12 +405,15 @@ class SyntheticDataset:
 def add_arguments(parser) -> None:
     parser.add_argument("--out", required=True, help="destination folder (must be new)")
     parser.add_argument(
-        "--families", type=int, nargs="+", default=[1, 2, 3, 4],
-        help="scenario families (default: 1 2 3 4; 5 and 6 are the held-out ones)",
+        "--families", type=int, nargs="+", default=None,
+        help="scenario families (default: the config's, else 1 2 3 4; 5 and 6 are held out)",
     )  # fmt: skip
-    parser.add_argument("--frames", type=int, default=3000, help="frames in all (default: 3000)")
     parser.add_argument(
-        "--seed", type=int, default=0, help="seed of worlds and views (default: 0)"
+        "--frames", type=positive_int, default=None,
+        help="frames in all (default: the config's, else 3000)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="seed of worlds and views (default: 0)"
     )
     parser.add_argument("--config", default="", help="YAML file of SyntheticConfig fields")
 
@@ -410,7 +427,10 @@ def run(args) -> int:
     from seeknet_core.config import from_dict, load_yaml
 
     data = load_yaml(args.config) if args.config else {}
-    data.update({"families": list(args.families), "frames": args.frames})
+    if args.families is not None:  # a flag given overrides the config file
+        data["families"] = list(args.families)
+    if args.frames is not None:
+        data["frames"] = args.frames
     config = from_dict(SyntheticConfig, data)
     command = "seeknet make-perception-data " + shlex.join(sys.argv[2:])
     with tqdm(total=config.frames, desc="render", unit="frame") as bar:
