@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import mmap
+import shutil
 import struct
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -498,9 +499,11 @@ def repair(source: str | Path, output: str | Path) -> RepairReport:
                     report.topics[channel.topic] = report.topics.get(channel.topic, 0) + 1
     except BaseException:
         writer.close()
+        shutil.rmtree(output, ignore_errors=True)  # no half-written bag in the way of a rerun
         raise
     writer.close()
     if not report.topics:
+        shutil.rmtree(output, ignore_errors=True)  # an empty bag is no repair
         details = "; ".join(f"{s.path}: {s.problem or 'no messages'}" for s in report.scans)
         raise UserError(f"{source}: no complete message could be recovered ({details})")
     return report

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
+from pathlib import Path
 
 import rclpy
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
+from seeknet_core.config import ConfigError
 from seeknet_ros.spinning import stopping_on_signal
 
 
@@ -42,7 +45,11 @@ def run_lifecycle_node(make_node: Callable[[], LifecycleNode], args: list[str] |
     node = None
     try:
         with stopping_on_signal():  # a signal can land while the node still starts
-            node = make_node()
+            try:
+                node = make_node()
+            except ConfigError as exc:  # a parameter file's value of the wrong type
+                print(f"{Path(sys.argv[0]).name}: bad parameter: {exc}", file=sys.stderr)
+                return 2
             if node.get_parameter("autostart").value:
                 if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                     return 1

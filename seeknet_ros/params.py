@@ -13,12 +13,15 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from seeknet_core.config import ConfigError, from_dict
 
 T = TypeVar("T")
+# Parameters rclpy itself reads; they may appear in any node's parameter file.
+_ROS_PARAMETERS = {"use_sim_time", "start_type_description_service"}
 
 
 def _flatten(cls: type, instance: Any, prefix: str = "") -> list[tuple[str, Any, str, bool]]:
@@ -51,7 +54,17 @@ def declare_config(node: Node, cls: type[T], defaults: T | None = None) -> None:
     defaults = defaults if defaults is not None else cls()
     for name, value, help_text, is_float in _flatten(cls, defaults):
         descriptor = ParameterDescriptor(description=help_text, dynamic_typing=is_float)
-        node.declare_parameter(name, value, descriptor)
+        try:
+            node.declare_parameter(name, value, descriptor)
+        except InvalidParameterTypeException as exc:  # a parameter file's value of another type
+            raise ConfigError(f"{name}: expected {type(value).__name__}, got {exc}") from exc
+    unknown = sorted(set(node._parameter_overrides) - set(node._parameters) - _ROS_PARAMETERS)
+    unknown = [name for name in unknown if not name.startswith("qos_overrides.")]
+    if unknown:  # a misspelt name in a parameter file would otherwise be ignored silently
+        node.get_logger().warning(
+            f"ignoring parameters this node does not have: {', '.join(unknown)} "
+            "(see its parameter list: config/*.yaml)"
+        )
 
 
 def read_config(node: Node, cls: type[T], changes: dict[str, Any] | None = None) -> T:

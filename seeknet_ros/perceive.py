@@ -195,6 +195,8 @@ def perceive(
     from seeknet_ros.spinning import release_context
 
     source, output = Path(source), Path(output)
+    if output.exists():  # before the nodes start, not after
+        raise UserError(f"{output}: exists already; choose a new bag directory with -o")
     seg_file = (
         Path(segmentation_params) if segmentation_params else config_dir() / "segmentation.yaml"
     )
@@ -210,20 +212,13 @@ def perceive(
         for ns in cameras.values()
         for rel in (*SEGMENTATION_TOPICS, *TRACKING_TOPICS)
     }
-    writer = SplitBagWriter(output, 0, 0)
-    for name, summary in topics.items():
-        if name not in replaced:
-            writer.add_topic(name, summary.msgtype, list(summary.qos))
-    for ns in cameras.values():
-        for rel, msgtype in {**SEGMENTATION_TOPICS, **TRACKING_TOPICS}.items():
-            writer.add_topic(_topic(ns, rel), msgtype, [])
-
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     private = f"/seeknet_perceive_{os.getpid()}"
     pipelines: dict[str, _CameraPipeline] = {}
     stats = PerceiveStats()
     executor = SingleThreadedExecutor(context=context)
+    writer = None  # created once the nodes run: a node that fails to start leaves no bag
     try:
         for topic, ns in cameras.items():
             pipelines[topic] = _CameraPipeline(
@@ -238,6 +233,13 @@ def perceive(
             if time.monotonic() > deadline:
                 raise UserError("the in-process tracking node did not match its inputs in 10 s")
             executor.spin_once(timeout_sec=0.05)
+        writer = SplitBagWriter(output, 0, 0)
+        for name, summary in topics.items():
+            if name not in replaced:
+                writer.add_topic(name, summary.msgtype, list(summary.qos))
+        for ns in cameras.values():
+            for rel, msgtype in {**SEGMENTATION_TOPICS, **TRACKING_TOPICS}.items():
+                writer.add_topic(_topic(ns, rel), msgtype, [])
         odom_topics = {
             _topic(ns, "odom"): p for p, ns in ((pipelines[t], n) for t, n in cameras.items())
         }
@@ -269,7 +271,8 @@ def perceive(
         stats.seconds = time.monotonic() - started
     finally:
         release_context(context, executor, [n for p in pipelines.values() for n in p.all_nodes()])
-        writer.close()
+        if writer is not None:
+            writer.close()
     return stats
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from seeknet_core.config import from_dict, load_yaml, non_negative_int
+from seeknet_core.config import from_dict, load_yaml, non_negative_int, positive_float
 from seeknet_core.errors import UserError
 from sim_bridge.config import SimConfig
 from sim_bridge.controllers import GoToGoal
@@ -35,9 +35,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, default=400, help="at most this many steps")
     parser.add_argument("--config", type=Path, help="SimConfig YAML (dt, lidar, camera, crowd)")
     parser.add_argument("--out", type=Path, default=Path("out/sim"), help="output folder")
-    parser.add_argument("--scale", type=float, default=30.0, help="picture pixels per metre")
+    parser.add_argument(
+        "--scale", type=positive_float, default=30.0,
+        help=f"picture pixels per metre (at most {MAX_SCALE:g})",
+    )  # fmt: skip
     parser.add_argument("--gif-stride", type=int, default=2, help="one GIF frame every N steps")
     parser.add_argument("--no-gif", action="store_true", help="write the PNG only")
+
+
+MAX_SCALE = 200.0  # pixels per metre: a 30 m world as a 6000-pixel picture
 
 
 def run(args: argparse.Namespace) -> int:
@@ -47,6 +53,10 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--gif-stride must be >= 1, got {args.gif_stride}")
     if args.robots < 1:
         raise UserError(f"--robots must be >= 1, got {args.robots}")
+    if args.scale > MAX_SCALE:  # a 30 m world at 1e6 px/m would not fit in memory
+        raise UserError(
+            f"--scale must be at most {MAX_SCALE:g} pixels per metre, got {args.scale}"
+        )
     config = from_dict(SimConfig, load_yaml(args.config)) if args.config else SimConfig()
     if args.world is not None:
         world = World.from_spec(load_world(args.world), config, seed=args.seed)

@@ -308,9 +308,11 @@ def trajectory_runs(results: Sequence[EpisodeResult], config: EvalConfig) -> lis
     """One episode per testing path for ``trajectories.png``: family ``trajectory_family``,
     the first seed, perception trained on ShortestPath views where that cell exists; a
     viewpoint every second of movement."""
+    family = config.trajectory_family
+    family = family if family in config.families else config.families[0]
     chosen: dict[str, EpisodeResult] = {}
     for result in results:
-        if result.family != config.trajectory_family or result.seed != config.seed:
+        if result.family != family or result.seed != config.seed:
             continue
         if result.testing not in chosen or result.training == "ShortestPath":
             chosen[result.testing] = result

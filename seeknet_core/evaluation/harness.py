@@ -99,7 +99,9 @@ class EvalConfig:
     tracking_min_visible: float = help_field(
         0.1, "visible fraction from which a person counts for Acc_tr (as seeknet eval-tracking)"
     )
-    trajectory_family: int = help_field(5, "family of the episode drawn in trajectories.png")
+    trajectory_family: int = help_field(
+        5, "family of the episode drawn in trajectories.png (the first family if not run)"
+    )
 
     def __post_init__(self) -> None:
         if not self.families or any(f not in range(1, 7) for f in self.families):
@@ -113,6 +115,16 @@ class EvalConfig:
         for horizon in self.horizons:
             if abs(horizon / self.dt - round(horizon / self.dt)) > 1e-6:
                 raise ValueError(f"horizon {horizon} s is not a whole number of dt = {self.dt} s")
+        for name in ("score_threshold", "score_floor", "tracking_min_visible"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
+        if self.score_floor > self.score_threshold:
+            raise ValueError("score_floor must not exceed score_threshold")
+        if self.camera_width < 32 or self.camera_height < 32:
+            raise ValueError(f"camera must be at least 32 x 32 pixels, got "
+                             f"{self.camera_width} x {self.camera_height}")  # fmt: skip
+        if self.trajectory_family not in range(1, 7):
+            raise ValueError(f"trajectory_family must be 1..6, got {self.trajectory_family}")
         for training, testing in (*self.table1_cells, *self.table2_cells):
             if training not in TRAINING_PATHS or testing not in TESTING_PATHS:
                 raise ValueError(

@@ -112,10 +112,14 @@ class TrainConfig:
     seed: int = help_field(0, "seed of initialisation, batches and augmentation")
 
     def __post_init__(self) -> None:
-        if self.input_width % INPUT_MULTIPLE or self.input_height % INPUT_MULTIPLE:
-            raise ValueError(f"input size must be multiples of {INPUT_MULTIPLE}")
-        if self.batch_size < 1 or self.max_steps < 1 or self.threads < 1:
-            raise ValueError("batch_size, max_steps and threads must be >= 1")
+        if (self.input_width % INPUT_MULTIPLE or self.input_height % INPUT_MULTIPLE
+                or min(self.input_width, self.input_height) < INPUT_MULTIPLE):  # fmt: skip
+            raise ValueError(f"input size must be positive multiples of {INPUT_MULTIPLE}")
+        counts = ("batch_size", "max_steps", "threads", "lr_decay_steps", "log_every")
+        if any(getattr(self, name) < 1 for name in counts):
+            raise ValueError(f"{', '.join(counts)} must be >= 1")
+        if self.time_budget_s < 0.0:
+            raise ValueError(f"time_budget_s must be >= 0 (0 = none), got {self.time_budget_s}")
         if self.learning_rate <= 0:
             raise ValueError(f"learning_rate must be > 0, got {self.learning_rate}")
 

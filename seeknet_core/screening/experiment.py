@@ -57,8 +57,12 @@ class ScreeningExperimentConfig:
             raise ValueError("need at least one method, one robot count and one episode")
         if any(r < 1 for r in self.robots):
             raise ValueError(f"robots must be >= 1, got {self.robots}")
+        if not self.families or any(f not in range(1, 7) for f in self.families):
+            raise ValueError(f"families must be scenario families 1..6, got {self.families}")
         if self.duration <= 0.0 or any(t > self.duration for t in self.report_times):
             raise ValueError("duration must be > 0 and cover every report time")
+        if not self.report_times or min(self.report_times) <= 0.0:
+            raise ValueError(f"report_times must be positive seconds, got {self.report_times}")
 
 
 @dataclass

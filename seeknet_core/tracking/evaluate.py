@@ -447,8 +447,12 @@ def evaluate_mot(
     config: TrackerConfig,
 ) -> dict[str, dict[str, dict[str, float]]]:
     """Metrics of each tracker variant on a det.txt, or of an existing results file."""
+    if det_path is not None and tracks_path is not None:
+        raise UserError("give --det (detections to track) or --tracks (results to score): one")
     gt = read_mot(gt_path)
     truth = mot_truth(gt)
+    if not any(len(ids) for ids, _, _ in truth.values()):
+        raise UserError(f"{gt_path}: no ground-truth person rows to score against")
     name = Path(gt_path).parent.parent.name or "sequence"
     if tracks_path is not None:
         res = read_mot(tracks_path)

@@ -63,6 +63,13 @@ def test_bad_mot_files_are_user_errors(tmp_path):
     (tmp_path / "det.txt").write_text("1,-1,0,0,10,10,35.2\n")
     with pytest.raises(UserError, match=r"\[0, 1\]"):
         evaluate_mot(tmp_path / "gt.txt", tmp_path / "det.txt", None, ["seeknet"], TrackerConfig())
+    with pytest.raises(UserError, match="one"):  # --det and --tracks together
+        evaluate_mot(tmp_path / "gt.txt", tmp_path / "det.txt", tmp_path / "det.txt", [],
+                     TrackerConfig())  # fmt: skip
+    (tmp_path / "empty_gt.txt").write_text("1,1,0,0,10,10,0,1,1\n")  # conf 0: not evaluated
+    with pytest.raises(UserError, match="no ground-truth person rows"):
+        evaluate_mot(tmp_path / "empty_gt.txt", tmp_path / "det.txt", None, ["seeknet"],
+                     TrackerConfig())  # fmt: skip
 
 
 def test_command_line_writes_json_and_fails_cleanly(tmp_path, capsys):

@@ -295,3 +295,10 @@ def test_metadata_of_the_wrong_shape_is_a_user_error(tmp_path, text, message):
     (tmp_path / "metadata.yaml").write_bytes(bytes(range(256)))
     with pytest.raises(UserError, match="not a text"):
         bagmod.read_metadata(tmp_path / "metadata.yaml")
+
+
+def test_a_repair_that_recovers_nothing_leaves_no_bag_behind(tmp_path):
+    (tmp_path / "random.mcap").write_bytes(np.random.default_rng(0).bytes(4096))
+    with pytest.raises(UserError, match="no complete message could be recovered"):
+        bagmod.repair(tmp_path / "random.mcap", tmp_path / "fixed")
+    assert not (tmp_path / "fixed").exists()  # so the same command can run again

@@ -160,6 +160,20 @@ def test_perceive_frees_its_nodes_on_return(tmp_path, checkpoint, ros_context, e
         gc.enable()
 
 
+@pytest.mark.timeout(120)
+def test_a_node_that_cannot_start_leaves_no_output_bag(tmp_path, checkpoint):
+    _input_bag(tmp_path / "in")
+    _, track = _params(tmp_path, checkpoint)
+    seg = tmp_path / "bad_seg.yaml"
+    seg.write_text(
+        "/**/seeknet_segmentation:\n  ros__parameters:\n"
+        f"    checkpoint: {checkpoint}\n    max_detections: many\n"
+    )
+    with pytest.raises(UserError, match="max_detections"):
+        perceive(tmp_path / "in", tmp_path / "out", (), seg, track)
+    assert not (tmp_path / "out").exists()  # the same command runs again once fixed
+
+
 def test_camera_namespaces():
     class S:
         def __init__(self, t):

@@ -84,3 +84,20 @@ def test_run_time_changes_are_validated_and_refused_when_not_read(ros_context):
         assert node.set_parameters([Parameter("unrelated", value=2)])[0].successful
     finally:
         node.destroy_node()
+
+
+def test_a_value_of_another_type_is_a_config_error_and_unknown_names_are_logged(ros_context):
+    node = make_node(ros_context, {"inner.beams": "many"})
+    try:
+        with pytest.raises(ConfigError, match=r"inner\.beams"):
+            declare_config(node, Settings)
+    finally:
+        node.destroy_node()
+    node = make_node(ros_context, {"rat": 5.0, "use_sim_time": False})  # "rate", misspelt
+    warnings = []
+    try:
+        node.get_logger().warning = lambda message, **_: warnings.append(message)
+        declare_config(node, Settings)
+        assert len(warnings) == 1 and "does not have: rat " in warnings[0]
+    finally:
+        node.destroy_node()

@@ -91,6 +91,13 @@ class SyntheticConfig:
             raise ValueError("frames, frames_per_episode and shard_size must be >= 1")
         if not 0.0 <= self.aim_probability <= 1.0:
             raise ValueError(f"aim_probability must be in [0, 1], got {self.aim_probability}")
+        low, high = self.lighting_range
+        if not 0.0 < low <= high:
+            raise ValueError(f"lighting_range must be (low, high) with 0 < low <= high, got "
+                             f"{self.lighting_range}")  # fmt: skip
+        if not self.noise_levels or min(self.noise_levels) < 0.0:
+            raise ValueError(f"noise_levels must be one or more values >= 0, got "
+                             f"{self.noise_levels}")  # fmt: skip
 
 
 def _randomise_people(people: list, rng: np.random.Generator) -> None:
