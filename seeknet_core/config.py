@@ -9,12 +9,13 @@ e.g. ``lidar.beams: expected int, got 'many'``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import math
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -167,6 +168,21 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
         kind = type(data).__name__
         raise ConfigError(f"{path}: expected a mapping at the top level, got {kind}")
     return data
+
+
+@contextlib.contextmanager
+def errors_naming(path: str | Path | None) -> Iterator[None]:
+    """Prefix a ConfigError raised inside with the config file it came from (when there is
+    one), and say so when that file is a ROS parameter file rather than a plain mapping."""
+    try:
+        yield
+    except ConfigError as exc:
+        if not path or str(exc).startswith(str(path)):
+            raise
+        hint = ""
+        if Path(path).is_file() and "ros__parameters" in Path(path).read_text(errors="replace"):
+            hint = " (a ROS parameter file, for the node; --config takes a plain mapping)"
+        raise ConfigError(f"{path}: {exc}{hint}") from exc
 
 
 def load_json_object(path: str | Path, what: str) -> dict[str, Any]:

@@ -15,7 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from seeknet_core.config import from_dict, load_yaml, non_negative_int, positive_float
+from seeknet_core.config import (
+    errors_naming,
+    from_dict,
+    load_yaml,
+    non_negative_int,
+    positive_float,
+)
 from seeknet_core.errors import UserError
 from sim_bridge.config import SimConfig
 from sim_bridge.controllers import GoToGoal
@@ -57,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(
             f"--scale must be at most {MAX_SCALE:g} pixels per metre, got {args.scale}"
         )
-    config = from_dict(SimConfig, load_yaml(args.config)) if args.config else SimConfig()
+    with errors_naming(args.config):
+        config = from_dict(SimConfig, load_yaml(args.config)) if args.config else SimConfig()
     if args.world is not None:
         world = World.from_spec(load_world(args.world), config, seed=args.seed)
     else:

@@ -37,7 +37,7 @@ import numpy as np
 import yaml
 from tqdm import tqdm
 
-from seeknet_core.config import from_dict, load_yaml, non_negative_int, to_dict
+from seeknet_core.config import errors_naming, from_dict, load_yaml, non_negative_int, to_dict
 from seeknet_core.errors import UserError
 from seeknet_core.evaluation.harness import EpisodeResult, EvalConfig, run_episode
 from seeknet_core.evaluation.plots import plot_curves, plot_scenario_gallery, plot_trajectories
@@ -120,7 +120,8 @@ def config_from_args(cls: type[T], args: argparse.Namespace, quick: dict[str, An
         data["seed"] = args.seed
     if args.episodes is not None:
         data["episodes_per_family"] = args.episodes
-    return from_dict(cls, data)
+    with errors_naming(args.config):
+        return from_dict(cls, data)
 
 
 def load_config(args: argparse.Namespace) -> EvalConfig:

@@ -31,6 +31,7 @@ import numpy as np
 import torch
 
 from seeknet_core.config import (
+    errors_naming,
     from_dict,
     help_field,
     load_yaml,
@@ -511,7 +512,8 @@ def run(args: argparse.Namespace) -> int:
         "time_budget_s": args.time_budget, "seed": args.seed, "threads": args.threads,
     }  # fmt: skip
     data.update({k: v for k, v in overrides.items() if v is not None})
-    config = from_dict(TrainConfig, data)
+    with errors_naming(args.config):
+        config = from_dict(TrainConfig, data)
     out = Path(args.out)
     if out.suffix != ".pt":
         raise UserError(f"--out must end in .pt, got {out}")

@@ -35,6 +35,7 @@ from tqdm import tqdm
 
 from seeknet_core.config import (
     ConfigError,
+    errors_naming,
     from_dict,
     help_field,
     load_yaml,
@@ -642,7 +643,8 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
             f"{args.config}: expected one top-level key, train (a mapping of TrainConfig "
             f"fields, as in config/policy_train.yaml), got {sorted(data)}"
         )
-    config = from_dict(TrainConfig, data["train"])
+    with errors_naming(args.config):
+        config = from_dict(TrainConfig, data["train"])
     overrides = {}
     if args.steps is not None:
         overrides["total_steps"] = args.steps

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from seeknet_core.config import (
+    ConfigError,
     from_dict,
     help_field,
     load_yaml,
@@ -548,11 +549,18 @@ def _tracker_config(path: str | None) -> TrackerConfig:
     if path is None:
         return TrackerConfig()
     data = load_yaml(path)
-    # Accept a ROS parameter file (node -> ros__parameters -> tracker) or a bare mapping.
-    for key in ("seeknet_tracking", "ros__parameters", "tracker"):
+    # Accept a ROS parameter file (node, e.g. /**/seeknet_tracking -> ros__parameters ->
+    # tracker, as config/tracking.yaml) or a bare mapping of TrackerConfig fields.
+    nodes = [key for key in data if str(key).rsplit("/", 1)[-1] == "seeknet_tracking"]
+    if nodes and isinstance(data[nodes[0]], dict):
+        data = data[nodes[0]]
+    for key in ("ros__parameters", "tracker"):
         if isinstance(data.get(key), dict):
             data = data[key]
-    return from_dict(TrackerConfig, data)
+    try:
+        return from_dict(TrackerConfig, data)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from exc
 
 
 def _finite(value: Any) -> Any:

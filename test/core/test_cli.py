@@ -2,10 +2,13 @@
 
 import argparse
 import importlib
+from pathlib import Path
 
 import pytest
 
 from seeknet_ros import cli
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize("name", sorted(cli.SUBCOMMANDS))
@@ -61,6 +64,7 @@ def test_bad_values_and_files_exit_2_with_one_line_and_no_traceback(tmp_path, ca
     cases = [
         (["sim", "--config", str(random_yaml)], "not a text (YAML) file"),
         (["sim", "--config", str(tmp_path)], "is a directory"),
+        (["sim", "--config", str(ROOT / "config" / "sim.yaml")], "a ROS parameter file"),
         (
             ["eval-policy", "--merge", str(random_json), "--out", str(tmp_path / "m.json")],
             "not a JSON file (an eval-policy results file)",

@@ -1,6 +1,7 @@
 """seeknet eval-tracking: MOTChallenge files, simulator detectors and the command line."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -167,3 +168,19 @@ def test_the_sequence_driver_moves_the_camera_smoothly(family, seed):
     reversals = np.sum(fast[1:] & fast[:-1] & (np.sign(turn[1:]) != np.sign(turn[:-1])))
     assert reversals <= 10, f"the camera reversed its turn {reversals} times in 200 frames"
     assert np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1).sum() > 5.0
+
+
+def test_the_tracking_nodes_parameter_file_is_a_tracker_config(tmp_path):
+    # eval-tracking --config takes config/tracking.yaml as its help says (its node key is
+    # /**/seeknet_tracking), or a bare mapping; a bad field names the file.
+    from seeknet_core.tracking.evaluate import _tracker_config
+
+    root = Path(__file__).resolve().parents[2]
+    config = _tracker_config(str(root / "config" / "tracking.yaml"))
+    assert config.high_score == 0.45 and config == TrackerConfig(high_score=0.45)
+    bare = tmp_path / "bare.yaml"
+    bare.write_text("high_score: 0.4\n")
+    assert _tracker_config(str(bare)).high_score == 0.4
+    bare.write_text("high_scor: 0.4\n")
+    with pytest.raises(UserError, match=r"bare\.yaml: high_scor: unknown field"):
+        _tracker_config(str(bare))

@@ -431,14 +431,15 @@ def run(args) -> int:
 
     from tqdm import tqdm
 
-    from seeknet_core.config import from_dict, load_yaml
+    from seeknet_core.config import errors_naming, from_dict, load_yaml
 
     data = load_yaml(args.config) if args.config else {}
     if args.families is not None:  # a flag given overrides the config file
         data["families"] = list(args.families)
     if args.frames is not None:
         data["frames"] = args.frames
-    config = from_dict(SyntheticConfig, data)
+    with errors_naming(args.config):
+        config = from_dict(SyntheticConfig, data)
     command = "seeknet make-perception-data " + shlex.join(sys.argv[2:])
     with tqdm(total=config.frames, desc="render", unit="frame") as bar:
         meta = generate(config, args.out, args.seed, command, bar.update)
