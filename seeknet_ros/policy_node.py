@@ -253,7 +253,7 @@ class PolicyNode(ManagedNode):
         key = stamp_to_seconds(stamp)
         if key <= self._last_frame:
             self.counts["dropped_frames"] += 1  # a late part of a frame already used or skipped
-            self._late_parts += 1
+            self._late_parts += key < self._last_frame  # a re-sent frame is no jump back
             if self._late_parts < LATE_PARTS_RESTART:
                 return
             self.get_logger().warning(

@@ -17,7 +17,8 @@ in. Inputs older than the last tracked frame, or pushed out of the buffer, are d
 counted (``dropped``); malformed messages are logged, counted and dropped. When the stamps
 jump back (a bag replayed again, a restarted simulator, one frame stamped far ahead) every
 input is older than the last tracked frame: after ``STALE_INPUTS_RESTART`` of them in a row
-the node starts over from the new stamps, with a fresh tracker whose ids continue.
+(inputs repeating the last stamp do not count) the node starts over from the new stamps, with
+a fresh tracker whose ids continue.
 
 Publishes, each with the source image's stamp and frame:
 
@@ -168,7 +169,9 @@ class TrackingNode(Node):
     def _on_part(self, part: str, msg) -> None:
         stamp = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
         if self._last_stamp is not None and stamp <= self._last_stamp:
-            self._stale_in_a_row += 1
+            # A re-sent frame (a paused camera) repeats the last stamp: only older stamps
+            # count towards a jump back.
+            self._stale_in_a_row += stamp < self._last_stamp
             if self._stale_in_a_row < STALE_INPUTS_RESTART:
                 self._drop("stale", f"{part} at {stamp_to_seconds(msg.header.stamp):.3f} s")
                 return

@@ -291,6 +291,11 @@ def test_hostile_inputs_neither_kill_the_node_nor_move_the_robot(ros_context, ex
     probe.twists.clear()
     assert spin(executor, lambda: send(x=math.nan, beams=1) and len(probe.twists) >= 2)
     assert all((t.linear.x, t.angular.z) == (0.0, 0.0) for t in probe.twists)
+    # A paused camera re-sending one frame: its parts are late, but no jump back.
+    resent = node._now()
+    for _ in range(15):
+        send(frame_stamp=resent)
+    assert node.counts["restarts"] == 0 and node.counts["dropped_frames"] >= 30
     # Good inputs again, after one frame stamped far in the future: the node starts over.
     assert spin(executor, lambda: send(frame_stamp=node._now() + 1e6))
     assert spin(executor, lambda: send() and node.counts["restarts"] == 1, timeout=20.0)

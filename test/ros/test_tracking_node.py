@@ -196,6 +196,12 @@ def test_bad_odometry_a_hostile_index_and_a_time_jump_do_not_stop_tracking(
     tracks = conversions.table_to_records(probe.tracks[-1], TRACK_DTYPE)
     assert sorted(tracks["track_id"]) == [1, 2]
     assert np.all(np.isfinite(tracks["x_min"]))
+    # A paused camera re-sending its last frame: stale, but no jump back.
+    for k in range(12):
+        probe.send(walking(4), 1.4)
+        assert spin(executor, lambda k=k: node.dropped["stale"] == 3 * (k + 1))
+    assert node.restarts == 0
+    stale_before = node.dropped["stale"]
     # One frame stamped far ahead; the stream then goes on at its own stamps. Its inputs are
     # stale until the node decides that the stamps jumped back and starts over from them.
     probe.send(walking(5), 1e6)
@@ -205,7 +211,8 @@ def test_bad_odometry_a_hostile_index_and_a_time_jump_do_not_stop_tracking(
         probe.send(walking(f), 1.0 + 0.1 * f)
         spin(executor, lambda: False, timeout=0.05)
         f += 1
-    assert node.restarts == 1 and node.dropped["stale"] == STALE_INPUTS_RESTART - 1
+    assert node.restarts == 1
+    assert node.dropped["stale"] - stale_before == STALE_INPUTS_RESTART - 1
     for g in range(f, f + 3):
         probe.send(walking(g), 1.0 + 0.1 * g)
     assert spin(executor, lambda: len(probe.tracks) >= 7)
