@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from seeknet_core.config import load_yaml
 from seeknet_core.errors import UserError
 from seeknet_ros.bag import Bag, BagMessage
 
@@ -174,6 +175,27 @@ def _topic(namespace: str, relative: str) -> str:
     return f"{namespace}/{relative}" if namespace else f"/{relative}"
 
 
+def check_params_file(path: Path) -> None:
+    """A UserError unless ``path`` is a ROS parameter file (node -> ``ros__parameters`` ->
+    mapping), which rcl would otherwise refuse with a bare RCLInvalidROSArgsError."""
+    if not path.is_file():
+        raise UserError(f"{path}: no such parameter file")
+
+    def parameters_below(entry) -> bool:  # a node's entry, or a namespace of such entries
+        if not isinstance(entry, dict) or not entry:
+            return False
+        if "ros__parameters" in entry:
+            return isinstance(entry["ros__parameters"], dict)
+        return all(parameters_below(value) for value in entry.values())
+
+    data = load_yaml(path)
+    if "ros__parameters" in data or not parameters_below(data):
+        raise UserError(
+            f"{path}: not a ROS parameter file (expected node name -> ros__parameters -> "
+            "parameters, as config/segmentation.yaml)"
+        )
+
+
 def perceive(
     source: str | Path,
     output: str | Path,
@@ -202,8 +224,7 @@ def perceive(
     )
     track_file = Path(tracking_params) if tracking_params else config_dir() / "tracking.yaml"
     for path in (seg_file, track_file):
-        if not path.is_file():
-            raise UserError(f"{path}: no such parameter file")
+        check_params_file(path)
     with Bag(source) as bag:
         topics = bag.topics
     cameras = camera_namespaces(topics, image_topics)

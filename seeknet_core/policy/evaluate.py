@@ -368,8 +368,16 @@ def episode_counts(rows: list[dict]) -> dict[str, int]:
 def read_results(path: Path) -> dict:
     """An eval-policy results file, or a UserError saying why it cannot be one."""
     data = load_json_object(path, "an eval-policy results file")
-    if not (isinstance(data.get("meta"), dict) and isinstance(data["meta"].get("episodes"), dict)):
-        raise UserError(f"{path}: not an eval-policy results file (no meta.episodes)")
+    episodes = data.get("meta", {}).get("episodes") if isinstance(data.get("meta"), dict) else None
+    if not isinstance(episodes, dict) or not all(
+        isinstance(rows, list)
+        and all(isinstance(row, dict) and {"family", "seed"} <= row.keys() for row in rows)
+        for rows in episodes.values()
+    ):
+        raise UserError(
+            f"{path}: not an eval-policy results file (meta.episodes: method -> episode rows, "
+            "each with its family and seed)"
+        )
     return data
 
 

@@ -43,7 +43,7 @@ from seeknet_core.config import (
     to_dict,
     unit_interval,
 )
-from seeknet_core.errors import UserError
+from seeknet_core.errors import UserError, check_output_file
 from seeknet_core.policy.safety import SafetyConfig, obstacle_ahead
 from seeknet_core.records import DETECTION_DTYPE, TRACK_CONFIRMED
 from seeknet_core.tracking.metrics import FrameTruth, tracking_metrics
@@ -576,6 +576,8 @@ def _finite(value: Any) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     config = _tracker_config(args.config)
+    if args.out:
+        check_output_file(args.out)  # before the sequences, not after them
     if args.source == "sim":
         if args.frames < 1 or not args.seeds or not args.families:
             raise UserError("--frames must be >= 1 with at least one family and seed")

@@ -59,6 +59,8 @@ def test_bad_values_and_files_exit_2_with_one_line_and_no_traceback(tmp_path, ca
     dataset.mkdir()
     _random_file(dataset / "meta.json")
     nowhere = tmp_path / "no" / "such" / "folder" / "out.json"
+    rowless = tmp_path / "rowless.json"
+    rowless.write_text('{"meta": {"episodes": {"Passive": [{"a": 1}]}}}')
     flat = tmp_path / "flat.yaml"  # TrainConfig keys without their train: section
     flat.write_text("total_steps: 10\n")
     cases = [
@@ -70,6 +72,10 @@ def test_bad_values_and_files_exit_2_with_one_line_and_no_traceback(tmp_path, ca
             "not a JSON file (an eval-policy results file)",
         ),
         (["eval-policy", "--out", str(nowhere)], "does not exist"),
+        (
+            ["eval-policy", "--merge", str(rowless), "--out", str(tmp_path / "m.json")],
+            "each with its family and seed",
+        ),
         (["eval-perception", "--data", str(dataset)], "not a JSON file"),
         (["compute-priors", "--data", str(dataset), "--out", str(nowhere)], "does not exist"),
         (["eval", "--report", "--no-docs", "--out", str(tmp_path)], "contradicts"),

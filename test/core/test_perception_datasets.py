@@ -199,6 +199,20 @@ def test_synthetic_dataset_round_trip(tmp_path):
     (tmp_path / "e" / "shard_00001.npz").write_bytes(b"\x93NUMPY garbage")
     with pytest.raises(UserError, match=r"shard_00001\.npz: not a dataset shard"):
         list(SyntheticDataset(tmp_path / "e"))
+    (tmp_path / "e" / "shard_00001.npz").write_bytes(b"")
+    with pytest.raises(UserError, match="not a dataset shard"):
+        list(SyntheticDataset(tmp_path / "e"))
+    with np.load(tmp_path / "d" / "shard_00000.npz") as shard:
+        arrays = dict(shard)
+    arrays["rgb"] = arrays["rgb"][:, :-8]  # images shorter than their label images
+    np.savez(tmp_path / "e" / "shard_00000.npz", **arrays)
+    with pytest.raises(UserError, match="do not agree in shape"):
+        list(SyntheticDataset(tmp_path / "e"))
+    meta = json.loads((tmp_path / "e" / "meta.json").read_text())
+    del meta["shards"]
+    (tmp_path / "e" / "meta.json").write_text(json.dumps(meta))
+    with pytest.raises(UserError, match="shards must be a list"):
+        SyntheticDataset(tmp_path / "e")
 
 
 def test_make_perception_data_keeps_the_config_files_frames_and_families(tmp_path, capsys):

@@ -172,6 +172,10 @@ def test_a_node_that_cannot_start_leaves_no_output_bag(tmp_path, checkpoint):
     with pytest.raises(UserError, match="max_detections"):
         perceive(tmp_path / "in", tmp_path / "out", (), seg, track)
     assert not (tmp_path / "out").exists()  # the same command runs again once fixed
+    flat = tmp_path / "flat.yaml"  # parameters without their node and ros__parameters keys
+    flat.write_text(f"checkpoint: {checkpoint}\n")
+    with pytest.raises(UserError, match="not a ROS parameter file"):
+        perceive(tmp_path / "in", tmp_path / "out", (), flat, track)
 
 
 def test_camera_namespaces():

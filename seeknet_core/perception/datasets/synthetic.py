@@ -374,6 +374,9 @@ class SyntheticDataset:
                 f"{self.path}: format {self.meta.get('format')!r} v{self.meta.get('version')}, "
                 f"expected {FORMAT!r} v{VERSION}"
             )
+        shards = self.meta.get("shards")
+        if not (isinstance(shards, list) and all(isinstance(name, str) for name in shards)):
+            raise UserError(f"{meta_path}: shards must be a list of shard file names")
         if families is not None and not set(families) & set(self.meta.get("families", [])):
             raise UserError(
                 f"{self.path}: no frames of families {list(families)} (it has families "
@@ -396,8 +399,9 @@ class SyntheticDataset:
                     rgb, labels = shard["rgb"], shard["instance_labels"]
                     people, frame_of = shard["people"], shard["people_frame"]
                     bits, family = shard["amodal_bits"], shard["family"]
-            except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+            except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile) as exc:
                 raise UserError(f"{shard_path}: not a dataset shard ({exc})") from exc
+            _check_shard(shard_path, rgb, labels, people, frame_of, bits, family)
             width = rgb.shape[2]
             for i in range(len(rgb)):
                 if self.families is not None and int(family[i]) not in self.families:
@@ -407,6 +411,22 @@ class SyntheticDataset:
                 sample = sample_from_arrays(rgb[i], labels[i], people[rows], amodal)
                 sample.source = f"{name}:{i}"
                 yield SyntheticFrame(sample, people[rows], int(family[i]))
+
+
+def _check_shard(path: Path, rgb, labels, people, frame_of, bits, family) -> None:
+    """A UserError unless a shard's arrays agree in shape, so that no compiled kernel reads
+    past an array (a shard edited or written by another tool)."""
+    frames = len(rgb)
+    consistent = (
+        rgb.ndim == 4 and rgb.shape[3] == 3 and rgb.dtype == np.uint8
+        and labels.shape == rgb.shape[:3] and labels.dtype == np.uint16
+        and family.shape == (frames,) and frame_of.shape == (len(people),)
+        and bits.ndim == 3 and bits.shape[:2] == (len(people), rgb.shape[1])
+        and bits.shape[2] * 8 >= rgb.shape[2]
+        and (not len(frame_of) or (frame_of.min() >= 0 and frame_of.max() < frames))
+    )  # fmt: skip
+    if not consistent:
+        raise UserError(f"{path}: the shard's arrays do not agree in shape or type")
 
 
 def add_arguments(parser) -> None:
