@@ -39,6 +39,7 @@
       pursuit_memory: 2.0  # seconds
       confidence_history: 10  # frames
       ego_motion: true  # use odom to correct predictions for the robot's motion
+      odometry_jump: [1.5, 1.0]  # m, rad between two frames: a reset odometry frame, not motion
       focal_px: 228.5  # pixels (simulator camera: 320 px, 70 deg horizontal field of view)
       image_width: 320
       image_height: 240

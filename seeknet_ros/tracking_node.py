@@ -218,11 +218,17 @@ class TrackingNode(Node):
         try:
             detections, labels, masks, image = _decode(entry)
             odometry = self._odometry_at(stamp_to_seconds(header.stamp))
+            jumps = self.tracker.odometry_jumps
             output = self.tracker.update(detections, labels, masks, image, odometry)
         except (ValueError, UserError) as exc:
             self.dropped["malformed"] += 1
             self.get_logger().error(f"dropped a malformed frame: {exc}")
             return
+        if self.tracker.odometry_jumps > jumps:
+            self.get_logger().warning(
+                f"odometry jumped to {odometry} (a reset odometry frame?): this frame is not "
+                "corrected for the robot's motion"
+            )
         self.frames_tracked += 1
         self.tracks_pub.publish(records_to_table(output.tracks, header))
         self.labels_pub.publish(labels_to_image(output.labels, header))

@@ -153,6 +153,13 @@ class TrackerConfig:
         10, "frames of detection confidence kept per track (mean used for pursuit)"
     )
     ego_motion: bool = help_field(True, "correct predictions for the robot's own motion (odom)")
+    # A mobile base moves at most about 1 m/s and 1 rad/s: a step this large between two
+    # frames is a reset odometry frame (a restarted base driver), not motion.
+    odometry_jump: tuple[float, float] = help_field(
+        (1.5, 1.0),
+        "odometry step between two frames (metres, radians) taken for a jump of the odometry "
+        "frame: that frame is not corrected and lost tracks lose their odometry anchors",
+    )
     focal_px: float = help_field(
         228.5, "camera focal length, pixels (simulator: 320 px wide, 70 deg field of view)"
     )
@@ -188,6 +195,10 @@ class TrackerConfig:
             raise ValueError("appearance_momentum must be in [0, 1)")
         if self.min_hits < 1 or self.confidence_history < 1 or self.mask_max_age < 0:
             raise ValueError("min_hits and confidence_history must be >= 1, mask_max_age >= 0")
+        if len(self.odometry_jump) != 2 or min(self.odometry_jump) <= 0.0:
+            raise ValueError(
+                f"odometry_jump must be (metres, radians) > 0, got {self.odometry_jump}"
+            )
         if self.frame_period <= 0.0 or self.max_lost_time < 0.0 or self.pursuit_memory <= 0.0:
             raise ValueError("frame_period and pursuit_memory must be > 0, max_lost_time >= 0")
         if min(self.motion_weight, self.mask_weight, self.appearance_weight) < 0.0:
@@ -554,6 +565,7 @@ class Tracker:
         self._previous_odometry: tuple[float, float, float] | None = None
         self._shape = (self.config.image_height, self.config.image_width)
         self.frame_count = 0
+        self.odometry_jumps = 0  # odometry steps taken for a reset frame (odometry_jump)
 
     def confidence_history(self, track_id: int) -> np.ndarray:
         """Detection confidences of a live track, oldest first, at most ``confidence_history``.
@@ -719,8 +731,18 @@ class Tracker:
                     config.focal_px, principal, config.person_height,
                     MAX_PERSON_SPEED * config.frame_period,
                 )  # fmt: skip
-        if config.ego_motion and odometry is not None and self._previous_odometry is not None:
+        if odometry is not None and self._previous_odometry is not None:
             delta = odometry_delta(self._previous_odometry, odometry)
+            if (
+                math.hypot(delta[0], delta[1]) > config.odometry_jump[0]
+                or abs(delta[2]) > config.odometry_jump[1]
+            ):
+                # Poses before and after a jump are in different frames: this frame gets no
+                # correction, and the anchors of lost tracks (old frame) are dropped.
+                self.odometry_jumps += 1
+                tracks.has_anchor[:] = False
+                self._previous_odometry = None
+        if config.ego_motion and odometry is not None and self._previous_odometry is not None:
             moved = ego_motion_transform(
                 mean[:, :4], delta, config.focal_px, principal, config.person_height
             )

@@ -240,6 +240,24 @@ def test_ego_motion_from_odometry_keeps_a_standing_person_through_a_fast_turn():
     assert any(s != {1} for s in ids_without[6:])  # lost and restarted without odometry
 
 
+def test_a_reset_odometry_frame_is_a_jump_not_robot_motion():
+    # The robot stands still; its base driver restarts and odometry jumps from (5, 3, 1.2) to
+    # the origin. Read as motion, that would throw every prediction out of the image.
+    ids, lost_ids = [], []
+    for hidden in ((), (4, 5, 6, 7)):  # seen throughout / behind something during the jump
+        tracker = Tracker()
+        seen = ids if not hidden else lost_ids
+        for f in range(12):
+            odometry = (5.0, 3.0, 1.2) if f < 6 else (0.0, 0.0, 0.0)
+            people = [] if f in hidden else [person_box(140.0, 60)]
+            frame = render_people(people, np.array([RED])[: len(people)], np.ones(len(people)))
+            out = tracker.update(frame.detections, frame.labels, None, frame.image, odometry)
+            seen.append(set(out.tracks["track_id"][out.tracks["detection_index"] >= 0]))
+        assert tracker.odometry_jumps == 1
+    assert all(s == {1} for s in ids[1:])
+    assert lost_ids[8:] == [{1}] * 4  # back from behind the obstacle with its old id
+
+
 def test_a_person_the_robot_turned_its_back_on_gets_their_track_back():
     """The robot turns 2 rad away from a standing person and back, the person out of view for
     2 s. Frame-to-frame ego-motion corrections lost the box once the person passed beside the
