@@ -31,8 +31,9 @@ Subscribes (relative names):
 
 The three per-frame inputs are matched by header stamp (exact, as the tracker does); a frame is
 used once all three have arrived; older unmatched parts, and parts of frames older than the last
-one used, are dropped; ``LATE_PARTS_RESTART`` of those in a row mean that the stamps jumped
-back, and the node starts over from them. A frame's age (for ``safety.stale_after``) counts
+one used, are dropped; ``LATE_PARTS_RESTART`` of those in a row (parts repeating the last
+frame's stamp do not count) mean that the stamps jumped back, and the node starts over from
+them. A frame's age (for ``safety.stale_after``) counts
 from its stamp.
 
 Publishes ``cmd_vel`` (geometry_msgs/Twist: linear.x = v, angular.z = w) as soon as a frame is
