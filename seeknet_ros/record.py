@@ -26,6 +26,7 @@ are resolved in the node's namespace.
 from __future__ import annotations
 
 import argparse
+import math
 import re
 import shutil
 import sys
@@ -35,8 +36,10 @@ from typing import Any
 
 import rclpy
 import yaml
+from rclpy.exceptions import NameValidationException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.validate_topic_name import validate_topic_name
 from rosbags.interfaces import (
     Qos,
     QosDurability,
@@ -78,10 +81,18 @@ class RecordConfig:
             raise ConfigError("topics: name the topics to record, or pass --all")
         if self.topics and self.all_topics:
             raise ConfigError("topics: give topics or --all, not both")
+        for topic in self.topics:
+            try:
+                validate_topic_name(topic)
+            except NameValidationException as exc:
+                raise ConfigError(f"topics: {str(exc).splitlines()[0]} {topic!r}") from exc
         if self.max_bag_size < 0 or self.max_bag_duration < 0.0:
             raise ConfigError("max_bag_size / max_bag_duration: must be >= 0 (0 = no split)")
-        if self.discovery_period <= 0.0 or self.flush_period <= 0.0:
-            raise ConfigError("discovery_period / flush_period: must be > 0 seconds")
+        periods = (self.discovery_period, self.flush_period)
+        if not all(math.isfinite(period) and 0.0 < period <= 3600.0 for period in periods):
+            raise ConfigError("discovery_period / flush_period: must be > 0 and <= 3600 seconds")
+        if not math.isfinite(self.max_bag_duration):
+            raise ConfigError("max_bag_duration: must be finite seconds (0 = no split)")
         if self.depth < 1:
             raise ConfigError(f"depth: must be >= 1, got {self.depth}")
         try:

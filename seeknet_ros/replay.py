@@ -173,7 +173,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def replay(bag_path: Path, config: ReplayConfig, ros_args: Sequence[str] = ()) -> ReplayStats:
     """Replay ``bag_path`` in a node ``seeknet_replay`` until done or Ctrl-C."""
-    rclpy.init(args=["seeknet_replay", "--ros-args", *ros_args] if ros_args else None)
+    try:
+        rclpy.init(args=["seeknet_replay", "--ros-args", *ros_args] if ros_args else None)
+    except RuntimeError as exc:  # rcl's UnknownROSArgsError / RCLInvalidROSArgsError
+        raise UserError(f"--ros-args {' '.join(ros_args)}: not understood by rcl ({exc})") from exc
     node: Any = None
     stats = ReplayStats()
     try:

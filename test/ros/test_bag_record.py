@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from mcap_ros2.reader import read_ros2_messages
@@ -97,6 +99,11 @@ def test_record_config_errors_name_the_field():
         RecordConfig(output="x", all_topics=True, exclude="(")
     with pytest.raises(ConfigError, match="max_bag_size"):
         RecordConfig(output="x", all_topics=True, max_bag_size=-1)
+    with pytest.raises(ConfigError, match=r"topics: Invalid topic name.*'bad topic!!'"):
+        RecordConfig(output="x", topics=("bad topic!!",))
+    for period in (math.nan, math.inf, 1e12):
+        with pytest.raises(ConfigError, match="discovery_period / flush_period"):
+            RecordConfig(output="x", all_topics=True, discovery_period=period)
 
 
 def test_all_topics_with_exclude(tmp_path, ros_context, executor, spin):

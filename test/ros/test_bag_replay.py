@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 import pytest
+import rclpy
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.serialization import serialize_message
@@ -20,7 +21,7 @@ from seeknet_core.config import ConfigError
 from seeknet_core.errors import UserError
 from seeknet_ros.bag import Bag
 from seeknet_ros.record import SplitBagWriter
-from seeknet_ros.replay import ReplayConfig, Replayer, publisher_qos
+from seeknet_ros.replay import ReplayConfig, Replayer, publisher_qos, replay
 
 BEST_EFFORT = Qos(
     QosHistory.KEEP_LAST,
@@ -120,6 +121,13 @@ def test_looping_a_bag_without_messages_is_an_error_not_a_busy_loop(tmp_path, ro
         assert Replayer(node, tmp_path / "empty", ReplayConfig(delay=0.0)).run().messages == 0
     finally:
         node.destroy_node()
+
+
+def test_ros_arguments_rcl_does_not_know_are_a_user_error(tmp_path):
+    _write(tmp_path / "b", 1)
+    with pytest.raises(UserError, match="not understood by rcl"):
+        replay(tmp_path / "b", ReplayConfig(delay=0.0), ["--bogus"])
+    assert not rclpy.ok()  # nothing left initialised
 
 
 @pytest.mark.parametrize("value", [math.inf, math.nan])
