@@ -250,7 +250,7 @@ def evaluate(detector, frames, min_visible_pixels: int = 16, progress=None) -> d
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data", required=True, help="synthetic dataset folder (meta.json)")
     parser.add_argument(
-        "--families", type=int, nargs="*", default=[5, 6],
+        "--families", type=int, nargs="*", default=[5, 6], choices=range(1, 7), metavar="FAMILY",
         help="scenario families to evaluate (default: the held-out 5 6)",
     )  # fmt: skip
     parser.add_argument(
@@ -268,7 +268,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument("--max-frames", type=non_negative_int, default=0, help="0 = all frames")
     parser.add_argument(
-        "--min-visible-pixels", type=int, default=16,
+        "--min-visible-pixels", type=non_negative_int, default=16,
         help="people with fewer visible pixels are don't-care (default: 16)",
     )  # fmt: skip
     parser.add_argument("--out", default="", help="write the metrics as JSON to this file")
@@ -340,6 +340,8 @@ def run(args: argparse.Namespace) -> int:
                 raise UserError(f"{args.merge}: {key} differs from this run; cannot merge")
         for name in ("segmenter", "hog"):
             if name in earlier and name not in report:
+                if not isinstance(earlier[name], dict):
+                    raise UserError(f"{args.merge}: its {name} entry is not a metrics object")
                 report[name] = earlier[name]
     if args.out:
         Path(args.out).write_text(json.dumps(report, indent=2) + "\n")
