@@ -171,16 +171,18 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
 
 
 @contextlib.contextmanager
-def errors_naming(path: str | Path | None) -> Iterator[None]:
+def errors_naming(path: str | Path | None, plain_mapping: bool = True) -> Iterator[None]:
     """Prefix a ConfigError raised inside with the config file it came from (when there is
-    one), and say so when that file is a ROS parameter file rather than a plain mapping."""
+    one); for a command that takes a ``plain_mapping`` of fields, say so when that file is a
+    ROS parameter file."""
     try:
         yield
     except ConfigError as exc:
         if not path or str(exc).startswith(str(path)):
             raise
         hint = ""
-        if Path(path).is_file() and "ros__parameters" in Path(path).read_text(errors="replace"):
+        text = Path(path).read_text(errors="replace") if Path(path).is_file() else ""
+        if plain_mapping and "ros__parameters" in text:
             hint = " (a ROS parameter file, for the node; --config takes a plain mapping)"
         raise ConfigError(f"{path}: {exc}{hint}") from exc
 

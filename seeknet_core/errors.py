@@ -10,8 +10,8 @@ class UserError(Exception):
     """Bad input from the user (a path, a config value, a file format): the message says what."""
 
 
-def check_output_file(path: str | Path) -> Path:
-    """``path`` as a Path if a file can be written there; else a UserError saying why.
+def check_output_file(path: str | Path) -> None:
+    """A UserError saying why, unless a file can be written at ``path``.
 
     For commands that write their result only after a long run, so that a bad ``--out`` fails
     at the start instead of losing the work.
@@ -19,9 +19,7 @@ def check_output_file(path: str | Path) -> Path:
     path = Path(path)
     if path.is_dir():
         raise UserError(f"{path}: is a directory, expected a file to write")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise UserError(f"{path}: its folder {parent} does not exist")
-    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+    if not path.parent.is_dir():
+        raise UserError(f"{path}: its folder {path.parent} does not exist")
+    if not os.access(path.parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
         raise UserError(f"{path}: not writable")
-    return path

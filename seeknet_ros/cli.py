@@ -61,10 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     args = sub_parser.parse_args(rest)
     try:
         return int(module.run(args) or 0)
-    except UserError as exc:
-        print(f"seeknet {name}: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:  # a path the command cannot read or write (an --out in no folder)
+    except (UserError, OSError) as exc:  # OSError: a path it cannot read or write
         print(f"seeknet {name}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -58,8 +58,12 @@ def declare_config(node: Node, cls: type[T], defaults: T | None = None) -> None:
             node.declare_parameter(name, value, descriptor)
         except InvalidParameterTypeException as exc:  # a parameter file's value of another type
             raise ConfigError(f"{name}: expected {type(value).__name__}, got {exc}") from exc
-    unknown = sorted(set(node._parameter_overrides) - set(node._parameters) - _ROS_PARAMETERS)
-    unknown = [name for name in unknown if not name.startswith("qos_overrides.")]
+    # rclpy has no public list of a node's overrides (its --params-file values)
+    unknown = sorted(
+        name
+        for name in set(node._parameter_overrides) - _ROS_PARAMETERS
+        if not node.has_parameter(name) and not name.startswith("qos_overrides.")
+    )
     if unknown:  # a misspelt name in a parameter file would otherwise be ignored silently
         node.get_logger().warning(
             f"ignoring parameters this node does not have: {', '.join(unknown)} "

@@ -29,6 +29,8 @@ from sim_bridge.topdown import render_topdown, save_gif, save_png
 from sim_bridge.world import World
 from sim_bridge.worldfile import load_world
 
+MAX_SCALE = 200.0  # pixels per metre: a 30 m world as a 6000-pixel picture
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     source = parser.add_mutually_exclusive_group()
@@ -47,9 +49,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument("--gif-stride", type=int, default=2, help="one GIF frame every N steps")
     parser.add_argument("--no-gif", action="store_true", help="write the PNG only")
-
-
-MAX_SCALE = 200.0  # pixels per metre: a 30 m world as a 6000-pixel picture
 
 
 def run(args: argparse.Namespace) -> int:

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from seeknet_core.config import (
-    ConfigError,
+    errors_naming,
     from_dict,
     help_field,
     load_yaml,
@@ -557,10 +557,8 @@ def _tracker_config(path: str | None) -> TrackerConfig:
     for key in ("ros__parameters", "tracker"):
         if isinstance(data.get(key), dict):
             data = data[key]
-    try:
+    with errors_naming(path, plain_mapping=False):
         return from_dict(TrackerConfig, data)
-    except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from exc
 
 
 def _finite(value: Any) -> Any:

@@ -731,18 +731,18 @@ class Tracker:
                     config.focal_px, principal, config.person_height,
                     MAX_PERSON_SPEED * config.frame_period,
                 )  # fmt: skip
+        delta = None
         if odometry is not None and self._previous_odometry is not None:
             delta = odometry_delta(self._previous_odometry, odometry)
-            if (
-                math.hypot(delta[0], delta[1]) > config.odometry_jump[0]
-                or abs(delta[2]) > config.odometry_jump[1]
-            ):
-                # Poses before and after a jump are in different frames: this frame gets no
-                # correction, and the anchors of lost tracks (old frame) are dropped.
-                self.odometry_jumps += 1
-                tracks.has_anchor[:] = False
-                self._previous_odometry = None
-        if config.ego_motion and odometry is not None and self._previous_odometry is not None:
+        if delta is not None and (
+            math.hypot(delta[0], delta[1]) > config.odometry_jump[0]
+            or abs(delta[2]) > config.odometry_jump[1]
+        ):
+            # Poses before and after a jump are in different frames: this frame gets no
+            # correction, and the anchors of lost tracks (old frame) are dropped.
+            self.odometry_jumps += 1
+            tracks.has_anchor[:] = False
+        elif config.ego_motion and delta is not None:
             moved = ego_motion_transform(
                 mean[:, :4], delta, config.focal_px, principal, config.person_height
             )

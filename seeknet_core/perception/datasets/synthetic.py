@@ -47,7 +47,13 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from seeknet_core.config import help_field, non_negative_int, positive_int, to_dict
+from seeknet_core.config import (
+    help_field,
+    load_json_object,
+    non_negative_int,
+    positive_int,
+    to_dict,
+)
 from seeknet_core.errors import UserError
 from seeknet_core.perception.datasets.common import Sample
 from seeknet_core.records import GT_PERSON_DTYPE
@@ -363,12 +369,7 @@ class SyntheticDataset:
         meta_path = self.path / "meta.json"
         if not meta_path.is_file():
             raise UserError(f"{self.path}: no meta.json (not a synthetic dataset folder)")
-        try:
-            self.meta = json.loads(meta_path.read_text())
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise UserError(f"{meta_path}: not a JSON file ({exc})") from exc
-        if not isinstance(self.meta, dict):
-            raise UserError(f"{meta_path}: expected a JSON object")
+        self.meta = load_json_object(meta_path, "a synthetic dataset's meta.json")
         if self.meta.get("format") != FORMAT or self.meta.get("version") != VERSION:
             raise UserError(
                 f"{self.path}: format {self.meta.get('format')!r} v{self.meta.get('version')}, "
