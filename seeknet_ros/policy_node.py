@@ -11,10 +11,11 @@ Subscribes (relative names):
 
 - ``scan`` (sensor_msgs/LaserScan), sensor-data QoS;
 - ``odom`` (nav_msgs/Odometry): pose in the odometry frame, velocity (v, w);
-- ``goal_pose`` (geometry_msgs/PoseStamped): the goal, in the odometry frame; subscribed twice,
-  transient-local (reliable, depth 1: a goal published once by a transient-local publisher
-  before activation still arrives) and volatile (reliable, depth 10: volatile publishers do not
-  match a transient-local subscription); a goal that arrives on both is simply set twice;
+- ``goal_pose`` (geometry_msgs/PoseStamped): the goal, in the odometry frame (see below);
+  subscribed twice, transient-local (reliable, depth 1: a goal published once by a
+  transient-local publisher before activation still arrives) and volatile (reliable, depth 10:
+  volatile publishers do not match a transient-local subscription); a goal that arrives on both
+  is simply set twice;
 - ``seeknet/tracks`` (sensor_msgs/PointCloud2 table of ``TRACK_DTYPE``; ``detection_index``
   is the row of the frame's amodal mask),
 - ``seeknet/track_labels`` (sensor_msgs/Image mono16, confirmed track id per visible pixel),
@@ -29,11 +30,15 @@ Subscribes (relative names):
   it; without it (logged once) the subgoal lies on the straight line to the goal and
   ``shortest_path`` plans on a map of the current scan.
 
+There is no tf here, so the goal and the map must come in the odometry's frame: each is held
+until the first odometry names that frame, then used if its ``header.frame_id`` is that frame
+(or empty), and otherwise logged as an error, counted (``wrong_frame``) and dropped.
+
 The three per-frame inputs are matched by header stamp (exact, as the tracker does); a frame is
 used once all three have arrived; older unmatched parts, and parts of frames older than the last
-one used, are dropped; ``LATE_PARTS_RESTART`` of those in a row (parts repeating the last
+one used, are dropped; ``stamps.RESTART_AFTER`` of those in a row (parts repeating the last
 frame's stamp do not count) mean that the stamps jumped back, and the node starts over from
-them. A frame's age (for ``safety.stale_after``) counts
+them (``seeknet_ros.stamps``). A frame's age (for ``safety.stale_after``) counts
 from its stamp.
 
 Publishes ``cmd_vel`` (geometry_msgs/Twist: linear.x = v, angular.z = w) as soon as a frame is
@@ -53,7 +58,6 @@ passive / random / shortest_path / greedy, ``confidence_threshold`` (lambda), ``
 
 from __future__ import annotations
 
-import math
 import sys
 from collections import OrderedDict
 
@@ -87,12 +91,10 @@ from seeknet_ros.conversions import (
 )
 from seeknet_ros.lifecycle import ManagedNode, run_lifecycle_node
 from seeknet_ros.params import declare_config, guard_config_changes, read_config
+from seeknet_ros.stamps import Arrival, StampOrder
 
 FRAME_PARTS = ("tracks", "labels", "masks")
 FRAME_BUFFER = 10  # stamps kept while waiting for the other parts of a frame
-# Late frame parts in a row (about a second of frames) that mean the stamps jumped back (a bag
-# replayed again, a restarted simulator, one frame stamped far ahead): start over from them.
-LATE_PARTS_RESTART = 30
 
 
 class PolicyNode(ManagedNode):
@@ -104,11 +106,12 @@ class PolicyNode(ManagedNode):
         guard_config_changes(self, PolicyNodeConfig, self.is_unconfigured, self.RECONFIGURE)
         self.runtime: PolicyRuntime | None = None
         self.counts = {"commands": 0, "watchdog_commands": 0, "malformed": 0, "dropped_frames": 0,
-                       "restarts": 0}  # fmt: skip
+                       "restarts": 0, "wrong_frame": 0}  # fmt: skip
         self.last_reason = ""
         self._frames: OrderedDict[float, dict] = OrderedDict()
-        self._last_frame = -math.inf  # stamp of the last frame used, seconds
-        self._late_parts = 0  # parts older than the last frame used, in a row
+        self._order = StampOrder()  # against the stamp of the last frame used, seconds
+        self._odom_frame: str | None = None  # frame_id of the latest odometry
+        self._held: dict[str, PoseStamped | OccupancyGrid] = {}  # until the odom frame is known
         self._inputs: list = []
         self._timer = None
         self._publisher = None
@@ -177,8 +180,9 @@ class PolicyNode(ManagedNode):
             self.destroy_timer(self._timer)
             self._timer = None
         self._frames.clear()
-        self._last_frame = -math.inf
-        self._late_parts = 0
+        self._order.reset()
+        self._odom_frame = None
+        self._held.clear()
 
     # ------------------------------------------------------------------ inputs
 
@@ -206,14 +210,41 @@ class PolicyNode(ManagedNode):
             self._drop("odom", exc)
             return
         self.runtime.on_odom(pose, velocity, self._now())
+        first = self._odom_frame is None
+        self._odom_frame = msg.header.frame_id
+        if first:
+            held, self._held = self._held, {}
+            for what, message in held.items():
+                {"goal": self._on_goal, "map": self._on_map}[what](message)
+
+    def _not_for_now(self, what: str, msg: PoseStamped | OccupancyGrid) -> bool:
+        """Whether ``msg`` must wait for the odometry's frame (held) or is in another frame
+        (dropped: without tf it cannot be transformed)."""
+        if self._odom_frame is None:
+            self._held[what] = msg
+            return True
+        frame = msg.header.frame_id
+        if not frame or not self._odom_frame or frame == self._odom_frame:
+            return False
+        self.counts["wrong_frame"] += 1
+        self.get_logger().error(
+            f"dropped the {what} in frame '{frame}': odometry is in '{self._odom_frame}', and "
+            f"without tf the {what} must come in that frame",
+            throttle_duration_sec=5.0,
+        )
+        return True
 
     def _on_goal(self, msg: PoseStamped) -> None:
+        if self._not_for_now("goal", msg):
+            return
         try:
             self.runtime.on_goal(pose_to_array(msg.pose)[:2], self._now())
         except (ValueError, UserError) as exc:
             self._drop("goal", exc)
 
     def _on_map(self, msg: OccupancyGrid) -> None:
+        if self._not_for_now("map", msg):
+            return
         try:
             grid, origin = occupancy_to_grid(msg)
             self.runtime.on_map(grid, origin, self._now())
@@ -252,18 +283,17 @@ class PolicyNode(ManagedNode):
 
     def _add_part(self, stamp, name: str, value) -> None:
         key = stamp_to_seconds(stamp)
-        if key <= self._last_frame:
+        arrival = self._order.arrived(key)
+        if arrival is Arrival.LATE:
             self.counts["dropped_frames"] += 1  # a late part of a frame already used or skipped
-            self._late_parts += key < self._last_frame  # a re-sent frame is no jump back
-            if self._late_parts < LATE_PARTS_RESTART:
-                return
+            return
+        if arrival is Arrival.JUMPED_BACK:
             self.get_logger().warning(
-                f"frame stamps went back {self._last_frame - key:.3f} s: starting over from them"
+                f"frame stamps went back {self._order.last - key:.3f} s: starting over from them"
             )
             self.counts["restarts"] += 1
             self._frames.clear()
-            self._last_frame = -math.inf
-        self._late_parts = 0
+            self._order.reset()
         frame = self._frames.setdefault(key, {})
         frame[name] = value
         if all(part in frame for part in FRAME_PARTS):
@@ -271,7 +301,7 @@ class PolicyNode(ManagedNode):
                 del self._frames[older]
                 self.counts["dropped_frames"] += 1
             del self._frames[key]
-            self._last_frame = key
+            self._order.used(key)
             self._use_frame(frame, key)
         while len(self._frames) > FRAME_BUFFER:
             self._frames.popitem(last=False)

@@ -16,7 +16,7 @@ match) in a buffer of ``queue_size`` stamps. A frame is tracked once all its req
 in. Inputs older than the last tracked frame, or pushed out of the buffer, are dropped and
 counted (``dropped``); malformed messages are logged, counted and dropped. When the stamps
 jump back (a bag replayed again, a restarted simulator, one frame stamped far ahead) every
-input is older than the last tracked frame: after ``STALE_INPUTS_RESTART`` of them in a row
+input is older than the last tracked frame: after ``stamps.RESTART_AFTER`` of them in a row
 (inputs repeating the last stamp do not count) the node starts over from the new stamps, with
 a fresh tracker whose ids continue.
 
@@ -67,8 +67,7 @@ from seeknet_ros.conversions import (
 )
 from seeknet_ros.params import declare_config, guard_config_changes, read_config
 from seeknet_ros.spinning import stopping_on_signal
-
-STALE_INPUTS_RESTART = 30  # inputs in a row older than the last frame: about 1 s of frames
+from seeknet_ros.stamps import Arrival, StampOrder
 
 
 @dataclass(frozen=True)
@@ -107,8 +106,7 @@ class TrackingNode(Node):
         self.frames_tracked = 0
         self.restarts = 0  # times the input stamps jumped back and tracking started over
         self._pending: dict[tuple[int, int], dict[str, object]] = {}
-        self._last_stamp: tuple[int, int] | None = None
-        self._stale_in_a_row = 0
+        self._order = StampOrder()  # against the last tracked frame's (sec, nanosec)
         self._odometry: deque[tuple[float, tuple[float, float, float]]] = deque(maxlen=100)
         self._required = {"detections", "instances"}
         if self.config.tracker.mask_source == "amodal":
@@ -168,15 +166,12 @@ class TrackingNode(Node):
 
     def _on_part(self, part: str, msg) -> None:
         stamp = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
-        if self._last_stamp is not None and stamp <= self._last_stamp:
-            # A re-sent frame (a paused camera) repeats the last stamp: only older stamps
-            # count towards a jump back.
-            self._stale_in_a_row += stamp < self._last_stamp
-            if self._stale_in_a_row < STALE_INPUTS_RESTART:
-                self._drop("stale", f"{part} at {stamp_to_seconds(msg.header.stamp):.3f} s")
-                return
+        arrival = self._order.arrived(stamp)
+        if arrival is Arrival.LATE:
+            self._drop("stale", f"{part} at {stamp_to_seconds(msg.header.stamp):.3f} s")
+            return
+        if arrival is Arrival.JUMPED_BACK:
             self._restart(stamp)
-        self._stale_in_a_row = 0
         entry = self._pending.setdefault(stamp, {})
         if part in entry:
             self._drop("duplicate", f"second {part} for one stamp")
@@ -191,7 +186,8 @@ class TrackingNode(Node):
     def _restart(self, stamp: tuple[int, int]) -> None:
         """Start over from ``stamp`` after the stamps jumped back: a fresh tracker (ids
         continue), and no frames or odometry of the old time line."""
-        seconds = (self._last_stamp[0] - stamp[0]) + (self._last_stamp[1] - stamp[1]) * 1e-9
+        last = self._order.last
+        seconds = (last[0] - stamp[0]) + (last[1] - stamp[1]) * 1e-9
         self.get_logger().warning(
             f"input stamps went back {seconds:.3f} s: tracking starts over from them"
         )
@@ -199,7 +195,7 @@ class TrackingNode(Node):
         self.tracker.reset(keep_ids=True)
         self._pending.clear()
         self._odometry.clear()
-        self._last_stamp = None
+        self._order.reset()
 
     def _drop(self, reason: str, what: str) -> None:
         self.dropped[reason] += 1
@@ -213,7 +209,7 @@ class TrackingNode(Node):
             del self._pending[older]
             self._drop("unmatched", "an older frame superseded by a newer complete one")
         del self._pending[stamp]
-        self._last_stamp = stamp
+        self._order.used(stamp)
         header = entry["detections"].header
         try:
             detections, labels, masks, image = _decode(entry)

@@ -59,8 +59,8 @@ class Probe:
             [0.0, 0.0, 0.0], [0.0, 0.0], conversions.make_header(stamp, "robot_0/odom"),
             "robot_0/base_link"))  # fmt: skip
 
-    def send_goal(self, x: float = 4.0, y: float = 0.0) -> None:
-        msg = PoseStamped(header=conversions.make_header(0.0, "robot_0/odom"))
+    def send_goal(self, x: float = 4.0, y: float = 0.0, frame: str = "robot_0/odom") -> None:
+        msg = PoseStamped(header=conversions.make_header(0.0, frame))
         msg.pose = conversions.array_to_pose([x, y, 0.0])
         self.goal.publish(msg)
 
@@ -146,6 +146,7 @@ def test_each_complete_frame_is_commanded_at_once(ros_context, executor, spin, c
     executor.add_node(probe.node)
     assert spin(executor, lambda: probe.goal.get_subscription_count() > 0)
     probe.send_goal()
+    probe.send_state()  # the goal waits for odometry to name its frame
     assert spin(executor, lambda: node.runtime.goal is not None)
     base = time.time()
     for k, stamp in enumerate([base, base + 0.1, base + 0.2]):
@@ -159,7 +160,9 @@ def test_each_complete_frame_is_commanded_at_once(ros_context, executor, spin, c
     assert node.counts["commands"] == 3
 
 
-def test_goal_sent_before_activation_is_kept(ros_context, executor, spin, checkpoint):
+def test_goal_sent_before_activation_is_kept_until_odometry_names_its_frame(
+    ros_context, executor, spin, checkpoint
+):
     latched = QoSProfile(
         depth=1,
         reliability=ReliabilityPolicy.RELIABLE,
@@ -173,8 +176,41 @@ def test_goal_sent_before_activation_is_kept(ros_context, executor, spin, checkp
     executor.spin_once(timeout_sec=0.05)
     node = make_node(ros_context, checkpoint)  # subscribes only now
     executor.add_node(node)
+    assert spin(executor, lambda: "goal" in node._held)
+    assert node.runtime.goal is None
+    probe = Probe(ros_context)
+    executor.add_node(probe.node)
+    assert spin(executor, lambda: probe.odom.get_subscription_count() > 0)
+    probe.send_state()
     assert spin(executor, lambda: node.runtime.goal is not None)
     np.testing.assert_allclose(node.runtime.goal, [2.5, -1.0])
+
+
+def test_a_goal_or_map_in_another_frame_is_dropped(ros_context, executor, spin, checkpoint):
+    from nav_msgs.msg import OccupancyGrid
+
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)  # fmt: skip
+    node = make_node(ros_context, checkpoint)
+    probe = Probe(ros_context)
+    maps = probe.node.create_publisher(OccupancyGrid, "map", latched)  # as the map subscription
+    executor.add_node(node)
+    executor.add_node(probe.node)
+    assert spin(executor, lambda: probe.goal.get_subscription_count() > 0)
+    probe.send_state()
+    assert spin(executor, lambda: node._odom_frame == "robot_0/odom")
+    probe.send_goal(2.0, 1.0, frame="map")  # RViz's usual frame: no tf here to bring it over
+    wrong = _walled_map(np.zeros(3))
+    wrong.header.frame_id = "map"
+    maps.publish(wrong)
+    assert spin(executor, lambda: node.counts["wrong_frame"] == 2)
+    assert node.runtime.goal is None and not node.runtime.has_map
+    probe.send_goal(2.0, 1.0, frame="")  # no frame: taken as the odometry's
+    assert spin(executor, lambda: node.runtime.goal is not None)
+    np.testing.assert_allclose(node.runtime.goal, [2.0, 1.0])
+    maps.publish(_walled_map(np.zeros(3)))
+    assert spin(executor, lambda: node.runtime.has_map)
+    assert node.counts["wrong_frame"] == 2 and node.counts["malformed"] == 0
 
 
 def test_params_file_applies_in_a_namespace(ros_context, tmp_path):
@@ -241,7 +277,8 @@ def test_nan_scan_gives_zero_and_malformed_labels_are_dropped(ros_context, execu
                                                      0.05, 6.0))  # fmt: skip
         probe.send_frame(labels_encoding="mono8")
         probe.odom.publish(conversions.pose_velocity_to_odometry(
-            [0.0, 0.0, 0.0], [0.0, 0.0], header, "robot_0/base_link"))  # fmt: skip
+            [0.0, 0.0, 0.0], [0.0, 0.0], conversions.make_header(1.0, "robot_0/odom"),
+            "robot_0/base_link"))  # fmt: skip
         for _ in range(8):
             executor.spin_once(timeout_sec=0.01)
         return node.last_reason == "non-finite" and node.counts["malformed"] > 0
@@ -271,7 +308,8 @@ def test_hostile_inputs_neither_kill_the_node_nor_move_the_robot(ros_context, ex
         probe.scan.publish(conversions.array_to_scan(
             ranges, header, ANGLE_MIN, increment, 0.05, 6.0))  # fmt: skip
         probe.odom.publish(conversions.pose_velocity_to_odometry(
-            [x, 0.0, 0.0], [0.0, 0.0], header, "robot_0/base_link"))  # fmt: skip
+            [x, 0.0, 0.0], [0.0, 0.0], conversions.make_header(stamp, "robot_0/odom"),
+            "robot_0/base_link"))  # fmt: skip
         probe.send_frame(stamp=stamp if frame_stamp is None else frame_stamp)
         for _ in range(8):
             executor.spin_once(timeout_sec=0.01)
@@ -358,8 +396,10 @@ def test_map_turns_the_goal_input_into_the_subgoal_around_a_wall(ros_context, ex
     node = make_node(ros_context, checkpoint)
     executor.add_node(node)
     executor.add_node(probe.node)
-    assert spin(executor, lambda: node.runtime.has_map)
+    assert spin(executor, lambda: "map" in node._held)  # until odometry names its frame
     assert spin(executor, lambda: probe.goal.get_subscription_count() > 0)
+    probe.send_state()
+    assert spin(executor, lambda: node.runtime.has_map)
     probe.send_goal(4.0, 0.0)
     assert spin_fresh(executor, spin, probe, lambda: len(probe.twists) >= 2)
     state = node.runtime.state()

@@ -20,7 +20,8 @@ from seeknet_core.records import TRACK_CONFIRMED, TRACK_DTYPE
 from seeknet_core.tracking import TrackerConfig
 from seeknet_core.tracking.synthetic import render_people
 from seeknet_ros import conversions
-from seeknet_ros.tracking_node import STALE_INPUTS_RESTART, TrackingNode, TrackingNodeConfig
+from seeknet_ros.stamps import RESTART_AFTER
+from seeknet_ros.tracking_node import TrackingNode, TrackingNodeConfig
 
 
 class Probe:
@@ -212,7 +213,7 @@ def test_bad_odometry_a_hostile_index_and_a_time_jump_do_not_stop_tracking(
         spin(executor, lambda: False, timeout=0.05)
         f += 1
     assert node.restarts == 1
-    assert node.dropped["stale"] - stale_before == STALE_INPUTS_RESTART - 1
+    assert node.dropped["stale"] - stale_before == RESTART_AFTER - 1
     for g in range(f, f + 3):
         probe.send(walking(g), 1.0 + 0.1 * g)
     assert spin(executor, lambda: len(probe.tracks) >= 7)
