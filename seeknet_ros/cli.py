@@ -46,6 +46,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def error_message(exc: Exception) -> str:
+    """What failed, in words: an OSError as ``<path>: <reason>``, not ``[Errno N] ...``."""
+    if not isinstance(exc, OSError) or not exc.strerror:
+        return str(exc)
+    reason = exc.strerror[0].lower() + exc.strerror[1:]
+    paths = [str(p) for p in (exc.filename, exc.filename2) if p is not None]
+    return f"{' -> '.join(paths)}: {reason}" if paths else reason
+
+
 def main(argv: list[str] | None = None) -> int:
     # DDS stays on loopback for every process started from this command.
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -62,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(module.run(args) or 0)
     except (UserError, OSError) as exc:  # OSError: a path it cannot read or write
-        print(f"seeknet {name}: error: {exc}", file=sys.stderr)
+        print(f"seeknet {name}: error: {error_message(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

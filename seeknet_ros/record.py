@@ -17,6 +17,8 @@ Stopping: on SIGINT or SIGTERM the current file is closed and ``metadata.yaml`` 
 bag is valid with every message received. The pending chunk is flushed every
 ``--flush-period`` seconds; after a SIGKILL, ``seeknet bag repair <output>`` recovers everything
 up to the last flush. The file being written lives in ``<output>/<output>_<i>/`` until closed.
+A recording stopped by an error keeps its bag when it holds messages, and removes it when not,
+so that the same command can run again.
 
 Parameters: none beyond ``use_sim_time``; options are command-line flags (below), and
 ``--ros-args`` (namespace, remappings) apply when run as ``seeknet_record``. Relative topic names
@@ -26,6 +28,7 @@ are resolved in the node's namespace.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import re
 import shutil
@@ -250,6 +253,12 @@ class SplitBagWriter:
     def close(self) -> None:
         self._close_file()
 
+    def discard(self) -> None:
+        """Remove the bag after a failure before any message: it would block a rerun."""
+        with contextlib.suppress(Exception):  # the bag goes anyway
+            self.writer.close()
+        shutil.rmtree(self.output, ignore_errors=True)
+
 
 class Recorder(Node):
     """Discovers topics, subscribes with matching QoS, writes every message it receives."""
@@ -264,8 +273,12 @@ class Recorder(Node):
         self.exclude = re.compile(config.exclude) if config.exclude else None
         self.subscriptions_by_topic: dict[str, Any] = {}
         self.skipped: set[str] = set()
-        self.create_timer(config.discovery_period, self.discover)
-        self.create_timer(config.flush_period, self.bag.flush)
+        try:
+            self.create_timer(config.discovery_period, self.discover)
+            self.create_timer(config.flush_period, self.bag.flush)
+        except BaseException:
+            self.bag.discard()
+            raise
 
     def _selected(self, topic: str) -> bool:
         if self.exclude is not None and self.exclude.search(topic):
@@ -311,11 +324,21 @@ class Recorder(Node):
             f"{qos.durability.name.lower()})"
         )
 
-    def close(self) -> str:
-        """Close the bag; returns a one-line summary (the context may be shut down by now)."""
-        self.bag.close()
+    def close(self, failed: bool = False) -> str:
+        """Close the bag; returns a one-line summary (the context may be shut down by now).
+
+        ``failed``: recording stopped on an error. A bag without messages is then removed, so
+        that the same command can run again; one with messages is kept.
+        """
         total = sum(self.bag.counts.values())
-        return f"wrote {total} messages on {len(self.bag.counts)} topics to {self.bag.output}"
+        if failed and not total:
+            self.bag.discard()
+            return f"removed {self.bag.output}: it failed before recording any message"
+        self.bag.close()
+        messages = f"{total} messages on {len(self.bag.counts)} topics"
+        if failed:
+            return f"kept {self.bag.output}: {messages} recorded before the error"
+        return f"wrote {messages} to {self.bag.output}"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -354,14 +377,16 @@ def record(config: RecordConfig, ros_args: list[str] | None = None) -> int:
     """Record until SIGINT/SIGTERM, then close the bag. Returns the exit code."""
     rclpy.init(args=ros_args)
     recorder = None
+    failed = True
     try:
         with stopping_on_signal():  # a signal can land while the recorder still starts
             recorder = Recorder(config)
             recorder.discover()
             rclpy.spin(recorder)
+        failed = False
     finally:
         if recorder is not None:
-            print(f"seeknet_record: {recorder.close()}", file=sys.stderr, flush=True)
+            print(f"seeknet_record: {recorder.close(failed)}", file=sys.stderr, flush=True)
             recorder.destroy_node()
         rclpy.try_shutdown()
     return 0

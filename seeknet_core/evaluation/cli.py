@@ -59,7 +59,8 @@ from seeknet_core.evaluation.workers import TaskCache, file_digest, run_tasks
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_TRAIN_CONFIG = REPO / "seeknet_core" / "checkpoints" / "segmenter.train.yaml"
-# --quick: one episode of one held-out family per cell, horizons up to 1 s.
+# --quick: one episode per family and cell; family 5 and horizons up to 1 s unless --config
+# sets them.
 T = TypeVar("T")
 
 QUICK = {"families": [5], "episodes_per_family": 1, "horizons": [0.08, 0.16, 0.32, 1.0]}
@@ -110,12 +111,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def config_from_args(cls: type[T], args: argparse.Namespace, quick: dict[str, Any]) -> T:
-    """``cls`` from ``--config`` with ``--quick`` (the ``quick`` fields), ``--seed`` and
-    ``--episodes`` applied: the shared command line of ``seeknet eval`` and ``seeknet screening``.
+    """``cls`` from ``--config`` with ``--quick``, ``--seed`` and ``--episodes`` applied: the
+    shared command line of ``seeknet eval`` and ``seeknet screening``.
+
+    ``--quick`` shortens what the config file sets, never replaces it: ``quick``'s episode
+    count always applies, its other fields only where the file does not set them.
     """
     data = load_yaml(args.config) if args.config else {}
     if args.quick:
-        data = {**data, **quick}
+        data = {**quick, **data, "episodes_per_family": quick["episodes_per_family"]}
     if args.seed is not None:
         data["seed"] = args.seed
     if args.episodes is not None:
@@ -410,10 +414,16 @@ def prepare_perception(args: argparse.Namespace) -> int:
         with log.open("a") as handle:
             child = [sys.executable, "-m", "seeknet_ros.cli", *command]
             children.append(
-                subprocess.Popen(child, stdout=handle, stderr=subprocess.STDOUT, env=env)
+                (log, subprocess.Popen(child, stdout=handle, stderr=subprocess.STDOUT, env=env))
             )
-    codes = [child.wait() for child in children]
-    return max(codes)
+    failed = [
+        f"{path} (exit {code}, see {log})"
+        for path, (log, child) in zip(args.paths, children, strict=True)
+        if (code := child.wait())
+    ]
+    if failed:
+        raise UserError(f"training failed for {', '.join(failed)}")
+    return 0
 
 
 def write_pages(out: Path, args: argparse.Namespace) -> None:

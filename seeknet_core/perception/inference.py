@@ -106,6 +106,15 @@ def load_network(path: str | Path) -> tuple[Box2PixNet, dict]:
         net = Box2PixNet(network, priors)
     except (KeyError, ValueError, TypeError, ConfigError) as exc:
         raise UserError(f"{card_file}: invalid network description: {exc}") from exc
+    # The training record names the network the weights were trained as; an edited field shows
+    # here, also one the weights' shapes do not reveal (offset_scale).
+    trained = card.get("training", {}).get("config", {}).get("network", {})
+    for name, value in card["network"].items():
+        if name in trained and trained[name] != value:
+            raise UserError(
+                f"{card_file}: network.{name} is {value}, but the weights were trained with "
+                f"{trained[name]} (training.config.network)"
+            )
     load_weights(net, path)
     net.eval()
     return net, card

@@ -43,7 +43,7 @@ from seeknet_core.config import (
     positive_float,
     to_dict,
 )
-from seeknet_core.errors import UserError
+from seeknet_core.errors import UserError, check_output_file
 from seeknet_core.policy.env import EmbodiedRecognitionEnv, EnvConfig, GroundTruthView
 from seeknet_core.policy.network import PolicyConfig, SeekNetPolicy, policy_kwargs, save_policy
 from seeknet_core.policy.surrogate import ConfidenceSurrogate, provisional_surrogate
@@ -625,9 +625,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         metavar="FRAMES",
         help="instead of training: fit the confidence surrogate to the perception network on "
-        f"FRAMES simulator frames of families 1-4 and write {DEFAULT_SURROGATE}",
+        "FRAMES simulator frames of families 1-4 and write it to --surrogate-out",
     )
     parser.add_argument("--perception", default="", help="segmenter checkpoint for the fit")
+    parser.add_argument(
+        "--surrogate-out",
+        type=Path,
+        default=DEFAULT_SURROGATE,
+        help=f"where --fit-surrogate writes the surrogate JSON (default {DEFAULT_SURROGATE}; "
+        "train with another through the config's surrogate field)",
+    )
     parser.add_argument(
         "--export",
         type=Path,
@@ -660,9 +667,10 @@ def run(args: argparse.Namespace) -> int:
     if args.fit_surrogate is not None:
         from seeknet_core.policy.surrogate import fit_to_perception
 
+        check_output_file(args.surrogate_out)  # before the fit, not after it
         surrogate = fit_to_perception(args.perception, args.fit_surrogate, seed=config.seed)
-        surrogate.save(DEFAULT_SURROGATE)
-        print(json.dumps({"surrogate": str(DEFAULT_SURROGATE), **surrogate.fit}))
+        surrogate.save(args.surrogate_out)
+        print(json.dumps({"surrogate": str(args.surrogate_out), **surrogate.fit}))
         return 0
     args.out.mkdir(parents=True, exist_ok=True)
     import yaml

@@ -18,6 +18,7 @@ import argparse
 import json
 import shlex
 import time
+from dataclasses import replace
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -47,7 +48,9 @@ from seeknet_core.screening.experiment import (
     write_outputs,
 )
 
-QUICK = {"episodes_per_family": 1, "families": [5], "duration": 3.0, "report_times": [1.0, 3.0]}
+# --quick: one episode per family and cell, ending at the last report time; family 5 and
+# report times 1 and 3 s unless --config sets them.
+QUICK = {"episodes_per_family": 1, "families": [5], "report_times": [1.0, 3.0]}
 SCREENING_DT = 0.1  # seconds: the environment's native step (no sub-second horizons here)
 
 
@@ -56,7 +59,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="results", help="results folder (default: results)")
     parser.add_argument("--seed", type=non_negative_int, default=None, help="first episode seed")
     parser.add_argument("--episodes", type=int, default=None, help="episodes per family")
-    parser.add_argument("--quick", action="store_true", help="one short episode per cell")
+    parser.add_argument(
+        "--quick", action="store_true",
+        help="one episode per family, ending at the last report time; the --config file's "
+        "families and report times, else 5 and 1, 3 s",
+    )  # fmt: skip
     parser.add_argument(
         "--detector", choices=("network", "ground-truth"), default="network",
         help="who finds the people to screen: the perception network or the ground-truth "
@@ -123,8 +130,14 @@ class ScreeningWorker:
         return run_episode(runner, method, robots, family, seed, steps)
 
 
-def run(args: argparse.Namespace) -> int:
+def load_config(args: argparse.Namespace) -> ScreeningExperimentConfig:
+    """The experiment of ``seeknet screening``'s command line."""
     config = config_from_args(ScreeningExperimentConfig, args, QUICK)
+    return replace(config, duration=max(config.report_times)) if args.quick else config
+
+
+def run(args: argparse.Namespace) -> int:
+    config = load_config(args)
     out = Path(args.out)
     started = time.time()
     eval_config = EvalConfig(

@@ -1,7 +1,9 @@
 """The `seeknet` dispatcher: every subcommand resolves, and user errors exit 2 with a message."""
 
 import argparse
+import errno
 import importlib
+import os
 from pathlib import Path
 
 import pytest
@@ -96,7 +98,12 @@ def test_a_path_the_command_cannot_write_is_a_message_not_a_traceback(tmp_path, 
     blocker.write_text("")
     code = cli.main(["sim", "--steps", "1", "--no-gif", "--out", str(blocker / "pictures")])
     err = capsys.readouterr().err
-    assert code == 2 and err.startswith("seeknet sim: error: ") and "Traceback" not in err
+    assert code == 2 and err == f"seeknet sim: error: {blocker / 'pictures'}: not a directory\n"
+    denied = PermissionError(errno.EACCES, os.strerror(errno.EACCES), "/x/y")
+    assert cli.error_message(denied) == "/x/y: permission denied"
+    assert cli.error_message(OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))) == (
+        "no space left on device"
+    )
 
 
 @pytest.mark.parametrize(

@@ -13,6 +13,7 @@ from seeknet_core.evaluation.training_views import (
     write_path_views,
 )
 from seeknet_core.perception.datasets.synthetic import SyntheticDataset
+from seeknet_ros.cli import main
 from sim_bridge.config import CameraConfig
 
 
@@ -58,3 +59,17 @@ def test_both_models_get_the_same_training_command_and_step_budget(tmp_path):
         training_commands(("Passive",), Path("d"), tmp_path, 0, 0, "t.yaml")
     with pytest.raises(ValueError, match="path"):
         PathViewsConfig(path="Teleport")
+
+
+def test_a_failed_training_names_its_path_and_log_and_exits_non_zero(tmp_path, capsys):
+    views = tmp_path / "data" / "Passive"
+    views.mkdir(parents=True)
+    (views / "meta.json").write_text("{}")  # taken as rendered; the training refuses it
+    code = main(["eval", "--prepare-perception", "--paths", "Passive", "--data-root",
+                 str(tmp_path / "data"), "--checkpoint-root", str(tmp_path)])  # fmt: skip
+    log = tmp_path / "perception_passive.out"
+    assert code == 2
+    assert capsys.readouterr().err == (
+        f"seeknet eval: error: training failed for Passive (exit 2, see {log})\n"
+    )
+    assert "expected 'seeknet-perception-synthetic'" in log.read_text()

@@ -66,6 +66,20 @@ def test_bad_checkpoints_are_clear_user_errors(tmp_path, checkpoint):
         load_network(bad)
 
 
+@pytest.mark.parametrize(("field", "value"), [("width_multiplier", 0.5), ("offset_scale", 16.0)])
+def test_a_card_edited_away_from_its_weights_names_the_field(tmp_path, checkpoint, field, value):
+    path = tmp_path / "edited.pt"
+    path.write_bytes(checkpoint.read_bytes())
+    card = json.loads(card_path(checkpoint).read_text())
+    card["training"] = {"config": {"network": dict(card["network"])}}
+    card_path(path).write_text(json.dumps(card))
+    load_network(path)  # as written by training
+    card["network"][field] = value
+    card_path(path).write_text(json.dumps(card))
+    with pytest.raises(UserError, match=rf"network\.{field} is {value}, but the weights were"):
+        load_network(path)
+
+
 def test_onnx_and_torch_give_the_same_outputs(checkpoint):
     rng = np.random.default_rng(0)
     image = rng.integers(0, 255, (240, 320, 3), dtype=np.uint8)

@@ -1,14 +1,19 @@
 """The confidence surrogate: fit recovers a known model, reports held-out error, round-trips."""
 
+import argparse
+
 import numpy as np
 import pytest
 
 from seeknet_core.errors import UserError
+from seeknet_core.policy import surrogate as surrogate_module
+from seeknet_core.policy import train as train_module
 from seeknet_core.policy.surrogate import (
     ConfidenceSurrogate,
     features,
     provisional_surrogate,
 )
+from seeknet_ros.cli import main
 
 
 def test_provisional_is_labelled_and_monotone_in_visibility():
@@ -48,3 +53,24 @@ def test_bad_inputs_are_user_errors(tmp_path):
     (tmp_path / "bad.json").write_text("{}")
     with pytest.raises(UserError, match="not a surrogate"):
         ConfidenceSurrogate.load(tmp_path / "bad.json")
+
+
+def test_fit_surrogate_writes_to_surrogate_out_checked_before_the_fit(
+    tmp_path, monkeypatch, capsys
+):
+    fits = []
+
+    def fake_fit(checkpoint, frames, seed=0):
+        fits.append(frames)
+        return ConfidenceSurrogate((0.1, 1, 2, 3, 4, 5), "fitted", {"rmse": 0.1})
+
+    monkeypatch.setattr(surrogate_module, "fit_to_perception", fake_fit)
+    out = tmp_path / "surrogate.json"
+    assert main(["train-policy", "--fit-surrogate", "5", "--surrogate-out", str(out)]) == 0
+    assert ConfidenceSurrogate.load(out).fit == {"rmse": 0.1} and fits == [5]
+    nowhere = tmp_path / "no" / "surrogate.json"
+    assert main(["train-policy", "--fit-surrogate", "5", "--surrogate-out", str(nowhere)]) == 2
+    assert "does not exist" in capsys.readouterr().err and fits == [5]  # no fit ran
+    parser = argparse.ArgumentParser()
+    train_module.add_arguments(parser)
+    assert parser.parse_args([]).surrogate_out == train_module.DEFAULT_SURROGATE  # docs/policy.md

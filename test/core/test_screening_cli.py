@@ -110,3 +110,33 @@ def test_the_recorded_commands_parse_back_to_the_same_options():
         recorded = shlex.split(module.command_line(args))
         assert recorded[:1] == ["seeknet"]
         assert parser.parse_args(recorded[2:]) == args, recorded
+
+
+def test_quick_shortens_the_config_files_run_and_keeps_its_families_and_times(tmp_path):
+    import argparse
+
+    from seeknet_core.evaluation import cli as eval_cli
+    from seeknet_core.screening import cli as screening_cli
+
+    config = tmp_path / "screening.yaml"
+    config.write_text(yaml.safe_dump({
+        "methods": ["Passive"], "robots": [1], "families": [6], "episodes_per_family": 5,
+        "duration": 20.0, "report_times": [0.5, 1.0],
+    }))  # fmt: skip
+    out = tmp_path / "results"
+    assert main(["screening", "--quick", "--config", str(config), "--out", str(out),
+                 "--detector", "ground-truth"]) == 0  # fmt: skip
+    run = json.loads((out / "screening_run.json").read_text())["config"]
+    assert (run["families"], run["report_times"]) == ([6], [0.5, 1.0])
+    assert (run["episodes_per_family"], run["duration"]) == (1, 1.0)
+    parser = argparse.ArgumentParser()
+    screening_cli.add_arguments(parser)
+    default = screening_cli.load_config(parser.parse_args(["--quick"]))  # CI's run, as short
+    assert (default.families, default.report_times, default.duration) == ((5,), (1.0, 3.0), 3.0)
+    assert default.episodes_per_family == 1
+    eval_config = tmp_path / "eval.yaml"  # seeknet eval --quick: the same rule
+    eval_config.write_text(yaml.safe_dump({"families": [6], "horizons": [0.32]}))
+    parser = argparse.ArgumentParser()
+    eval_cli.add_arguments(parser)
+    quick = eval_cli.load_config(parser.parse_args(["--quick", "--config", str(eval_config)]))
+    assert (quick.families, quick.horizons, quick.episodes_per_family) == ((6,), (0.32,), 1)

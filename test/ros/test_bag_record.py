@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import errno
 import math
 
 import numpy as np
 import pytest
+import rclpy
 from mcap_ros2.reader import read_ros2_messages
 from rclpy.node import Node
 from rclpy.qos import (
@@ -14,12 +16,13 @@ from rclpy.qos import (
     ReliabilityPolicy,
     qos_profile_sensor_data,
 )
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
 from seeknet_core.config import ConfigError
 from seeknet_ros import bag as bagmod
-from seeknet_ros.record import RecordConfig, Recorder, subscription_qos
+from seeknet_ros.record import RecordConfig, Recorder, record, subscription_qos
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -127,3 +130,38 @@ def test_all_topics_with_exclude(tmp_path, ros_context, executor, spin):
     with bagmod.Bag(tmp_path / "all") as bag:
         assert "/robot_9/skip_me" not in bag.topics
         assert [bag.deserialize(m).data for m in bag.messages(["/robot_9/keep"])] == ["kept"]
+
+
+@pytest.mark.parametrize("messages", [0, 2])
+def test_a_recording_that_fails_keeps_its_bag_only_if_it_holds_messages(
+    tmp_path, monkeypatch, capsys, messages
+):
+    def failing_spin(recorder):
+        recorder.bag.add_topic("/chatter", "std_msgs/msg/String", [])
+        for i in range(messages):
+            recorder.bag.write("/chatter", i, serialize_message(String(data=f"m{i}")))
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(rclpy, "spin", failing_spin)
+    out = tmp_path / "rec"
+    with pytest.raises(OSError):
+        record(RecordConfig(output=str(out), topics=("/chatter",)))
+    err = capsys.readouterr().err
+    if messages:
+        assert f"kept {out}: 2 messages" in err
+        with bagmod.Bag(out) as bag:
+            assert [bag.deserialize(m).data for m in bag.messages()] == ["m0", "m1"]
+    else:
+        assert f"removed {out}" in err
+        assert not out.exists()  # the same command runs again
+
+
+def test_a_recorder_that_fails_to_start_leaves_no_bag(tmp_path, monkeypatch):
+    def failing_timer(*args, **kwargs):
+        raise RuntimeError("no timer")
+
+    monkeypatch.setattr(Recorder, "create_timer", failing_timer)
+    out = tmp_path / "rec"
+    with pytest.raises(RuntimeError, match="no timer"):
+        record(RecordConfig(output=str(out), topics=("/chatter",)))
+    assert not out.exists()
