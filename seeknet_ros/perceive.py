@@ -21,12 +21,17 @@ timestamp of its source image.
 
 Parameters: ``--segmentation-params`` and ``--tracking-params`` are ROS parameter files (default
 ``config/segmentation.yaml`` and ``config/tracking.yaml``, as in the launch files).
+
+A run that fails before the nodes run leaves no output; one that stops part-way (an error, a
+damaged input, Ctrl-C) closes the output as a valid bag of what it processed and says so on
+stderr: a rerun needs a new ``-o`` or the partial bag deleted.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -290,6 +295,14 @@ def perceive(
                 _process_frame(pipeline, executor, writer, message, image, out, stats)
                 stats.per_camera[message.topic] = stats.per_camera.get(message.topic, 0) + 1
         stats.seconds = time.monotonic() - started
+    except BaseException:
+        if writer is not None:
+            print(
+                f"seeknet perceive: kept {output}: the partial output, {stats.frames} frames "
+                "processed before the stop (delete it to run the same command again)",
+                file=sys.stderr,
+            )
+        raise
     finally:
         release_context(context, executor, [n for p in pipelines.values() for n in p.all_nodes()])
         if writer is not None:

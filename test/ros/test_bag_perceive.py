@@ -178,6 +178,31 @@ def test_a_node_that_cannot_start_leaves_no_output_bag(tmp_path, checkpoint):
         perceive(tmp_path / "in", tmp_path / "out", (), flat, track)
 
 
+@pytest.mark.timeout(120)
+def test_a_run_stopped_part_way_keeps_a_valid_partial_bag_and_says_so(
+    tmp_path, checkpoint, monkeypatch, capsys
+):
+    import seeknet_ros.perceive as perceive_module
+
+    _input_bag(tmp_path / "in")
+    seg, track = _params(tmp_path, checkpoint)
+    process = perceive_module._process_frame
+
+    def fail_on_the_third(pipeline, executor, writer, message, image, out, stats):
+        if stats.frames == 2:
+            raise UserError("the disk filled up")
+        process(pipeline, executor, writer, message, image, out, stats)
+
+    monkeypatch.setattr(perceive_module, "_process_frame", fail_on_the_third)
+    with pytest.raises(UserError, match="disk filled up"):
+        perceive(tmp_path / "in", tmp_path / "out", (), seg, track)
+    err = capsys.readouterr().err
+    assert f"kept {tmp_path / 'out'}: the partial output, 2 frames" in err
+    with Bag(tmp_path / "out") as bag:  # closed: metadata and an indexed MCAP
+        counts = {t: s.count for t, s in bag.topics.items()}
+    assert counts["/robot_0/seeknet/tracks"] == 2 and counts["/robot_0/camera/image_raw"] == 3
+
+
 def test_camera_namespaces():
     class S:
         def __init__(self, t):
