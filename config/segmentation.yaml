@@ -14,4 +14,5 @@
     max_detections: 32
     backend: onnx  # onnx (onnxruntime, faster on CPU) or torch
     threads: 1  # CPU threads for inference
+    image_reliability: auto  # camera/image_raw: auto (reliable when all its publishers are), reliable, best_effort
     autostart: true  # configure + activate on start (no lifecycle manager in this install)

@@ -9,7 +9,7 @@ node itself unless ``autostart`` is false. All logic is in
 
 Subscribes (relative names):
 
-- ``scan`` (sensor_msgs/LaserScan), sensor-data QoS;
+- ``scan`` (sensor_msgs/LaserScan);
 - ``odom`` (nav_msgs/Odometry): pose in the odometry frame, velocity (v, w);
 - ``goal_pose`` (geometry_msgs/PoseStamped): the goal, in the odometry frame (see below);
   subscribed twice, transient-local (reliable, depth 1: a goal published once by a
@@ -19,7 +19,9 @@ Subscribes (relative names):
 - ``seeknet/tracks`` (sensor_msgs/PointCloud2 table of ``TRACK_DTYPE``; ``detection_index``
   is the row of the frame's amodal mask),
 - ``seeknet/track_labels`` (sensor_msgs/Image mono16, confirmed track id per visible pixel),
-- ``seeknet/amodal_masks`` (sensor_msgs/Image mono8, height ``N * H``, detection order);
+- ``seeknet/amodal_masks`` (sensor_msgs/Image mono8, height ``N * H``, detection order)
+  (these four reliable when every publisher of the topic offers reliable, best effort
+  otherwise: ``seeknet_ros.qos.MatchedSubscription``);
 - ``camera/camera_info`` (sensor_msgs/CameraInfo, optional): with the intrinsics the tracked
   people are placed on the floor (``seeknet_core.policy.people``) for the controllers:
   ShortestPath keeps its distance from them and the recovery dodges walkers; without them
@@ -64,12 +66,7 @@ from collections import OrderedDict
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
-from rclpy.qos import (
-    DurabilityPolicy,
-    QoSProfile,
-    ReliabilityPolicy,
-    qos_profile_sensor_data,
-)
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image, LaserScan, PointCloud2
 
 from seeknet_core.config import ConfigError
@@ -91,6 +88,7 @@ from seeknet_ros.conversions import (
 )
 from seeknet_ros.lifecycle import ManagedNode, run_lifecycle_node
 from seeknet_ros.params import declare_config, guard_config_changes, read_config
+from seeknet_ros.qos import MatchedSubscription
 from seeknet_ros.stamps import Arrival, StampOrder
 
 FRAME_PARTS = ("tracks", "labels", "masks")
@@ -113,6 +111,7 @@ class PolicyNode(ManagedNode):
         self._odom_frame: str | None = None  # frame_id of the latest odometry
         self._held: dict[str, PoseStamped | OccupancyGrid] = {}  # until the odom frame is known
         self._inputs: list = []
+        self._matched_inputs: list[MatchedSubscription] = []
         self._timer = None
         self._publisher = None
         self._warned_no_map = False
@@ -134,22 +133,26 @@ class PolicyNode(ManagedNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        sensor = qos_profile_sensor_data
         latched = QoSProfile(
             depth=1,
             reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.TRANSIENT_LOCAL,
         )
         self._inputs = [
-            self.create_subscription(LaserScan, "scan", self._on_scan, sensor),
             self.create_subscription(Odometry, "odom", self._on_odom, 10),
             self.create_subscription(PoseStamped, "goal_pose", self._on_goal, latched),
             self.create_subscription(PoseStamped, "goal_pose", self._on_goal, 10),
-            self.create_subscription(PointCloud2, "seeknet/tracks", self._on_tracks, sensor),
-            self.create_subscription(Image, "seeknet/track_labels", self._on_labels, sensor),
-            self.create_subscription(Image, "seeknet/amodal_masks", self._on_masks, sensor),
             self.create_subscription(OccupancyGrid, "map", self._on_map, latched),
             self.create_subscription(CameraInfo, "camera/camera_info", self._on_camera_info, 10),
+        ]
+        self._matched_inputs = [
+            MatchedSubscription(self, msg_type, topic, callback)
+            for msg_type, topic, callback in (
+                (LaserScan, "scan", self._on_scan),
+                (PointCloud2, "seeknet/tracks", self._on_tracks),
+                (Image, "seeknet/track_labels", self._on_labels),
+                (Image, "seeknet/amodal_masks", self._on_masks),
+            )
         ]
         self._timer = self.create_timer(1.0 / self.runtime.config.rate, self._on_watchdog)
         return TransitionCallbackReturn.SUCCESS
@@ -176,6 +179,9 @@ class PolicyNode(ManagedNode):
         for subscription in self._inputs:
             self.destroy_subscription(subscription)
         self._inputs = []
+        for matched in self._matched_inputs:
+            matched.destroy()
+        self._matched_inputs = []
         if self._timer is not None:
             self.destroy_timer(self._timer)
             self._timer = None

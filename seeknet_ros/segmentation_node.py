@@ -9,11 +9,13 @@ configures and activates the node itself unless ``autostart`` is false.
 Subscribes (relative names):
 
 - ``camera/image_raw`` (sensor_msgs/Image, ``rgb8``, ``bgr8`` or ``mono8``; other encodings are
-  logged and dropped), sensor-data QoS. The callback only stores the newest frame; a worker
+  logged and dropped), depth 5, reliable when every publisher of the topic offers reliable and
+  best effort otherwise (``image_reliability``, ``seeknet_ros.qos``: a best-effort stream
+  loses most images above 512 KB). The callback only stores the newest frame; a worker
   thread processes it. A frame replaced before it was processed is dropped and counted
   (``stale``).
 
-Publishes (sensor-data QoS), each with the header (stamp and frame) of the source image:
+Publishes (reliable, depth 5), each with the header (stamp and frame) of the source image:
 
 - ``seeknet/instances`` (sensor_msgs/Image ``mono16``): detection index + 1 per visible pixel,
   0 = background, at the source image's size;
@@ -25,7 +27,8 @@ Publishes (sensor-data QoS), each with the header (stamp and frame) of the sourc
 
 Parameters: the fields of ``SegmenterConfig`` (``checkpoint``, ``input_width``,
 ``input_height``, ``score_threshold``, ``nms_threshold``, ``min_mask_pixels``,
-``max_detections``, ``backend``, ``threads``) and ``autostart`` (see config/segmentation.yaml).
+``max_detections``, ``backend``, ``threads``), ``image_reliability`` and ``autostart`` (see
+config/segmentation.yaml).
 """
 
 from __future__ import annotations
@@ -36,7 +39,6 @@ import threading
 from dataclasses import dataclass
 
 from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image, PointCloud2
 
 from seeknet_core.config import ConfigError, help_field
@@ -53,6 +55,7 @@ from seeknet_ros.conversions import (
 )
 from seeknet_ros.lifecycle import ManagedNode, run_lifecycle_node
 from seeknet_ros.params import declare_config, guard_config_changes, read_config
+from seeknet_ros.qos import OUTPUT_QOS, MatchedSubscription, Reliability
 
 INPUT_ENCODINGS = ("rgb8", "bgr8", "mono8")
 
@@ -61,6 +64,11 @@ INPUT_ENCODINGS = ("rgb8", "bgr8", "mono8")
 class SegmentationNodeConfig(SegmenterConfig):
     """The segmenter's settings plus the node's own."""
 
+    image_reliability: Reliability = help_field(
+        "auto",
+        "camera/image_raw subscription: auto (reliable when all its publishers are), reliable, "
+        "best_effort",
+    )
     autostart: bool = help_field(
         True, "configure and activate at start-up (there is no lifecycle manager here)"
     )
@@ -125,7 +133,8 @@ class SegmentationNode(ManagedNode):
         except (ConfigError, UserError, ValueError) as exc:
             self.get_logger().error(f"configure failed: {exc}")
             return TransitionCallbackReturn.FAILURE
-        qos = qos_profile_sensor_data
+        qos = OUTPUT_QOS
+        self.image_reliability = config.image_reliability
         self.outputs = {
             "instances": self.create_publisher(Image, "seeknet/instances", qos),
             "amodal_masks": self.create_publisher(Image, "seeknet/amodal_masks", qos),
@@ -140,8 +149,8 @@ class SegmentationNode(ManagedNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self._subscription = self.create_subscription(
-            Image, "camera/image_raw", self._on_image, qos_profile_sensor_data
+        self._subscription = MatchedSubscription(
+            self, Image, "camera/image_raw", self._on_image, self.image_reliability
         )
         self._running = True
         self._worker = threading.Thread(target=self._work, name="segmentation", daemon=True)
@@ -166,7 +175,7 @@ class SegmentationNode(ManagedNode):
 
     def _stop(self) -> None:
         if self._subscription is not None:
-            self.destroy_subscription(self._subscription)
+            self._subscription.destroy()
             self._subscription = None
         self._running = False
         self._wake.set()

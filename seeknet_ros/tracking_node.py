@@ -11,6 +11,9 @@ Subscribes (relative names, so namespaces work):
 - ``odom`` (nav_msgs/Odometry, optional: the pose stamped nearest to each frame, within
   ``odom_tolerance``, corrects the predictions for the robot's motion).
 
+The per-frame inputs subscribe reliable when every publisher of their topic offers reliable,
+best effort otherwise (``seeknet_ros.qos.MatchedSubscription``).
+
 The per-frame inputs are matched by their header stamp (the source camera image's stamp, exact
 match) in a buffer of ``queue_size`` stamps. A frame is tracked once all its required parts are
 in. Inputs older than the last tracked frame, or pushed out of the buffer, are dropped and
@@ -42,7 +45,7 @@ import numpy as np
 import rclpy
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Image, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
@@ -66,6 +69,7 @@ from seeknet_ros.conversions import (
     tracks_to_markers,
 )
 from seeknet_ros.params import declare_config, guard_config_changes, read_config
+from seeknet_ros.qos import MatchedSubscription
 from seeknet_ros.spinning import stopping_on_signal
 from seeknet_ros.stamps import Arrival, StampOrder
 
@@ -118,17 +122,17 @@ class TrackingNode(Node):
         self.tracks_pub = self.create_publisher(PointCloud2, "seeknet/tracks", reliable)
         self.labels_pub = self.create_publisher(Image, "seeknet/track_labels", reliable)
         self.markers_pub = self.create_publisher(MarkerArray, "seeknet/track_markers", reliable)
-        sensor = qos_profile_sensor_data
-        self.create_subscription(
-            PointCloud2, "seeknet/detections", self._input("detections"), sensor
-        )
-        self.create_subscription(Image, "seeknet/instances", self._input("instances"), sensor)
-        if "amodal_masks" in self._required:
-            self.create_subscription(
-                Image, "seeknet/amodal_masks", self._input("amodal_masks"), sensor
-            )
-        if "image" in self._required:
-            self.create_subscription(Image, "camera/image_raw", self._input("image"), sensor)
+        topics = {
+            "detections": (PointCloud2, "seeknet/detections"),
+            "instances": (Image, "seeknet/instances"),
+            "amodal_masks": (Image, "seeknet/amodal_masks"),
+            "image": (Image, "camera/image_raw"),
+        }
+        self._inputs = [
+            MatchedSubscription(self, msg_type, topic, self._input(part))
+            for part, (msg_type, topic) in topics.items()
+            if part in self._required
+        ]
         self.create_subscription(Odometry, "odom", self._on_odom, reliable)
         self._compile_tracker()
         self.get_logger().info(

@@ -7,7 +7,7 @@ else: the dynamics, sensors and ground truth are the ROS-free ``sim_bridge`` cor
 Topics, per robot ``i`` under the namespace ``robot_i/`` (see docs/ros_interface.md):
 
 - publishes ``scan`` (sensor_msgs/LaserScan, sensor-data QoS, frame ``robot_i/laser``),
-  ``camera/image_raw`` (sensor_msgs/Image rgb8, sensor-data QoS, ``robot_i/camera_optical``),
+  ``camera/image_raw`` (sensor_msgs/Image rgb8, reliable depth 5, ``robot_i/camera_optical``),
   ``camera/camera_info`` (sensor_msgs/CameraInfo), ``odom`` (nav_msgs/Odometry in
   ``robot_i/odom``, child ``robot_i/base_link``), ``ground_truth/odom`` (pose in ``map``),
   ``ground_truth/instances`` (Image mono16, person id + 1), ``ground_truth/people``
@@ -69,6 +69,7 @@ from seeknet_core.policy.planning import GridMap
 from seeknet_core.records import COLLISION_DTYPE, COLLISION_KINDS
 from seeknet_ros import conversions
 from seeknet_ros.params import declare_config, read_config
+from seeknet_ros.qos import OUTPUT_QOS
 from seeknet_ros.spinning import stopping_on_signal
 from sim_bridge import lidar
 from sim_bridge.config import SimConfig
@@ -237,9 +238,9 @@ class _RobotIO:
         self.map = node.create_publisher(OccupancyGrid, f"{ns}/map", latched)
         self.image = self.camera_info = None
         if config.sim.camera.enabled:
-            self.image = node.create_publisher(
-                Image, f"{ns}/camera/image_raw", qos_profile_sensor_data
-            )
+            # Reliable: a larger camera's images stay whole for reliable subscribers
+            # (seeknet_ros.qos); best-effort subscribers accept it too.
+            self.image = node.create_publisher(Image, f"{ns}/camera/image_raw", OUTPUT_QOS)
             self.camera_info = node.create_publisher(
                 CameraInfo, f"{ns}/camera/camera_info", reliable
             )

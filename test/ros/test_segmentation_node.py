@@ -145,3 +145,6 @@ def test_missing_or_corrupt_checkpoint_fails_configure(ros_context, tmp_path, ch
     refused = node.set_parameters([Parameter("input_width", value=100)])[0]
     assert not refused.successful and "32" in refused.reason
     node.destroy_node()
+    node = _node(ros_context, checkpoint, image_reliability="sometimes")
+    assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
+    node.destroy_node()
