@@ -102,8 +102,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                          help="optimiser steps per model (the same for every path)")  # fmt: skip
     prepare.add_argument("--data-root", default="data/perception_views",
                          help="where the training sets go (not committed)")  # fmt: skip
-    prepare.add_argument("--checkpoint-root", default="checkpoints",
-                         help="where perception_<path>.pt go")  # fmt: skip
+    prepare.add_argument("--checkpoint-root", default="results/perception",
+                         help="where perception_<path>.pt go (eval's default)")  # fmt: skip
     prepare.add_argument(
         "--train-config", default=str(DEFAULT_TRAIN_CONFIG),
         help="TrainConfig YAML shared by every model (the packaged default's)",

@@ -70,13 +70,13 @@ class EvalConfig:
         TABLE2_CELLS, "(training, testing) pairs of Table II (screening)"
     )
     perception_passive: str = help_field(
-        "checkpoints/perception_passive.pt", "perception trained on Passive views"
+        "results/perception/perception_passive.pt", "perception trained on Passive views"
     )
     perception_shortestpath: str = help_field(
-        "checkpoints/perception_shortestpath.pt", "perception trained on ShortestPath views"
+        "results/perception/perception_shortestpath.pt", "perception trained on ShortestPath views"
     )
     perception_seeknet: str = help_field(
-        "checkpoints/perception_seeknet.pt", "perception trained on SeekNet views"
+        "results/perception/perception_seeknet.pt", "perception trained on SeekNet views"
     )
     perception_default: str = help_field(
         "", "the Default training path's checkpoint ('' = the packaged default)"

@@ -11,8 +11,8 @@ robot's motion differs), and trains one model per path with the same command and
         --train-steps 2500 --seed 1
 
 writes ``data/perception_views/<path>/`` (not committed) and
-``checkpoints/perception_<path>.pt`` with their cards, the trainings in parallel, one thread
-each.
+``results/perception/perception_<path>.pt`` with their cards (``EvalConfig``'s defaults), the
+trainings in parallel, one thread each.
 """
 
 from __future__ import annotations

@@ -113,3 +113,14 @@ def test_reported_track_boxes_are_clipped_to_the_image_like_the_ground_truth():
     truth = frame_truth(FrameRecord(frame, None, np.zeros(0)), tracks, min_visible=0.1)
     np.testing.assert_allclose(truth.gt_boxes, [[300.0, 50.0, 320.0, 240.0]])
     np.testing.assert_allclose(truth.track_boxes, [[290.0, 40.0, 320.0, 240.0]])
+
+
+def test_the_default_training_column_models_are_the_committed_ones():
+    """``seeknet eval`` run from a fresh clone's root finds its perception models."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    config = EvalConfig()
+    for path in (config.perception_passive, config.perception_shortestpath,
+                 config.perception_seeknet):  # fmt: skip
+        assert (root / path).is_file(), path
