@@ -8,9 +8,9 @@ What it does:
 2. starts ``config/launch/sim_single.yaml`` (``--robots 2``: ``sim_multi.yaml``) through the
    launcher, every node its own process over DDS on loopback, plus a ``seeknet_record``
    process recording every topic (but the on-demand ``amodal_masks``/``debug_image``);
-3. sends each robot its scenario goal on ``robot_i/goal_pose`` (latched) and watches
-   ``ground_truth/odom`` until every robot is within the arrival radius of its goal or
-   ``--duration`` simulated seconds have passed;
+3. sends each robot its scenario goal on ``robot_i/goal_pose`` (latched, and again every
+   second: ``send_goals``) and watches ``ground_truth/odom`` until every robot is within the
+   arrival radius of its goal or ``--duration`` simulated seconds have passed;
 4. stops the graph (recorder first, so the bag is closed while everything still runs), reads
    the bag back and prints: goal reached, collisions, detection accuracy of the people seen
    in the first frame at the start and after 1 s and 3 s, messages recorded;
@@ -141,7 +141,7 @@ class RobotSummary:
     name: str
     goal: tuple[float, float]
     trajectory: np.ndarray  # (T, 3) sim time s, x, y in the map
-    arrival: float | None  # sim seconds from the start to the first pose within the radius
+    arrival: float | None  # sim time (s) of the first pose within the radius
     final_distance: float
     collisions: int
     accuracy: dict[float, float | None]  # horizon s -> Acc, None when no frame / no target
@@ -271,7 +271,9 @@ def summarize(
             # Arrival ends an episode (as in the evaluation): the robot may roll on a little
             # between the monitor's stop and the shutdown of the simulator.
             within = np.flatnonzero(distances < arrival_radius)
-            arrival = float(trajectory[within[0], 0] - trajectory[0, 0]) if len(within) else None
+            # The simulator's clock starts at 0 with the simulation (its latched map is stamped
+            # 0), the same origin for every robot; the recorder joins later.
+            arrival = float(trajectory[within[0], 0]) if len(within) else None
             collisions = count_collisions(bag, f"{prefix}/collisions")
             frames = _frames(bag, prefix)
             accuracy, targets, per_frame = accuracy_over_time(frames)
@@ -339,7 +341,9 @@ def format_summary(summary: DemoSummary, missing: dict[str, str]) -> str:
         for horizon, value in robot.accuracy.items():
             label = "start" if horizon == 0.0 else f"{horizon:g} s"
             acc.append(f"{label}: " + ("n/a" if value is None else f"{100 * value:.0f}%"))
-        reached = "no" if robot.arrival is None else f"yes, after {robot.arrival:.1f} s"
+        reached = (
+            "no" if robot.arrival is None else f"yes, after {robot.arrival:.1f} s of sim time"
+        )
         lines += [
             f"{robot.name}: goal reached: {reached} "
             f"(final distance {robot.final_distance:.2f} m to goal {robot.goal[0]:.2f}, "
@@ -427,8 +431,9 @@ def goal_pose_message(goal: Goal, index: int):
 def send_goals(node, goals: list[Goal], period: float = 1.0) -> list:
     """Publish each robot's goal on ``/robot_i/goal_pose`` now and every ``period`` s.
 
-    The policy node subscribes with volatile durability and only once it is active, so a goal
-    sent once before that would never reach it; repeating it (latched too) does.
+    Latched, so the policy node (subscribed transient-local as well) gets it whenever it
+    becomes active, a respawn included; the repeat reaches subscribers that are volatile only
+    and subscribe late (a user's tools).
 
     Returns:
         The publishers and the timer (keep them alive).

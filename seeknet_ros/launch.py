@@ -476,11 +476,16 @@ class Launcher:
         return bool(condition())
 
     def stop(self) -> None:
-        """Stop every child in reverse order (SIGINT, SIGTERM, SIGKILL) and clean up shm files."""
+        """Stop every child in reverse order (SIGINT, SIGTERM, SIGKILL) and clean up shm files.
+
+        Each exit is reported when it has happened (those before the stop first), not after
+        all of them.
+        """
         self.stopping = True
         for proc in self.processes:
             proc.record_shm()
             proc.restart_at = None
+        self.poll()
         for proc in reversed(self.processes):
             if not proc.alive():
                 continue
@@ -495,6 +500,7 @@ class Launcher:
                 self.output.write(
                     "launch", f"{proc.name} still running {timeout:g} s after {sig.name}"
                 )
+            self.poll()
         self.poll()
         stale = set().union(*(p.shm_names for p in self.processes))
         removed = remove_stale_shm(stale)

@@ -16,8 +16,9 @@ own code with their own parameters:
 
 A camera is any ``sensor_msgs/msg/Image`` topic ending in ``camera/image_raw`` (or those given
 with ``--image-topic``); its robot namespace is what precedes that suffix. Perception topics
-already in the input bag for that namespace are replaced. Each output message has the bag
-timestamp of its source image.
+already in the input bag for that namespace are replaced; the live ``seeknet/debug_image`` is
+left out (no overlay is drawn offline). Each output message has the bag timestamp of its
+source image, and each output topic the QoS the live node's publisher offers.
 
 Parameters: ``--segmentation-params`` and ``--tracking-params`` are ROS parameter files (default
 ``config/segmentation.yaml`` and ``config/tracking.yaml``, as in the launch files).
@@ -54,6 +55,8 @@ TRACKING_TOPICS = {
     "seeknet/track_labels": "sensor_msgs/msg/Image",
     "seeknet/track_markers": "visualization_msgs/msg/MarkerArray",
 }
+# The live segmentation node's overlay: not made here, and not copied beside the offline results.
+DROPPED_TOPICS = ("seeknet/debug_image",)
 FRAME_TIMEOUT = 5.0  # seconds to wait for the tracking node's outputs of one frame
 
 
@@ -212,12 +215,14 @@ def perceive(
     import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile
     from rclpy.serialization import deserialize_message
     from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import Image
 
     from seeknet_ros.demo import config_dir
-    from seeknet_ros.record import SplitBagWriter
+    from seeknet_ros.qos import OUTPUT_QOS
+    from seeknet_ros.record import SplitBagWriter, rosbags_qos
     from seeknet_ros.segmentation_node import segment_message
     from seeknet_ros.spinning import release_context
 
@@ -236,7 +241,7 @@ def perceive(
     replaced = {
         _topic(ns, rel)
         for ns in cameras.values()
-        for rel in (*SEGMENTATION_TOPICS, *TRACKING_TOPICS)
+        for rel in (*SEGMENTATION_TOPICS, *TRACKING_TOPICS, *DROPPED_TOPICS)
     }
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
@@ -263,9 +268,15 @@ def perceive(
         for name, summary in topics.items():
             if name not in replaced:
                 writer.add_topic(name, summary.msgtype, list(summary.qos))
+        # What the live publishers offer: the segmentation node's OUTPUT_QOS and the tracking
+        # node's reliable depth 10.
+        offered = {
+            **{rel: rosbags_qos(OUTPUT_QOS) for rel in SEGMENTATION_TOPICS},
+            **{rel: rosbags_qos(QoSProfile(depth=10)) for rel in TRACKING_TOPICS},
+        }
         for ns in cameras.values():
             for rel, msgtype in {**SEGMENTATION_TOPICS, **TRACKING_TOPICS}.items():
-                writer.add_topic(_topic(ns, rel), msgtype, [])
+                writer.add_topic(_topic(ns, rel), msgtype, [offered[rel]])
         odom_topics = {
             _topic(ns, "odom"): p for p, ns in ((pipelines[t], n) for t, n in cameras.items())
         }

@@ -14,7 +14,8 @@ storage_plugin=StoragePlugin.MCAP)``; a new file starts when ``--max-bag-size`` 
 (``use_sim_time`` -> simulated time).
 
 Stopping: on SIGINT or SIGTERM the current file is closed and ``metadata.yaml`` written, so the
-bag is valid with every message received. The pending chunk is flushed every
+bag is valid with every message received; neither interrupts a write, a file split or the close
+(``sigint_like_sigterm``), a second one included. The pending chunk is flushed every
 ``--flush-period`` seconds; after a SIGKILL, ``seeknet bag repair <output>`` recovers everything
 up to the last flush. The file being written lives in ``<output>/<output>_<i>/`` until closed.
 A recording stopped by an error keeps its bag when it holds messages, and removes it when not,
@@ -56,7 +57,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from seeknet_core.config import ConfigError, help_field
 from seeknet_core.errors import UserError
 from seeknet_ros.bag import jazzy_typestore, read_metadata, ros_message_class
-from seeknet_ros.spinning import stopping_on_signal
+from seeknet_ros.spinning import sigint_like_sigterm, stopping_on_signal
 
 # Per-message bytes of an MCAP Message record besides the payload (opcode, length, channel id,
 # sequence, log and publish time) plus its 16-byte message-index entry.
@@ -375,20 +376,21 @@ def config_from_args(args: argparse.Namespace) -> RecordConfig:
 
 def record(config: RecordConfig, ros_args: list[str] | None = None) -> int:
     """Record until SIGINT/SIGTERM, then close the bag. Returns the exit code."""
-    rclpy.init(args=ros_args)
-    recorder = None
-    failed = True
-    try:
-        with stopping_on_signal():  # a signal can land while the recorder still starts
-            recorder = Recorder(config)
-            recorder.discover()
-            rclpy.spin(recorder)
-        failed = False
-    finally:
-        if recorder is not None:
-            print(f"seeknet_record: {recorder.close(failed)}", file=sys.stderr, flush=True)
-            recorder.destroy_node()
-        rclpy.try_shutdown()
+    with sigint_like_sigterm():
+        rclpy.init(args=ros_args)
+        recorder = None
+        failed = True
+        try:
+            with stopping_on_signal():  # a signal can land while the recorder still starts
+                recorder = Recorder(config)
+                recorder.discover()
+                rclpy.spin(recorder)
+            failed = False
+        finally:
+            if recorder is not None:
+                print(f"seeknet_record: {recorder.close(failed)}", file=sys.stderr, flush=True)
+                recorder.destroy_node()
+            rclpy.try_shutdown()
     return 0
 
 

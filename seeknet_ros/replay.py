@@ -108,6 +108,7 @@ class Replayer:
         self.clock_publisher = (
             node.create_publisher(Clock, "/clock", 10) if config.clock_hz > 0.0 else None
         )
+        self.stats = ReplayStats()  # of the last run, also when Ctrl-C interrupted it
 
     def _publish_clock(self, bag_ns: int) -> None:
         assert self.clock_publisher is not None
@@ -117,7 +118,7 @@ class Replayer:
 
     def run(self, stop: threading.Event | None = None) -> ReplayStats:
         stop = stop or threading.Event()
-        stats = ReplayStats()
+        stats = self.stats = ReplayStats()
         if stop.wait(self.config.delay):
             return stats
         rate = self.config.rate
@@ -178,17 +179,18 @@ def replay(bag_path: Path, config: ReplayConfig, ros_args: Sequence[str] = ()) -
     except RuntimeError as exc:  # rcl's UnknownROSArgsError / RCLInvalidROSArgsError
         raise UserError(f"--ros-args {' '.join(ros_args)}: not understood by rcl ({exc})") from exc
     node: Any = None
-    stats = ReplayStats()
+    replayer: Replayer | None = None
     try:
         node = Node("seeknet_replay")
-        stats = Replayer(node, bag_path, config).run()
+        replayer = Replayer(node, bag_path, config)
+        replayer.run()
     except KeyboardInterrupt:
         pass
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return stats
+    return replayer.stats if replayer is not None else ReplayStats()
 
 
 def run(args: argparse.Namespace) -> int:

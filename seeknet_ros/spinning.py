@@ -4,6 +4,7 @@ a thread of its own; freeing a private context at once."""
 from __future__ import annotations
 
 import contextlib
+import signal
 import threading
 from collections.abc import Iterable, Iterator
 
@@ -29,6 +30,25 @@ def stopping_on_signal(context: Context | None = None) -> Iterator[None]:
     except RuntimeError:
         if rclpy.ok(context=context):
             raise
+
+
+@contextlib.contextmanager
+def sigint_like_sigterm() -> Iterator[None]:
+    """Inside the block, SIGINT stops rclpy as SIGTERM does, without ``KeyboardInterrupt``.
+
+    Enter it before ``rclpy.init``: with SIGINT ignored at the Python level, rclpy's handler
+    (which calls the handler it replaced only when that is a function) just shuts the context
+    down, and the spin ends between two callbacks. A ``KeyboardInterrupt`` would land anywhere:
+    half-way through a callback (a bag's file split), or, raised by a second SIGINT (``timeout
+    -s INT`` signals the child, then its process group), half-way through the clean-up after
+    the spin. A SIGINT before ``rclpy.init`` has installed its handler (well under a
+    millisecond) is lost. Main thread only; the previous handler is back after the block.
+    """
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def release_context(context: Context, executor: Executor, nodes: Iterable[Node]) -> None:

@@ -4,8 +4,9 @@ Every robot of every world is one slot of a ``VecEnv`` (``vec_env.RecognitionVec
 over ``env_processes`` processes by ``vec_env.ProcessVecEnv`` during PPO), so all robots share
 the policy's parameters, as in CrowdMove.
 A curriculum widens the scenario families as training progresses (family 1 first, then 1-2,
-1-3, 1-4). Progress shows with tqdm; SB3's logger writes ``progress.csv`` and this module
-writes ``episodes.csv`` (one row per finished robot episode); checkpoints (SB3 zip, for
+1-3, 1-4). Progress shows with tqdm (the warm start's rounds, then PPO's steps); SB3's logger
+writes ``progress.csv`` and this module writes ``episodes.csv`` (one row per finished robot
+episode); checkpoints (SB3 zip, for
 ``--resume``) every ``checkpoint_every`` steps; the final policy is exported as a state dict
 and a JSON card (``network.save_policy``) with a learning-curve PNG.
 
@@ -101,7 +102,9 @@ class TrainConfig:
         " them in this process)",
     )
     time_budget_s: float = help_field(
-        0.0, "stop after this many wall-clock seconds this session (0 = no limit); resumable"
+        0.0,
+        "stop PPO after this many wall-clock seconds of it this session (0 = no limit);"
+        " resumable; the warm start before it is not counted",
     )
     pretrain_samples: int = help_field(
         0,
@@ -403,7 +406,7 @@ def pretrain(model: PPO, config: TrainConfig, env: RecognitionVecEnv, out: Path)
     rng = np.random.default_rng(config.seed)
     data: list[tuple] = []
     rounds = []
-    for round_index in range(config.pretrain_rounds):
+    for round_index in tqdm(range(config.pretrain_rounds), desc="warm start", unit="round"):
         student = None if round_index == 0 else model.policy
         beta = 0.5**round_index
         *samples, outcomes = expert_samples(
@@ -424,7 +427,8 @@ def pretrain(model: PPO, config: TrainConfig, env: RecognitionVecEnv, out: Path)
                 "epochs": history,
             }
         )
-        print(json.dumps({k: v for k, v in rounds[-1].items() if k != "epochs"}), flush=True)
+        tqdm.write(json.dumps({k: v for k, v in rounds[-1].items() if k != "epochs"}))
+        sys.stdout.flush()
     summary = {
         "expert": config.pretrain_expert,
         "wall_s": round(time.monotonic() - started, 1),
@@ -618,8 +622,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=non_negative_int, help="override seed")
     parser.add_argument("--resume", action="store_true", help="continue out/checkpoint.zip")
     parser.add_argument(
-        "--time-budget", type=positive_float, help="override time_budget_s (seconds)"
-    )
+        "--time-budget", type=positive_float,
+        help="override time_budget_s: seconds of PPO only; the DAgger warm start runs "
+        "before it, uncounted (config/policy_train.yaml's: 10-16 min on 2 cores)",
+    )  # fmt: skip
     parser.add_argument(
         "--fit-surrogate",
         type=int,

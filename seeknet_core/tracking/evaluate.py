@@ -16,12 +16,15 @@ is neither a hit nor a false positive). Reported tracks: confirmed tracks matche
 
 MOT mode reads MOTChallenge ``gt.txt`` (``frame,id,x,y,w,h,conf,class,visibility``) and either
 runs the trackers on a ``det.txt`` (``frame,-1,x,y,w,h,score,...``; boxes only) or scores an
-existing results file in the same format.
+existing results file in the same format. The trackers need the image size (boxes at its
+border are censored, see ``censor_at_border``): ``--image-size``, else the sequence's
+``seqinfo.ini``, else the extent of the ground-truth and detection boxes (``mot_image_size``).
 """
 
 from __future__ import annotations
 
 import argparse
+import configparser
 import dataclasses
 import json
 import math
@@ -40,6 +43,7 @@ from seeknet_core.config import (
     help_field,
     load_yaml,
     non_negative_int,
+    positive_int,
     to_dict,
     unit_interval,
 )
@@ -440,14 +444,52 @@ def mot_detections(det: np.ndarray, frame: int) -> np.ndarray:
     return detections
 
 
+def mot_image_size(
+    gt_path: str | Path, det_path: str | Path, image_size: tuple[int, int] | None = None
+) -> tuple[int, int, str]:
+    """``(width, height, rule)`` of a MOTChallenge sequence's images, in pixels.
+
+    The first that applies: ``image_size``; ``imWidth`` and ``imHeight`` of a ``seqinfo.ini``
+    beside ``gt.txt`` or one folder above it (the MOT layout ``<seq>/gt/gt.txt``,
+    ``<seq>/seqinfo.ini``); the extent of the ground-truth and detection boxes. ``rule`` says
+    which, for the report.
+
+    Raises:
+        UserError: a ``seqinfo.ini`` without positive ``imWidth`` and ``imHeight``.
+    """
+    if image_size is not None:
+        return int(image_size[0]), int(image_size[1]), "--image-size"
+    gt_path = Path(gt_path)
+    for info in (gt_path.parent / "seqinfo.ini", gt_path.parent.parent / "seqinfo.ini"):
+        if info.is_file():
+            parser = configparser.ConfigParser()
+            try:
+                parser.read(info)
+                width = parser.getint("Sequence", "imWidth")
+                height = parser.getint("Sequence", "imHeight")
+            except (configparser.Error, ValueError) as exc:
+                raise UserError(f"{info}: no imWidth and imHeight in [Sequence]: {exc}") from exc
+            if width < 1 or height < 1:
+                raise UserError(f"{info}: imWidth and imHeight must be >= 1")
+            return width, height, str(info)
+    corners = [_xywh_to_xyxy(read_mot(p))[:, 2:] for p in (gt_path, det_path)]
+    width, height = np.ceil(np.concatenate(corners).max(axis=0, initial=1.0)).astype(int)
+    return int(width), int(height), "no seqinfo.ini: the extent of the gt and det boxes"
+
+
 def evaluate_mot(
     gt_path: str | Path,
     det_path: str | Path | None,
     tracks_path: str | Path | None,
     variants: list[str],
     config: TrackerConfig,
+    image_size: tuple[int, int] | None = None,
 ) -> dict[str, dict[str, dict[str, float]]]:
-    """Metrics of each tracker variant on a det.txt, or of an existing results file."""
+    """Metrics of each tracker variant on a det.txt, or of an existing results file.
+
+    The trackers take the image size ``(width, height)`` from ``image_size``, else as
+    ``mot_image_size`` finds it.
+    """
     if det_path is not None and tracks_path is not None:
         raise UserError("give --det (detections to track) or --tracks (results to score): one")
     gt = read_mot(gt_path)
@@ -473,7 +515,10 @@ def evaluate_mot(
     if det.shape[1] > 6 and len(det) and not (0.0 <= det[:, 6].min() and det[:, 6].max() <= 1.0):
         raise UserError(f"{det_path}: detection scores must be in [0, 1] (column 7)")
     last = int(max(gt[:, 0].max(initial=0), det[:, 0].max(initial=0)))
-    factories = tracker_variants(config)
+    width, height, _ = mot_image_size(gt_path, det_path, image_size)
+    factories = tracker_variants(
+        dataclasses.replace(config, image_width=width, image_height=height)
+    )
     results = {}
     for variant in variants:
         tracker = factories[variant]()
@@ -534,6 +579,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     mot.add_argument("--gt", required=True, help="gt.txt (frame,id,x,y,w,h,conf,class,vis)")
     mot.add_argument("--det", help="det.txt to run the trackers on (frame,-1,x,y,w,h,score)")
     mot.add_argument("--tracks", help="a results file (frame,id,x,y,w,h,...) to score instead")
+    mot.add_argument(
+        "--image-size", type=positive_int, nargs=2, metavar=("W", "H"),
+        help="image size in pixels for the trackers; default: seqinfo.ini beside gt.txt or "
+        "one folder above, else the extent of the gt and det boxes",
+    )  # fmt: skip
     for p in (sim, mot):
         p.add_argument(
             "--variants", nargs="+", default=["seeknet", "sort"],
@@ -599,9 +649,16 @@ def run(args: argparse.Namespace) -> int:
             "min_visible": args.min_visible,
         }
     else:
-        results = evaluate_mot(args.gt, args.det, args.tracks, args.variants, config)
-        print(format_table(results, f"MOT: {args.gt}"))
+        title = f"MOT: {args.gt}"
         payload = {"source": "mot", "gt": args.gt, "det": args.det, "tracks": args.tracks}
+        size = None
+        if args.det is not None and args.tracks is None:  # only the trackers need the size
+            width, height, rule = mot_image_size(args.gt, args.det, args.image_size)
+            size = (width, height)
+            title += f"\nimage size: {width} x {height} px ({rule})"
+            payload.update(image_size=size, image_size_from=rule)
+        results = evaluate_mot(args.gt, args.det, args.tracks, args.variants, config, size)
+        print(format_table(results, title))
     if args.out:
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)

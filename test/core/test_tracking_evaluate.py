@@ -12,6 +12,7 @@ from seeknet_core.tracking.evaluate import (
     GoalDriver,
     evaluate_mot,
     evaluate_simulator,
+    mot_image_size,
     noisy_detections,
     read_mot,
 )
@@ -49,6 +50,38 @@ def test_mot_detections_tracked_and_scored(tmp_path):
     assert results["sort"]["overall"]["mota"] == pytest.approx(1.0)
     scored = evaluate_mot(tmp_path / "gt.txt", None, tmp_path / "res.txt", [], TrackerConfig())
     assert scored["res"]["overall"]["idf1"] == pytest.approx(1.0)
+
+
+def test_mot_image_size_from_seqinfo_option_or_box_extent(tmp_path, capsys):
+    """A person right of x = 320 is tracked (it was censored at the 320 x 240 default)."""
+    seq = tmp_path / "MOT-01"
+    (seq / "gt").mkdir(parents=True)
+    gt, det = [], []
+    for f in range(1, 21):
+        for person, x in enumerate((100, 500)):
+            gt.append(f"{f},{person + 1},{x},40,30,90,1,1,1.0")
+            det.append(f"{f},-1,{x},40,30,90,0.9,-1,-1,-1")
+    (seq / "gt" / "gt.txt").write_text("\n".join(gt) + "\n")
+    (seq / "det.txt").write_text("\n".join(det) + "\n")
+    gt_path, det_path = seq / "gt" / "gt.txt", seq / "det.txt"
+    assert mot_image_size(gt_path, det_path) == (
+        530, 130, "no seqinfo.ini: the extent of the gt and det boxes"
+    )  # fmt: skip
+    (seq / "seqinfo.ini").write_text("[Sequence]\nname=MOT-01\nimWidth=640\nimHeight=480\n")
+    assert mot_image_size(gt_path, det_path) == (640, 480, str(seq / "seqinfo.ini"))
+    assert mot_image_size(gt_path, det_path, (800, 600)) == (800, 600, "--image-size")
+    results = evaluate_mot(gt_path, det_path, None, ["seeknet", "sort"], TrackerConfig())
+    # min_hits = 2: both people are reported from the second frame on, 38 of 40 boxes.
+    assert results["seeknet"]["overall"]["mota"] == pytest.approx(38 / 40)
+    assert results["sort"]["overall"]["mota"] == pytest.approx(1.0)
+    cut = evaluate_mot(gt_path, det_path, None, ["seeknet"], TrackerConfig(), (320, 240))
+    assert cut["seeknet"]["overall"]["mota"] < 0.5
+    args = ["eval-tracking", "mot", "--gt", str(gt_path), "--det", str(det_path)]
+    assert main([*args, "--image-size", "640", "480"]) == 0
+    assert "image size: 640 x 480 px (--image-size)" in capsys.readouterr().out
+    (seq / "seqinfo.ini").write_text("[Sequence]\nname=MOT-01\n")
+    with pytest.raises(UserError, match="no imWidth and imHeight"):
+        mot_image_size(gt_path, det_path)
 
 
 def test_bad_mot_files_are_user_errors(tmp_path):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 
@@ -42,3 +44,22 @@ def spin_until(executor, condition: Callable[[], bool], timeout: float = 5.0) ->
 @pytest.fixture
 def spin():
     return spin_until
+
+
+@pytest.fixture
+def cli_process():
+    """Start ``seeknet <args>`` as a child process (text pipes as asked); killed at teardown if
+    the test left it running."""
+    started: list[subprocess.Popen] = []
+
+    def start(*args: str, **pipes) -> subprocess.Popen:
+        process = subprocess.Popen([sys.executable, "-m", "seeknet_ros.cli", *args], text=True,
+                                   **pipes)  # fmt: skip
+        started.append(process)
+        return process
+
+    yield start
+    for process in started:
+        if process.poll() is None:
+            process.kill()
+            process.wait()

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.interfaces import QosHistory
 from sensor_msgs.msg import Image, PointCloud2
 
 from seeknet_core.errors import UserError
@@ -63,6 +64,7 @@ def _input_bag(path):
     writer.add_topic("/robot_0/camera/image_raw", "sensor_msgs/msg/Image", [])
     writer.add_topic("/robot_0/odom", "nav_msgs/msg/Odometry", [])
     writer.add_topic("/robot_0/seeknet/tracks", "sensor_msgs/msg/PointCloud2", [])  # replaced
+    writer.add_topic("/robot_0/seeknet/debug_image", "sensor_msgs/msg/Image", [])  # dropped
     for i in range(FRAMES):
         t = 1_000_000_000 + i * 100_000_000
         odom = Odometry()
@@ -72,6 +74,7 @@ def _input_bag(path):
         writer.write("/robot_0/odom", t - 1, serialize_message(odom))
         writer.write("/robot_0/camera/image_raw", t, serialize_message(_image(i)))
         writer.write("/robot_0/seeknet/tracks", t + 1, serialize_message(PointCloud2()))
+        writer.write("/robot_0/seeknet/debug_image", t + 1, serialize_message(Image()))
     writer.close()
 
 
@@ -93,14 +96,21 @@ def test_perceive_adds_the_live_nodes_outputs(tmp_path, checkpoint):
     stats = perceive(tmp_path / "in", tmp_path / "out", (), seg, track)
     assert stats.frames == FRAMES and stats.frames_without_tracks == 0
     with Bag(tmp_path / "out") as bag:
-        counts = {t: s.count for t, s in bag.topics.items()}
+        topics = bag.topics
         out = {}
         for m in bag.messages():
             out.setdefault(m.topic, []).append(m)
+    counts = {t: s.count for t, s in topics.items()}
     assert counts["/robot_0/camera/image_raw"] == FRAMES == counts["/robot_0/odom"]
-    for rel in ("instances", "amodal_masks", "detections", "tracks", "track_labels",
-                "track_markers"):  # fmt: skip
-        assert counts[f"/robot_0/seeknet/{rel}"] == FRAMES, rel
+    assert "/robot_0/seeknet/debug_image" not in counts  # the live overlay is not copied
+    # Each output topic offers what the live node's publisher does: reliable, volatile,
+    # keep-last 5 (segmentation) or 10 (tracking).
+    for rel, depth in (("instances", 5), ("amodal_masks", 5), ("detections", 5), ("tracks", 10),
+                       ("track_labels", 10), ("track_markers", 10)):  # fmt: skip
+        summary = topics[f"/robot_0/seeknet/{rel}"]
+        assert summary.count == FRAMES, rel
+        assert [(q.history, q.depth) for q in summary.qos] == [(QosHistory.KEEP_LAST, depth)]
+        assert summary.reliable and not summary.transient_local, rel
     # Timestamps: each output carries its source image's bag time and header stamp.
     image_times = [m.timestamp for m in out["/robot_0/camera/image_raw"]]
     assert [m.timestamp for m in out["/robot_0/seeknet/tracks"]] == image_times

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import errno
 import math
+import signal
+import subprocess
 
 import numpy as np
 import pytest
@@ -130,6 +132,33 @@ def test_all_topics_with_exclude(tmp_path, ros_context, executor, spin):
     with bagmod.Bag(tmp_path / "all") as bag:
         assert "/robot_9/skip_me" not in bag.topics
         assert [bag.deserialize(m).data for m in bag.messages(["/robot_9/keep"])] == ["kept"]
+
+
+@pytest.mark.timeout(60)
+def test_a_second_sigint_while_the_bag_closes_leaves_it_whole(
+    tmp_path, ros_context, executor, spin, cli_process
+):
+    """``timeout -s INT`` signals the recorder and then its process group: the second SIGINT
+    landed inside the close and left the last file unfinished, missing from metadata.yaml."""
+    talker = Node("bag_test_twice", context=ros_context)
+    pub = talker.create_publisher(String, "/bag_test/twice", 10)
+    sent = iter(range(10**6))
+    talker.create_timer(0.01, lambda: pub.publish(String(data=str(next(sent)))))
+    executor.add_node(talker)
+    out = tmp_path / "rec"
+    process = cli_process("record", "-o", str(out), "/bag_test/twice", "--max-bag-duration",
+                          "0.3", stderr=subprocess.PIPE)  # fmt: skip
+    assert spin(executor, lambda: len(list(out.glob("rec_*.mcap"))) >= 2, timeout=30.0)
+    process.send_signal(signal.SIGINT)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=30)
+    assert process.returncode == 0 and "wrote" in err, err
+    info = bagmod.read_metadata(out / "metadata.yaml")
+    assert sorted(info["relative_file_paths"]) == sorted(p.name for p in out.rglob("*.mcap"))
+    with bagmod.Bag(out) as bag:
+        received = [int(bag.deserialize(m).data) for m in bag.messages()]
+    assert len(received) == info["message_count"] > 0
+    assert received == list(range(received[0], received[0] + len(received)))
 
 
 @pytest.mark.parametrize("messages", [0, 2])

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import math
+import re
+import signal
+import subprocess
 import threading
 import time
 from pathlib import Path
@@ -100,6 +103,22 @@ def test_replays_in_order_with_timing_and_clock(tmp_path, ros_context, executor,
     assert result["stats"].messages == 30
     assert clocks and clocks == sorted(clocks)
     assert START_NS <= clocks[0] and clocks[-1] <= START_NS + 15 * STEP_NS
+
+
+def test_a_loop_stopped_by_ctrl_c_reports_what_it_published(tmp_path, executor, spin, cli_process):
+    _write(tmp_path / "b")
+    listener = Node("replay_test_loop_listener", context=executor.context)
+    got: list[str] = []
+    listener.create_subscription(String, "/replay_test/chatter", lambda m: got.append(m.data), 50)
+    executor.add_node(listener)
+    process = cli_process("replay", str(tmp_path / "b"), "--loop", "--delay", "0",
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+    assert spin(executor, lambda: len(got) > 15, timeout=30.0)  # into its second pass
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=30)
+    summary = re.search(r"published (\d+) messages and 0 clock ticks in (\d+) pass", out)
+    assert summary, out + err
+    assert int(summary[1]) >= 30 and int(summary[2]) >= 1
 
 
 def test_unknown_topic_is_an_error(tmp_path, ros_context):

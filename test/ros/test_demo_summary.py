@@ -104,7 +104,7 @@ def test_a_robot_that_rolls_on_past_the_arrival_radius_still_reached_its_goal(tm
         writer.write("/robot_0/ground_truth/odom", (10 + step) * SECOND, serialize_message(msg))
     writer.close()
     (robot,) = demo.summarize(tmp_path / "g", [(3.0, 0.0)], 0.5).robots
-    assert robot.arrival == pytest.approx(3.0) and robot.final_distance == pytest.approx(0.6)
+    assert robot.arrival == pytest.approx(13.0) and robot.final_distance == pytest.approx(0.6)
     writer = SplitBagWriter(tmp_path / "n", 0, 0)
     writer.add_topic("/robot_0/ground_truth/odom", "nav_msgs/msg/Odometry", [])
     writer.write("/robot_0/ground_truth/odom", SECOND, serialize_message(Odometry()))
@@ -113,6 +113,25 @@ def test_a_robot_that_rolls_on_past_the_arrival_radius_still_reached_its_goal(tm
     assert robot.arrival is None and "goal reached: no" in demo.format_summary(
         demo.DemoSummary(robots=[robot]), {}
     )
+
+
+def test_arrival_is_sim_time_since_the_simulation_started_for_every_robot(tmp_path):
+    """Not since each robot's first recorded odometry: the recorder joins the simulation late,
+    and one robot's first message may be recorded later than another's."""
+    from nav_msgs.msg import Odometry
+
+    writer = SplitBagWriter(tmp_path / "two", 0, 0)
+    for index, first in enumerate((1.5, 4.0)):
+        topic = f"/robot_{index}/ground_truth/odom"
+        writer.add_topic(topic, "nav_msgs/msg/Odometry", [])
+        for step, x in enumerate([0.0, 1.0, 2.0, 3.0]):  # at the goal (3, 0) on the 4th pose
+            msg = Odometry(header=make_header(first + step, "map"))
+            msg.pose.pose.position.x = x
+            writer.write(topic, int((first + step) * SECOND), serialize_message(msg))
+    writer.close()
+    summary = demo.summarize(tmp_path / "two", [(3.0, 0.0), (3.0, 0.0)], 0.5)
+    assert [robot.arrival for robot in summary.robots] == pytest.approx([4.5, 7.0])
+    assert "goal reached: yes, after 4.5 s of sim time" in demo.format_summary(summary, {})
 
 
 def test_goals_in_the_odometry_frame_of_the_start_pose():

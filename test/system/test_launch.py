@@ -259,8 +259,11 @@ def test_stop_escalates_sigint_sigterm_sigkill(tmp_path):
     assert launcher.process("deaf_to_int").returncode == -signal.SIGTERM
     assert launcher.process("deaf_to_both").returncode == -signal.SIGKILL
     log = stream.getvalue()
-    # Reverse order: the last entry is stopped first.
-    assert log.index("deaf_to_both still running") < log.index("deaf_to_int still running")
+    # Reverse order: the last entry is stopped first, and its exit is reported before the
+    # next one is signalled.
+    assert log.index("deaf_to_both still running") < log.index("deaf_to_both killed by SIGKILL")
+    assert log.index("deaf_to_both killed by SIGKILL") < log.index("deaf_to_int still running")
+    assert log.index("deaf_to_int still running") < log.index("deaf_to_int killed by SIGTERM")
 
 
 @pytest.mark.timeout(60)
