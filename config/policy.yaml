@@ -8,6 +8,7 @@
     confidence_threshold: 0.5  # lambda: tracks detected below this are pursued
     rate: 10.0  # Hz, watchdog: commands follow each camera frame; trained with 0.1 s steps
     range_max: 6.0  # metres; the simulator LiDAR's range (scan normalisation)
+    arrival_radius: 0.5  # metres from the goal within which the robot stands (0 = never)
     deterministic: false  # sample the action (seeded by seed); true = most likely action
     seed: 0  # the policy's action sampling and the random baseline
     autostart: true  # configure and activate at start-up

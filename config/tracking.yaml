@@ -6,7 +6,7 @@
 # their defaults: tracker.principal_x / principal_y (empty = image centre).
 /**/seeknet_tracking:
   ros__parameters:
-    queue_size: 5  # frames (stamps) waiting for their other inputs
+    queue_size: 15  # frames (stamps) waiting for their other inputs (1 s of a 15 Hz camera)
     use_image: true  # wait for camera/image_raw and use it for the appearance cue
     odom_tolerance: 0.2  # seconds between a frame and the odom pose used for it
     marker_lifetime: 0.5  # seconds

@@ -50,12 +50,15 @@ Hz computes the command when no frame did since its previous tick: that keeps th
 first (``seeknet_core.policy.safety``): any required input older than ``safety.stale_after``
 -> zero; a LiDAR return within ``safety.safety_radius`` in the corridor ahead -> no forward
 motion; velocities clamped to ``safety.v_limits`` / ``safety.w_limits``; a NaN anywhere ->
-zero and a logged error. Malformed messages are logged and dropped; the node keeps running.
+zero and a logged error. Within ``arrival_radius`` of the goal the robot stands ("arrived").
+Malformed messages are logged and dropped; the node keeps running. Deactivated, or stopped by
+SIGINT/SIGTERM (through its shutdown transition, ``run_lifecycle_node``), it publishes a zero
+command last, so a base without a cmd_vel timeout does not drive on.
 
 Parameters: the fields of ``PolicyNodeConfig`` (``checkpoint``, ``controller`` = policy /
 passive / random / shortest_path / greedy, ``confidence_threshold`` (lambda), ``rate``,
-``range_max``, ``deterministic``, ``seed``, ``safety.*``, ``recovery.*``, ``people.*``,
-``autostart``); see config/policy.yaml.
+``range_max``, ``arrival_radius``, ``deterministic``, ``seed``, ``safety.*``, ``recovery.*``,
+``people.*``, ``autostart``); see config/policy.yaml.
 """
 
 from __future__ import annotations
@@ -173,6 +176,8 @@ class PolicyNode(ManagedNode):
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._stop()
+        if self._publisher is not None:
+            self._publisher.publish(Twist())  # a base without a cmd_vel timeout would drive on
         return TransitionCallbackReturn.SUCCESS
 
     def _stop(self) -> None:

@@ -78,7 +78,9 @@ from seeknet_ros.stamps import Arrival, StampOrder
 class TrackingNodeConfig:
     """Settings of the tracking node; the tracker's own are under ``tracker``."""
 
-    queue_size: int = help_field(5, "frames (stamps) waiting for their other inputs, at most")
+    queue_size: int = help_field(
+        15, "frames (stamps) waiting for their other inputs, at most (1 s of a 15 Hz camera)"
+    )
     use_image: bool = help_field(True, "wait for camera/image_raw and use it for appearance")
     odom_tolerance: float = help_field(
         0.2, "seconds between a frame and the nearest odom message for it to be used"

@@ -75,6 +75,11 @@ class PolicyNodeConfig:
         " timer in a 1/rate s period without one (training used 0.1 s steps)",
     )
     range_max: float = help_field(6.0, "LiDAR range that normalises the scan input, metres")
+    arrival_radius: float = help_field(
+        0.5,
+        "within this straight distance of the goal the robot stands (the evaluation's arrival,"
+        " RewardConfig.arrival_radius), metres; 0 = never stop at the goal",
+    )
     deterministic: bool = help_field(
         False,
         "take the most likely action instead of sampling from the policy (sampling is the"
@@ -104,6 +109,8 @@ class PolicyNodeConfig:
             raise ConfigError(f"rate: must be > 0 Hz, got {self.rate}")
         if self.range_max <= 0.0:
             raise ConfigError(f"range_max: must be > 0 metres, got {self.range_max}")
+        if self.arrival_radius < 0.0:
+            raise ConfigError(f"arrival_radius: must be >= 0 metres, got {self.arrival_radius}")
 
 
 class PolicyRuntime:
@@ -327,6 +334,8 @@ class PolicyRuntime:
         stale = [name for name, age in ages.items() if not age <= self.config.safety.stale_after]
         if stale or self.scan is None:
             return safe_command(0.0, 0.0, ages, None, 0.0, 0.0, self.config.safety)
+        if np.hypot(*(self.goal - self.pose[:2])) <= self.config.arrival_radius:
+            return SafetyVerdict(0.0, 0.0, "arrived")  # until a new goal or a push away
         ranges, angle_min, increment = self.scan
         if np.isnan(ranges).any():
             return safe_command(0.0, 0.0, ages, ranges, angle_min, increment, self.config.safety)

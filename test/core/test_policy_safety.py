@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from seeknet_core.config import ConfigError
 from seeknet_core.policy.safety import SafetyConfig, obstacle_ahead, safe_command, stale_inputs
 
 CONFIG = SafetyConfig(safety_radius=0.4, sector_half_width=0.3)
@@ -86,3 +87,20 @@ def test_clamped_to_limits():
     verdict = command(3.0, -2.0)
     assert (verdict.v, verdict.w, verdict.reason) == (1.0, -1.0, "clamped")
     assert command(-0.5, 0.0).v == 0.0
+
+
+def test_the_node_runtime_stands_at_its_goal_and_drives_to_a_new_one():
+    """A robot that arrived holds still (it used to drive on past the goal)."""
+    from seeknet_core.policy.runtime import PolicyNodeConfig, PolicyRuntime
+
+    runtime = PolicyRuntime(PolicyNodeConfig(controller="shortest_path"))
+    runtime.on_goal(np.array([0.3, 0.2]), 0.0)  # 0.36 m away: inside the 0.5 m radius
+    runtime.on_odom(np.zeros(3), np.zeros(2), 0.0)
+    runtime.on_scan(np.full(181, 6.0), -math.pi / 2, math.pi / 180, 0.0)
+    verdict = runtime.step(0.0)
+    assert (verdict.v, verdict.w, verdict.reason) == (0.0, 0.0, "arrived")
+    runtime.on_goal(np.array([3.0, 0.0]), 0.0)  # straight ahead through free space
+    verdict = runtime.step(0.0)
+    assert verdict.reason != "arrived" and verdict.v > 0.0
+    with pytest.raises(ConfigError, match="arrival_radius"):
+        PolicyNodeConfig(arrival_radius=-1.0)

@@ -118,16 +118,17 @@ def graph(tmp_path_factory):
     from seeknet_ros.launch import Launcher, remove_stale_shm
 
     bag = tmp_path_factory.mktemp("graph") / "bag"
-    params: dict[str, dict] = {}
+    # The robot must keep driving through every test, also one that reaches its goal first.
+    params: dict[str, dict] = {"seeknet_policy": {"arrival_radius": 0.0}}
     missing = missing_checkpoints()
     if "seeknet_segmentation" in missing:
         params["seeknet_segmentation"] = {
             "checkpoint": str(_tiny_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny.pt"))
         }
     if "seeknet_policy" in missing:
-        params["seeknet_policy"] = {
-            "checkpoint": str(_untrained_policy(tmp_path_factory.mktemp("policy") / "p.pt"))
-        }
+        params["seeknet_policy"]["checkpoint"] = str(
+            _untrained_policy(tmp_path_factory.mktemp("policy") / "p.pt")
+        )
     description, base_dir = demo_description(1, SCENARIO, SEED, bag, [], params)
     log = io.StringIO()
     probe = Probe(scenario_goals(SCENARIO, SEED, 1)[0])
