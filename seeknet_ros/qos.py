@@ -31,13 +31,16 @@ def input_qos(reliability: ReliabilityPolicy, depth: int = INPUT_DEPTH) -> QoSPr
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability)
 
 
-def publishers_reliability(node: Node, topic: str) -> ReliabilityPolicy:
-    """RELIABLE if the topic has publishers and all offer reliable, else BEST_EFFORT."""
+def publishers_reliability(node: Node, topic: str) -> ReliabilityPolicy | None:
+    """RELIABLE if all the topic's publishers offer reliable, BEST_EFFORT if any does not, None
+    without publishers."""
     offered = [
         info.qos_profile.reliability
         for info in node.get_publishers_info_by_topic(node.resolve_topic_name(topic))
     ]
-    if offered and all(r == ReliabilityPolicy.RELIABLE for r in offered):
+    if not offered:
+        return None
+    if all(r == ReliabilityPolicy.RELIABLE for r in offered):
         return ReliabilityPolicy.RELIABLE
     return ReliabilityPolicy.BEST_EFFORT
 
@@ -85,6 +88,10 @@ class MatchedSubscription:
 
     def _follow_publishers(self) -> None:
         wanted = publishers_reliability(self._node, self._topic)
+        if wanted is None:  # none (yet, or a driver restarting): keep what it had
+            if self.subscription is not None:
+                return
+            wanted = ReliabilityPolicy.BEST_EFFORT  # hears whichever kind comes first
         if self.subscription is not None and self.reliability == wanted:
             return
         if self.subscription is not None:

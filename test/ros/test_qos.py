@@ -25,6 +25,10 @@ def test_auto_follows_the_publishers_and_fixed_modes_stay(ros_context, executor,
     assert spin(executor, lambda: reliable.get_subscription_count() == 2, 5.0)
     reliable.publish(Image(height=2, width=2, encoding="mono8", step=2, data=bytes(4)))
     assert spin(executor, lambda: len(received) == 2, 5.0)  # both subscriptions got it
+    talker.destroy_publisher(reliable)  # a driver restarting: the subscription stays reliable
+    assert spin(executor, lambda: not node.get_publishers_info_by_topic("/camera/image_raw"), 5.0)
+    # Spinning past a re-check (1 s) does not turn it best effort.
+    assert not spin(executor, lambda: auto.reliability != ReliabilityPolicy.RELIABLE, 1.5)
     talker.create_publisher(Image, "camera/image_raw", qos_profile_sensor_data)
     assert spin(executor, lambda: auto.reliability == ReliabilityPolicy.BEST_EFFORT, 5.0)
     assert fixed.reliability == ReliabilityPolicy.RELIABLE
