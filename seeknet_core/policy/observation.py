@@ -50,6 +50,24 @@ def downsample_scan(ranges: np.ndarray, beams: int, range_max: float) -> np.ndar
     return (pooled / range_max).astype(np.float32)
 
 
+def crop_to_field_of_view(
+    ranges: np.ndarray, angle_min: float, angle_increment: float, fov: float
+) -> np.ndarray:
+    """The beams of a scan within ``fov / 2`` of the heading.
+
+    The policy's scan input is the simulator LiDAR's field (180 degrees) min-pooled into
+    ``scan_beams`` bins; a wider scan (a 270-degree LiDAR) pooled whole would put every
+    obstacle in the wrong bin, so it is cut to that field first. A scan no wider is returned
+    unchanged.
+    """
+    ranges = np.asarray(ranges)
+    if angle_increment <= 0.0 or ranges.size < 2:
+        return ranges
+    angles = angle_min + angle_increment * np.arange(ranges.size)
+    inside = np.abs(angles) <= 0.5 * fov + 0.5 * angle_increment
+    return ranges if inside.all() else ranges[inside]
+
+
 @functools.lru_cache(maxsize=16)
 def _pool_starts(size: int, beams: int) -> np.ndarray:
     """``(beams,)`` first beam of each min-pooled group of ``size`` beams (read-only)."""

@@ -46,13 +46,16 @@ from seeknet_core.policy.baselines import (
     ShortestPath,
 )
 from seeknet_core.policy.network import load_policy
-from seeknet_core.policy.observation import ObservationHistory
+from seeknet_core.policy.observation import ObservationHistory, crop_to_field_of_view
 from seeknet_core.policy.people import PeopleConfig, PeopleEstimator
 from seeknet_core.policy.planning import PathField, PlannerConfig, policy_state
 from seeknet_core.policy.safety import SafetyConfig, SafetyVerdict, safe_command
 from seeknet_core.policy.targets import candidate_targets
 from seeknet_core.policy.train import DEFAULT_POLICY, load_surrogate
 from seeknet_core.records import TRACK_CONFIRMED
+from sim_bridge.config import LidarConfig
+
+TRAINED_FOV = LidarConfig().fov  # the simulator LiDAR's field: the policy's scan input
 
 
 @dataclass(frozen=True)
@@ -162,8 +165,9 @@ class PolicyRuntime:
         """Latest LiDAR scan: ``(B,)`` metres, beam i at ``angle_min + i * angle_increment``."""
         ranges = np.asarray(ranges, dtype=np.float32)
         if not np.isnan(ranges).any():
-            self.history.push_scan(0, ranges)  # raises UserError (too few beams) before the
-            # scan is kept
+            # The trained field only; raises UserError (too few beams) before the scan is kept.
+            field = crop_to_field_of_view(ranges, angle_min, angle_increment, TRAINED_FOV)
+            self.history.push_scan(0, field)
         self.scan = (ranges, float(angle_min), float(angle_increment))
         self.received["scan"] = now
 

@@ -104,3 +104,23 @@ def test_the_node_runtime_stands_at_its_goal_and_drives_to_a_new_one():
     assert verdict.reason != "arrived" and verdict.v > 0.0
     with pytest.raises(ConfigError, match="arrival_radius"):
         PolicyNodeConfig(arrival_radius=-1.0)
+
+
+def test_a_wider_scan_is_cut_to_the_field_the_policy_was_trained_on():
+    from seeknet_core.policy.observation import crop_to_field_of_view, downsample_scan
+
+    increment = math.radians(0.25)
+    wide = np.full(1081, 10.0, np.float32)  # 270 degrees, a common LiDAR
+    angles = -0.75 * math.pi + increment * np.arange(1081)
+    wide[np.abs(angles - math.radians(120.0)) < 0.02] = 1.0  # behind the trained field
+    wide[np.abs(angles - math.radians(45.0)) < 0.02] = 2.0  # inside it
+    field = crop_to_field_of_view(wide, -0.75 * math.pi, increment, math.pi)
+    assert field.size == 721  # -90 .. +90 degrees
+    bins = downsample_scan(field, 128, 10.0)
+    sim = np.full(512, 10.0, np.float32)  # the simulator's 180-degree LiDAR, same obstacle
+    sim_angles = np.linspace(-math.pi / 2, math.pi / 2, 512)
+    sim[np.abs(sim_angles - math.radians(45.0)) < 0.02] = 2.0
+    expected = downsample_scan(sim, 128, 10.0)
+    assert bins.min() == pytest.approx(0.2) and np.argmin(bins) == np.argmin(expected)
+    narrow = np.full(181, 5.0, np.float32)
+    assert crop_to_field_of_view(narrow, -math.pi / 2, math.pi / 180, math.pi) is narrow
