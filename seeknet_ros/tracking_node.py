@@ -183,9 +183,9 @@ class TrackingNode(Node):
             self._drop("duplicate", f"second {part} for one stamp")
         entry[part] = msg
         while len(self._pending) > self.config.queue_size:
-            oldest = min(self._pending)
-            del self._pending[oldest]
-            self._drop("unmatched", "a frame whose inputs never all arrived")
+            self._discard(
+                self._pending.pop(min(self._pending)), "a frame whose inputs never all arrived"
+            )
         if self._required <= entry.keys():
             self._track(stamp, entry)
 
@@ -203,6 +203,14 @@ class TrackingNode(Node):
         self._odometry.clear()
         self._order.reset()
 
+    def _discard(self, entry: dict[str, object], what: str) -> None:
+        """Give up on an incomplete frame: a camera image alone is a frame the segmenter
+        skipped (it keeps the newest frame only), counted without a warning."""
+        if entry.keys() <= {"image"}:
+            self.dropped["not_segmented"] += 1
+        else:
+            self._drop("unmatched", what)
+
     def _drop(self, reason: str, what: str) -> None:
         self.dropped[reason] += 1
         self.get_logger().warn(
@@ -212,8 +220,9 @@ class TrackingNode(Node):
 
     def _track(self, stamp: tuple[int, int], entry: dict[str, object]) -> None:
         for older in [s for s in self._pending if s < stamp]:
-            del self._pending[older]
-            self._drop("unmatched", "an older frame superseded by a newer complete one")
+            self._discard(
+                self._pending.pop(older), "an older frame superseded by a newer complete one"
+            )
         del self._pending[stamp]
         self._order.used(stamp)
         header = entry["detections"].header

@@ -110,11 +110,13 @@ def test_matches_by_exact_stamp_and_drops_stale_and_malformed(ros_context, execu
     probe.send(walking(0), 1.0, parts=("detections",))
     probe.send(walking(0), 1.05, parts=("instances", "image"))
     assert not spin(executor, lambda: len(probe.tracks) > 0, timeout=0.5)
+    probe.send(walking(0), 1.5, parts=("image",))  # a camera frame the segmenter skipped
     probe.send(walking(1), 2.0)
     assert spin(executor, lambda: len(probe.tracks) == 1)
     assert node.dropped["unmatched"] == 2  # the two half frames before 2.0 s
+    assert node.dropped["not_segmented"] == 1  # expected: counted, no warning
     # An older frame after a newer one is stale: dropped and counted, nothing published.
-    probe.send(walking(2), 1.5)
+    probe.send(walking(2), 1.6)
     assert spin(executor, lambda: node.dropped["stale"] == 3)
     # A malformed frame (mask-less label image of the wrong type) is dropped; the node goes on.
     header = conversions.make_header(3.0, "robot_0/camera_optical")
