@@ -372,6 +372,8 @@ class PolicyNode(ManagedNode):
                 "publishing zero velocity",
                 throttle_duration_sec=2.0,
             )
+        elif verdict.reason == "arrived" != self.last_reason:
+            self.get_logger().info("arrived: standing at the goal until a new one comes")
         elif verdict.reason != self.last_reason and verdict.reason not in ("ok", "clamped"):
             self.get_logger().warning(f"safety: {verdict.reason}", throttle_duration_sec=2.0)
         self.last_reason = verdict.reason
