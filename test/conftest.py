@@ -34,3 +34,29 @@ def collect_ros_leftovers(request):
     if request.node.path.parent.name == "ros":
         gc.collect()
         gc.freeze()
+
+
+@pytest.fixture(scope="session")
+def tiny_segmenter(tmp_path_factory):
+    """A small untrained segmenter checkpoint (128x96 input) that calls every pixel a person,
+    so that with score threshold 0 it outputs detections: for tests of the plumbing, not of
+    the model."""
+    import numpy as np
+    import torch
+
+    from seeknet_core.perception.inference import save_checkpoint
+    from seeknet_core.perception.model import Box2PixNet, NetworkConfig
+
+    torch.manual_seed(0)
+    priors = np.array([[6, 14], [12, 30], [20, 50]] * 7, np.float32)
+    net = Box2PixNet(NetworkConfig(width_multiplier=0.25, decoder_channels=8), priors)
+    with torch.no_grad():
+        net.amodal_template.fill_(1.0)
+        net.pixel_head[1].bias.copy_(torch.tensor([0.0, 0.5, 0.0, 0.0]))  # person everywhere
+    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
+    save_checkpoint(path, net.eval(), {
+        "network": {"width_multiplier": 0.25, "decoder_channels": 8, "num_priors": 21,
+                    "offset_scale": 32.0},
+        "input_size": [128, 96], "priors": priors.tolist(), "training": {}, "metrics": {},
+    })  # fmt: skip
+    return path

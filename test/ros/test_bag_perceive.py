@@ -17,8 +17,8 @@ from rosbags.interfaces import QosHistory
 from sensor_msgs.msg import Image, PointCloud2
 
 from seeknet_core.errors import UserError
-from seeknet_core.perception.inference import Segmenter, save_checkpoint
-from seeknet_core.perception.model import Box2PixNet, NetworkConfig, SegmenterConfig
+from seeknet_core.perception.inference import Segmenter
+from seeknet_core.perception.model import SegmenterConfig
 from seeknet_core.records import DETECTION_DTYPE, TRACK_DTYPE
 from seeknet_core.tracking import Tracker, TrackerConfig
 from seeknet_ros.bag import Bag
@@ -29,24 +29,9 @@ from seeknet_ros.record import SplitBagWriter
 FRAMES = 6
 
 
-@pytest.fixture(scope="module")
-def checkpoint(tmp_path_factory):
-    """A small untrained network that calls every pixel a person (so there are detections)."""
-    import torch
-
-    torch.manual_seed(0)
-    priors = np.array([[6, 14], [12, 30], [20, 50]] * 7, np.float32)
-    net = Box2PixNet(NetworkConfig(width_multiplier=0.25, decoder_channels=8), priors)
-    with torch.no_grad():
-        net.amodal_template.fill_(1.0)
-        net.pixel_head[1].bias.copy_(torch.tensor([0.0, 0.5, 0.0, 0.0]))
-    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
-    save_checkpoint(path, net.eval(), {
-        "network": {"width_multiplier": 0.25, "decoder_channels": 8, "num_priors": 21,
-                    "offset_scale": 32.0},
-        "input_size": [128, 96], "priors": priors.tolist(), "training": {}, "metrics": {},
-    })  # fmt: skip
-    return path
+@pytest.fixture
+def checkpoint(tiny_segmenter):
+    return tiny_segmenter
 
 
 def _image(i: int) -> Image:

@@ -10,31 +10,14 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image, PointCloud2
 
-from seeknet_core.perception.inference import save_checkpoint
-from seeknet_core.perception.model import Box2PixNet, NetworkConfig
 from seeknet_core.records import DETECTION_DTYPE
 from seeknet_ros import conversions
 from seeknet_ros.segmentation_node import SegmentationNode
 
 
-@pytest.fixture(scope="module")
-def checkpoint(tmp_path_factory):
-    """A small untrained network; score threshold 0 in the node makes it output detections."""
-    import torch
-
-    torch.manual_seed(0)
-    priors = np.array([[6, 14], [12, 30], [20, 50]] * 7, np.float32)
-    net = Box2PixNet(NetworkConfig(width_multiplier=0.25, decoder_channels=8), priors)
-    with torch.no_grad():
-        net.amodal_template.fill_(1.0)
-        net.pixel_head[1].bias.copy_(torch.tensor([0.0, 0.5, 0.0, 0.0]))  # person everywhere
-    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
-    save_checkpoint(path, net.eval(), {
-        "network": {"width_multiplier": 0.25, "decoder_channels": 8, "num_priors": 21,
-                    "offset_scale": 32.0},
-        "input_size": [128, 96], "priors": priors.tolist(), "training": {}, "metrics": {},
-    })  # fmt: skip
-    return path
+@pytest.fixture
+def checkpoint(tiny_segmenter):
+    return tiny_segmenter
 
 
 class Probe:

@@ -23,26 +23,6 @@ pytestmark = pytest.mark.slow
 FRAMES = 12
 
 
-def _tiny_checkpoint(path):
-    import torch
-
-    from seeknet_core.perception.inference import save_checkpoint
-    from seeknet_core.perception.model import Box2PixNet, NetworkConfig
-
-    torch.manual_seed(0)
-    priors = np.array([[6, 14], [12, 30], [20, 50]] * 7, np.float32)
-    net = Box2PixNet(NetworkConfig(width_multiplier=0.25, decoder_channels=8), priors)
-    with torch.no_grad():
-        net.amodal_template.fill_(1.0)
-        net.pixel_head[1].bias.copy_(torch.tensor([0.0, 0.5, 0.0, 0.0]))  # person everywhere
-    save_checkpoint(path, net.eval(), {
-        "network": {"width_multiplier": 0.25, "decoder_channels": 8, "num_priors": 21,
-                    "offset_scale": 32.0},
-        "input_size": [128, 96], "priors": priors.tolist(), "training": {}, "metrics": {},
-    })  # fmt: skip
-    return path
-
-
 class Camera(BackgroundNode):
     """A typical driver (reliable publisher) and a reliable listener of the node's outputs."""
 
@@ -77,13 +57,12 @@ class Camera(BackgroundNode):
         )
 
 
-def test_a_reliable_640x480_camera_loses_no_frame(tmp_path):
+def test_a_reliable_640x480_camera_loses_no_frame(tiny_segmenter):
     from sensor_msgs.msg import Image
 
-    checkpoint = _tiny_checkpoint(tmp_path / "tiny.pt")
     node = subprocess.Popen(
         [sys.executable, "-m", "seeknet_ros.segmentation_node", "--ros-args",
-         "-r", "__ns:=/cam", "-p", f"checkpoint:={checkpoint}", "-p", "score_threshold:=0.0"],
+         "-r", "__ns:=/cam", "-p", f"checkpoint:={tiny_segmenter}", "-p", "score_threshold:=0.0"],
         env=dict(os.environ),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
